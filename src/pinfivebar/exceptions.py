@@ -1,0 +1,82 @@
+"""Exception family of pinfivebar.
+
+Every error the package raises on purpose derives from :class:`PinFiveBarError`, so
+callers can catch one type. Subclasses keep their data as attributes and put the
+numbers, and where it helps the valid choices, in their message.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ClosureError",
+    "GeometryError",
+    "InvalidInputError",
+    "PinFiveBarError",
+    "RobotFileError",
+    "SingularityError",
+    "WorkspaceError",
+]
+
+
+class PinFiveBarError(Exception):
+    """Base class of every error raised by pinfivebar."""
+
+
+class InvalidInputError(PinFiveBarError, ValueError):
+    """An argument has the wrong shape, type, sign or is not finite."""
+
+
+class GeometryError(PinFiveBarError, ValueError):
+    """A link or five-bar geometry is not physically valid or cannot assemble."""
+
+
+class RobotFileError(PinFiveBarError):
+    """A robot description (URDF, MJCF or sidecar) is missing, malformed or inconsistent."""
+
+
+class ClosureError(PinFiveBarError):
+    """The kinematic loop cannot be closed at the requested motor angles.
+
+    Attributes:
+        q: Motor angles in [rad] at which closing failed.
+        residual: Distance between the two closure frames in [m] at the last iterate.
+    """
+
+    def __init__(self, message: str, q=None, residual: float | None = None):
+        super().__init__(message)
+        self.q = q
+        self.residual = residual
+
+
+class SingularityError(PinFiveBarError):
+    """A matrix that must be inverted is singular at the given configuration.
+
+    Attributes:
+        q: Motor angles in [rad].
+        kind: ``"type 1"`` (serial: the endpoint Jacobian) or ``"type 2"`` (parallel:
+            the passive part of the closure Jacobian).
+        measure: The determinant that fell below its tolerance.
+        time: Time along a reference in [s], when the singularity is met on a path.
+    """
+
+    def __init__(self, message: str, q=None, kind: str = "", measure: float | None = None,
+                 time: float | None = None):
+        super().__init__(message)
+        self.q = q
+        self.kind = kind
+        self.measure = measure
+        self.time = time
+
+
+class WorkspaceError(PinFiveBarError):
+    """An endpoint target lies outside the reachable workspace.
+
+    Attributes:
+        point: The offending endpoint position (x, y) in [m].
+        time: Time along a reference in [s], when the point is met on a path.
+    """
+
+    def __init__(self, message: str, point=None, time: float | None = None):
+        super().__init__(message)
+        self.point = point
+        self.time = time
