@@ -1,5 +1,12 @@
 """pinfivebar: planar five-bar and parallelogram robots on Pinocchio."""
 
+from .controllers import (
+    ComputedTorqueController,
+    Controller,
+    FeedforwardPDController,
+    GravityCompensatedPDController,
+    PDController,
+)
 from .exceptions import (
     ClosureError,
     GeometryError,
@@ -11,22 +18,35 @@ from .exceptions import (
 )
 from .geometry import FiveBarGeometry, Link
 from .loading import default_robot_path, load_robot
+from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .robot import MotorDynamics, Robot
+from .simulation import SimulationResult, TrackingError, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ClosureError",
+    "ComputedTorqueController",
+    "Controller",
+    "FeedforwardPDController",
     "FiveBarGeometry",
     "GeometryError",
+    "GravityCompensatedPDController",
     "InvalidInputError",
     "Link",
+    "MinimumJerkPath",
     "MotorDynamics",
+    "PDController",
     "PinFiveBarError",
     "Robot",
     "RobotFileError",
+    "SimulationResult",
     "SingularityError",
+    "TrackingError",
     "WorkspaceError",
     "default_robot_path",
     "load_robot",
+    "minimum_jerk",
+    "minimum_jerk_path",
+    "simulate",
 ]

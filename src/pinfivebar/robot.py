@@ -190,6 +190,10 @@ class Robot:
         # Delassus matrix is singular, so the proximal solver needs mu > 0.
         self._prox = pin.ProximalSettings(1e-14, 1e-14, 1e-9, 20)
         self._legs = self._read_legs()
+        # Passive velocity indices in leg order (the closure frames' order), which need not
+        # be the tree's order: _assembly_guess writes leg k's passive angle at index k.
+        self.passive_v_idx = np.array(
+            [model.joints[model.frames[f].parentJoint].idx_v for f in self._frame_ids], dtype=int)
         lengths = [leg.proximal for leg in self._legs] + [leg.distal for leg in self._legs]
         self._length_scale = max(lengths)
 
@@ -632,6 +636,7 @@ class Robot:
         x = as_vector(x, 2, "x")
         signs = check_working_mode(self.working_mode)
         q = np.empty(2)
+        elbows = []
         for k, (leg, sign) in enumerate(zip(self._legs, signs, strict=True)):
             d = x - leg.motor
             rho = float(np.hypot(*d))
@@ -645,6 +650,24 @@ class Robot:
             cos_c = (leg.proximal**2 + rho**2 - leg.distal**2) / (2.0 * leg.proximal * rho)
             theta = math.atan2(d[1], d[0]) + sign * math.acos(min(1.0, max(-1.0, cos_c)))
             q[k] = leg.motor_sign * _wrap(theta - leg.proximal_offset)
+            elbows.append(leg.motor + leg.proximal * np.array([math.cos(theta), math.sin(theta)]))
+        # The working mode fixes the elbows, and with them the side of the elbow line on
+        # which x lies: the assembly mode. In the other assembly mode x is unreachable.
+        side = float(np.cross(elbows[1] - elbows[0], x - elbows[0]))
+        if side * check_assembly_mode(self.assembly_mode) < 0.0:
+            other = "-" if self.assembly_mode == "+" else "+"
+            raise WorkspaceError(
+                f"endpoint {x.tolist()} m is outside the workspace of working mode "
+                f"{self.working_mode!r} and assembly mode {self.assembly_mode!r}: in this "
+                f"working mode it is reached only in assembly mode {other!r} "
+                f"(use robot.with_modes(assembly_mode={other!r}))", point=x)
+        el, er = self._elbows(q)
+        if float(np.cross(x - el, x - er)) * check_assembly_mode(self.assembly_mode) < 0.0:
+            raise WorkspaceError(
+                f"endpoint {x.tolist()} m is not reachable in working mode {self.working_mode!r} "
+                f"with assembly mode {self.assembly_mode!r}: its elbows meet in the other "
+                f"assembly mode; valid modes: working {list(WORKING_MODES)}, assembly "
+                f"{list(ASSEMBLY_MODES)}", point=x)
         for _ in range(20):
             try:
                 err = x - self.endpoint(q)

@@ -1,0 +1,398 @@
+"""Closed-loop simulation: ``simulate(urdf, controller)``.
+
+The plant is integrated in the robot's *tree* coordinates with a classical fixed-step
+RK4. For a closed robot each stage calls Pinocchio's ``constraintDynamics`` (the loop
+closure as a bilateral point constraint, solved by the proximal method), so the closed
+loop is exact at the acceleration level; the closure residual is watched during the run
+and the passive joints are projected back onto the loop (Newton on the closure
+Jacobian) if it ever exceeds :data:`PROJECTION_THRESHOLD`. A serial robot uses ``aba``.
+
+The controller runs as a sampled loop with zero-order hold: it is called every
+``control_period`` (a multiple of ``dt``; by default every step) and its torque, clipped
+to the URDF's effort limits, is held until the next call.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ._io import atomic_write
+from ._validation import as_positive_float, as_vector
+from .controllers import Controller
+from .exceptions import InvalidInputError, RobotFileError
+from .loading import load_robot
+from .robot import Robot
+
+__all__ = ["SimulationResult", "TrackingError", "simulate"]
+
+#: Closure residual [m] above which the simulator projects back onto the loop.
+PROJECTION_THRESHOLD = 1e-10
+#: Steps between two checks of the closure residual.
+_CLOSURE_CHECK_EVERY = 50
+
+
+class TrackingError(NamedTuple):
+    """Endpoint tracking error of a run.
+
+    Attributes:
+        rms: Root mean square of |x - x_desired| over the run [m].
+        max: Maximum of |x - x_desired| [m].
+    """
+
+    rms: float
+    max: float
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Arrays of a simulated run, sampled every ``dt`` (N samples).
+
+    Attributes:
+        t: Times [s], shape (N,).
+        q: Motor angles [rad], shape (N, n).
+        v: Motor speeds [rad/s], shape (N, n).
+        tau: Applied (held, saturated) motor torques [N m], shape (N, n); ``tau[i]`` acts
+            on [t_i, t_{i+1}).
+        tau_commanded: Torques the controller asked for before saturation [N m].
+        saturated: True where the effort limit clipped the torque, shape (N, n).
+        x: Endpoint [m], shape (N, 2) (NaN for a serial robot).
+        q_desired: Reference motor angles [rad], shape (N, n).
+        v_desired: Reference motor speeds [rad/s], shape (N, n).
+        x_desired: Reference endpoint [m], shape (N, 2).
+        q_full: Tree configurations [rad], shape (N, nq).
+        closure_residual: Distance between the closure frames [m], shape (N,).
+        status: ``"ok"`` or ``"diverged"``.
+        diverged_at: Time the run diverged [s] (NaN if it did not).
+        reason: Why it diverged ("" if it did not).
+        controller: Name of the controller.
+        dt: Integration step [s].
+        control_period: Controller period [s].
+        robot_source: File the robot was loaded from ("" if none).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    tau_commanded: np.ndarray
+    saturated: np.ndarray
+    x: np.ndarray
+    q_desired: np.ndarray
+    v_desired: np.ndarray
+    x_desired: np.ndarray
+    q_full: np.ndarray
+    closure_residual: np.ndarray
+    status: str
+    diverged_at: float
+    reason: str
+    controller: str
+    dt: float
+    control_period: float
+    robot_source: str
+
+    @property
+    def ok(self) -> bool:
+        """True if the run did not diverge."""
+        return self.status == "ok"
+
+    def tracking_error(self) -> TrackingError:
+        """RMS and maximum endpoint tracking error [m] (joint error for serial robots)."""
+        if np.all(np.isnan(self.x_desired)):
+            err = np.linalg.norm(self.q - self.q_desired, axis=1)
+        else:
+            err = np.linalg.norm(self.x - self.x_desired, axis=1)
+        return TrackingError(float(np.sqrt(np.mean(err**2))), float(np.max(err)))
+
+    def summary(self) -> dict:
+        """Plain-number summary: status, errors [m], closure residual [m], saturation."""
+        err = self.tracking_error()
+        return {
+            "controller": self.controller,
+            "status": self.status,
+            "diverged_at_s": None if math.isnan(self.diverged_at) else self.diverged_at,
+            "reason": self.reason,
+            "rms_endpoint_error_m": err.rms,
+            "max_endpoint_error_m": err.max,
+            "max_closure_residual_m": float(np.max(self.closure_residual)),
+            "saturated_fraction": float(np.mean(np.any(self.saturated, axis=1))),
+            "duration_s": float(self.t[-1] - self.t[0]),
+            "dt_s": self.dt,
+            "control_period_s": self.control_period,
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Save to a compressed ``.npz`` file, written atomically.
+
+        Args:
+            path: Destination (``.npz`` is appended by NumPy if missing, so give it).
+        """
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+
+        def _write(tmp: str) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **arrays)
+
+        return atomic_write(path, _write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SimulationResult:
+        """Load a result saved by :meth:`save`.
+
+        Raises:
+            RobotFileError: If the file is missing or not a saved result.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise RobotFileError(f"result file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                values = {}
+                for f in fields(cls):
+                    value = npz[f.name]
+                    if f.type in ("str",):
+                        value = str(value)
+                    elif f.type in ("float",):
+                        value = float(value)
+                    values[f.name] = value
+        except (KeyError, ValueError, OSError) as exc:
+            raise RobotFileError(f"{path} is not a saved pinfivebar SimulationResult: {exc}") from exc
+        return cls(**values)
+
+
+def _projected_state(robot: Robot, q: np.ndarray, v: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Project a drifting tree state back onto the loop (positions, then velocities)."""
+    midx = robot.motor_v_idx
+    q_m = q[midx].copy()
+    robot._cache_q = None
+    q_new = robot.full_configuration(q_m)
+    v_new = robot.null_space(q_m) @ v[midx]
+    return q_new, v_new
+
+
+def _motor_index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice equivalent to an index array when it is an arithmetic progression."""
+    if len(idx) == 1:
+        return slice(int(idx[0]), int(idx[0]) + 1)
+    step = int(idx[1] - idx[0])
+    if step > 0 and np.all(np.diff(idx) == step):
+        return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return idx
+
+
+def simulate(
+    urdf: str | os.PathLike | Robot,
+    controller: Controller,
+    *,
+    duration: float | None = None,
+    dt: float = 1e-3,
+    control_period: float | None = None,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    saturate: bool = True,
+    max_speed: float | None = None,
+    max_error: float = 0.5 * math.pi,
+) -> SimulationResult:
+    """Simulate a robot under a controller.
+
+    Args:
+        urdf: URDF path (with its sidecar beside it) or a loaded :class:`Robot`.
+        controller: The controller; it is bound to the robot here.
+        duration: Length of the run [s]; default: until the reference ends.
+        dt: Integration step [s].
+        control_period: Controller period [s], a positive multiple of dt; default dt.
+        q0: Initial motor angles [rad]; default: the reference's first point.
+        v0: Initial motor speeds [rad/s]; default: the reference's first speed (at rest
+            for a minimum-jerk reference).
+        saturate: Clip torques to the URDF effort limits (a limit of 0 means none).
+        max_speed: Motor speed [rad/s] beyond which the run counts as diverged; default
+            10 times the URDF velocity limit (1000 rad/s if it has none).
+        max_error: Motor tracking error [rad] beyond which the run counts as diverged.
+
+    Returns:
+        The :class:`SimulationResult`; an unstable run stops early with status
+        ``"diverged"`` and finite arrays up to that time.
+
+    Raises:
+        InvalidInputError: On bad dt, duration, control period, shapes or values.
+        WorkspaceError: If the reference leaves the workspace (before simulating).
+        SingularityError: If the reference passes near a singularity (before simulating).
+    """
+    robot = urdf if isinstance(urdf, Robot) else load_robot(urdf)
+    if not isinstance(controller, Controller):
+        raise InvalidInputError(
+            f"controller must be a pinfivebar Controller (PDController, FeedforwardPDController, "
+            f"ComputedTorqueController, ...), got {type(controller).__name__}")
+    dt = as_positive_float(dt, "dt [s]")
+    t0 = float(controller.reference.start_time)
+    if duration is None:
+        duration = controller.reference.end_time - t0
+    duration = as_positive_float(duration, "duration [s]")
+    if dt > duration:
+        raise InvalidInputError(f"dt = {dt} s is longer than the run ({duration} s)")
+    n_steps = int(math.ceil(duration / dt - 1e-9))
+    period = dt if control_period is None else as_positive_float(control_period,
+                                                                  "control_period [s]")
+    ratio = period / dt
+    every = int(round(ratio))
+    if every < 1 or abs(ratio - every) > 1e-9 * max(1.0, ratio):
+        raise InvalidInputError(
+            f"control_period = {period} s must be a positive multiple of dt = {dt} s "
+            f"(ratio {ratio:.6g})")
+    max_error = as_positive_float(max_error, "max_error [rad]")
+    times = t0 + dt * np.arange(n_steps + 1)
+    controller.bind(robot, times)
+    controller.reset()
+    ref = controller.samples
+    n = robot.n_motors
+    q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
+    v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
+    if max_speed is None:
+        vlim = robot.velocity_limit
+        max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
+    max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
+    q_full = robot.full_configuration(q0)
+    v_full = robot.null_space(q0) @ v0
+
+    lim = np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf)
+    q_all, tau_cmd, reason, stop = _integrate(robot, controller, q_full, v_full, times,
+                                              every, lim if saturate else None, max_speed)
+    return _assemble(robot, controller, times, q_all, tau_cmd, lim if saturate else None,
+                     reason, stop, dt, period, max_error)
+
+
+def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
+               times: np.ndarray, every: int, lim: np.ndarray | None, max_speed: float
+               ) -> tuple[np.ndarray, np.ndarray, str, int]:
+    """The hot loop: fixed-step RK4 in tree coordinates with a zero-order-hold controller.
+
+    Returns:
+        Tree states (N, nq + nv), commanded torques (N, n), the divergence reason ("" if
+        none) and the number of valid samples.
+    """
+    model = robot.model
+    closed = robot.is_closed
+    nq = model.nq
+    if closed:
+        data = robot._constraint_data
+        extra = (robot._constraint_models, robot._constraint_datas, robot._prox)
+        fd = pin.constraintDynamics
+        cdata = robot._constraint_datas[0]
+    else:
+        data = model.createData()
+        extra = ()
+        fd = pin.aba
+    midx = _motor_index(robot.motor_v_idx)
+    remember = robot._remember
+    torque = controller.torque
+    n_steps = len(times) - 1
+    t_list = times.tolist()
+    states = np.empty((n_steps + 1, 2 * nq))
+    tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
+    tau_full = np.zeros(model.nv)
+    states[0, :nq] = q
+    states[0, nq:] = v
+    h = t_list[1] - t_list[0] if n_steps else 0.0
+    h2, h6 = 0.5 * h, h / 6.0
+    max2 = max_speed * max_speed
+    lo = None if lim is None else -lim
+    reason = ""
+    i = 0
+    for i in range(n_steps):
+        if i % every == 0:
+            qm = q[midx]
+            vm = v[midx]
+            if closed:
+                remember(qm, q)
+            tau = torque(t_list[i], qm, vm)
+            tau_cmd[i] = tau
+            tau_full[midx] = tau if lim is None else np.clip(tau, lo, lim)
+        a1 = fd(model, data, q, v, tau_full, *extra)
+        v2 = v + h2 * a1
+        a2 = fd(model, data, q + h2 * v, v2, tau_full, *extra)
+        v3 = v + h2 * a2
+        a3 = fd(model, data, q + h2 * v2, v3, tau_full, *extra)
+        v4 = v + h * a3
+        a4 = fd(model, data, q + h * v3, v4, tau_full, *extra)
+        q = q + h6 * (v + 2.0 * (v2 + v3) + v4)
+        v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+        vv = v.dot(v)
+        if not vv < max2:  # also catches NaN
+            reason = (f"motor speed exceeded {math.sqrt(max2):.6g} rad/s"
+                      if math.isfinite(vv) else "the state became non-finite")
+            return states, tau_cmd, reason, i + 1
+        if closed and i % _CLOSURE_CHECK_EVERY == 0:
+            fd(model, data, q, v, tau_full, *extra)
+            err = cdata.oMc1.translation - cdata.oMc2.translation
+            if err.dot(err) > PROJECTION_THRESHOLD**2:
+                try:
+                    q, v = _projected_state(robot, q, v)
+                except Exception as exc:  # noqa: BLE001 - any failure means the loop broke
+                    return states, tau_cmd, f"the loop could not be closed: {exc}", i + 1
+        states[i + 1, :nq] = q
+        states[i + 1, nq:] = v
+    tau_cmd[n_steps] = tau_cmd[n_steps - 1] if n_steps else 0.0
+    return states, tau_cmd, reason, n_steps + 1
+
+
+def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: np.ndarray,
+              tau_cmd: np.ndarray, lim: np.ndarray | None, reason: str, stop: int, dt: float,
+              period: float, max_error: float) -> SimulationResult:
+    """Turn the loop's raw arrays into a :class:`SimulationResult` (vectorised)."""
+    nq = robot.model.nq
+    midx = robot.motor_v_idx
+    every = int(round(period / dt))
+    ref = controller.samples
+    q_full = states[:stop, :nq]
+    v_full = states[:stop, nq:]
+    q = q_full[:, midx]
+    # The held torque: the last controller output at or before each sample.
+    held_idx = (np.arange(stop) // every) * every
+    tau_c = tau_cmd[np.minimum(held_idx, len(tau_cmd) - 1)]
+    if stop == len(times):
+        tau_c[-1] = tau_c[-2] if stop > 1 else tau_c[-1]
+    tau = tau_c if lim is None else np.clip(tau_c, -lim, lim)
+    err = np.max(np.abs(q - ref.q[:stop]), axis=1)
+    bad = err > max_error
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        reason = reason or f"the motor tracking error exceeded {max_error:.6g} rad"
+        stop = k + 1
+        q_full, v_full, q, tau_c, tau = (a[:stop] for a in (q_full, v_full, q, tau_c, tau))
+    x, residual = _endpoints(robot, q_full)
+    status = "diverged" if reason else "ok"
+    diverged_at = float(times[stop - 1]) if reason else float("nan")
+    src = "" if robot.source is None else str(robot.source)
+    return SimulationResult(
+        t=times[:stop].copy(), q=q, v=v_full[:, midx], tau=tau, tau_commanded=tau_c,
+        saturated=tau != tau_c, x=x, q_desired=ref.q[:stop].copy(),
+        v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(), q_full=q_full.copy(),
+        closure_residual=residual, status=status, diverged_at=diverged_at, reason=reason,
+        controller=controller.name, dt=dt, control_period=period, robot_source=src)
+
+
+def _endpoints(robot: Robot, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Endpoint positions [m] and closure residuals [m] of tree configurations."""
+    n = len(q_full)
+    x = np.full((n, 2), np.nan)
+    residual = np.zeros(n)
+    if not robot.is_closed:
+        return x, residual
+    model, data = robot.model, robot.data
+    fa, fb = robot._frame_ids
+    fk, place = pin.forwardKinematics, pin.updateFramePlacement
+    for i in range(n):
+        fk(model, data, q_full[i])
+        pa = place(model, data, fa).translation
+        pb = place(model, data, fb).translation
+        x[i] = pa[:2]
+        d = pa - pb
+        residual[i] = math.sqrt(d.dot(d))
+    return x, residual
