@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from ._validation import as_vector
 from .exceptions import RobotFileError
 from .robot import Robot
 
@@ -92,15 +93,17 @@ def load_robot(
     assembly_mode: str = "+",
     gravity: tuple[float, float, float] | None = None,
 ) -> Robot:
-    """Load a robot from a URDF and its loop-closure sidecar.
+    """Load a robot from a URDF and its loop-closure sidecar, or from an MJCF file.
 
-    The sidecar (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked
+    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
+    loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked
     for beside the URDF with the same stem; a URDF without one loads as a serial tree
     whose joints are all motors. Pass ``sidecar`` to name it explicitly (then it must
     exist).
 
     Args:
-        path: URDF file; None loads the embedded default robot (the tutorial's).
+        path: URDF (or ``.xml`` MJCF) file; None loads the embedded default robot (the
+            tutorial's).
         sidecar: Sidecar file; None looks for ``<stem>.yaml`` beside the URDF.
         working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
         assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
@@ -112,8 +115,19 @@ def load_robot(
     Raises:
         RobotFileError: On a missing or malformed file, unknown frames or joints, or a
             closure inconsistent with the motors.
+        InvalidInputError: On an unknown working or assembly mode, or a ``gravity`` that
+            is not 3 finite numbers.
     """
     urdf = default_robot_path() if path is None else Path(path)
+    if urdf.suffix.lower() == ".xml":
+        if sidecar is not None:
+            raise RobotFileError(
+                f"a sidecar applies to a URDF only; the MJCF {urdf} declares its loop closure "
+                "with a <connect> equality and its motors with actuators")
+        from .mjcf import load_mjcf
+
+        return load_mjcf(urdf, working_mode=working_mode, assembly_mode=assembly_mode,
+                         gravity=gravity)
     model = _build_model(urdf)
     if sidecar is None:
         candidate = urdf.with_suffix(".yaml")
@@ -128,9 +142,8 @@ def load_robot(
         closure, motors, file_gravity = _parse_sidecar(_read_sidecar(sidecar_path), sidecar_path)
     g = gravity if gravity is not None else file_gravity
     if g is not None:
-        g = np.asarray(g, dtype=float)
-        if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise RobotFileError(f"gravity must be 3 finite numbers [m/s^2], got {gravity!r}")
+        # The sidecar's gravity is checked already: a bad value here is the argument's.
+        g = as_vector(g, 3, "gravity [m/s^2]")
         model.gravity = pin.Motion(g, np.zeros(3))
     return Robot(model, motors, closure, source=urdf, working_mode=working_mode,
                  assembly_mode=assembly_mode)

@@ -61,6 +61,11 @@ class MotorDynamics(NamedTuple):
     jacobian_derivative: np.ndarray | None
 
 
+def _cross2(a: np.ndarray, b: np.ndarray) -> float:
+    """z component of the cross product of two planar vectors."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 def _wrap(angle: float) -> float:
     """Wrap an angle to (-pi, pi] [rad]."""
     return math.atan2(math.sin(angle), math.cos(angle))
@@ -362,14 +367,24 @@ class Robot:
         delta = er - el
         dist = float(np.hypot(*delta))
         r1, r2 = left.distal, right.distal
-        if dist < 1e-12 * self._length_scale:
+        tiny = 1e-12 * self._length_scale
+        if dist < tiny:
+            if abs(r1 - r2) < tiny:
+                # Equal distal links on one elbow: the loop closes anywhere on a circle.
+                raise SingularityError(
+                    f"parallel (type 2) singularity at q = {q.tolist()} rad: det J_p = 0 m^2 "
+                    f"(the elbows coincide and the distal links are both {r1:.6g} m long, so "
+                    "the endpoint is undetermined)", q=q, kind="type 2", measure=0.0)
             raise ClosureError(
-                f"the loop cannot close at q = {q.tolist()} rad: the elbows coincide, so the "
-                "endpoint is undetermined", q=q, residual=float("nan"))
+                f"the loop cannot close at q = {q.tolist()} rad: the elbows coincide but the "
+                f"distal links ({r1:.6g} m, {r2:.6g} m) meet only between {abs(r1 - r2):.6g} "
+                f"and {r1 + r2:.6g} m", q=q, residual=abs(r1 - r2))
         a = (r1 * r1 - r2 * r2 + dist * dist) / (2.0 * dist)
         h2 = r1 * r1 - a * a
+        gap = dist - (r1 + r2) if dist > r1 + r2 else abs(r1 - r2) - dist
+        if h2 < 0.0 and gap <= tiny:
+            h2 = 0.0  # distal links aligned (stretched or folded) up to round-off
         if h2 < 0.0:
-            gap = dist - (r1 + r2) if dist > r1 + r2 else abs(r1 - r2) - dist
             raise ClosureError(
                 f"the loop cannot close at q = {q.tolist()} rad: the elbows are {dist:.6g} m "
                 f"apart but the distal links ({r1:.6g} m, {r2:.6g} m) meet only between "
@@ -612,11 +627,16 @@ class Robot:
         Raises:
             SingularityError: If |det J| is below the tolerance.
         """
+        q = as_vector(q, self.n_motors, "q")
+        rhs = np.asarray(rhs, dtype=float) if np.ndim(rhs) == 2 else as_vector(rhs, 2, "rhs")
+        if rhs.shape[0] != 2 or not np.all(np.isfinite(rhs)):
+            raise InvalidInputError(
+                f"rhs must be finite with shape (2,) or (2, k), got {rhs.tolist()}")
         j = self.jacobian(q) if jacobian is None else jacobian
         det = float(np.linalg.det(j))
         if abs(det) < SINGULAR_TOLERANCE * self._length_scale**2:
             raise SingularityError(
-                f"serial (type 1) singularity at q = {np.asarray(q).tolist()} rad: det J = "
+                f"serial (type 1) singularity at q = {q.tolist()} rad: det J = "
                 f"{det:.3e} m^2 (a leg is stretched or folded)", q=q, kind="type 1", measure=det)
         return np.linalg.solve(j, rhs)
 
@@ -653,7 +673,7 @@ class Robot:
             elbows.append(leg.motor + leg.proximal * np.array([math.cos(theta), math.sin(theta)]))
         # The working mode fixes the elbows, and with them the side of the elbow line on
         # which x lies: the assembly mode. In the other assembly mode x is unreachable.
-        side = float(np.cross(elbows[1] - elbows[0], x - elbows[0]))
+        side = _cross2(elbows[1] - elbows[0], x - elbows[0])
         if side * check_assembly_mode(self.assembly_mode) < 0.0:
             other = "-" if self.assembly_mode == "+" else "+"
             raise WorkspaceError(
@@ -662,7 +682,7 @@ class Robot:
                 f"working mode it is reached only in assembly mode {other!r} "
                 f"(use robot.with_modes(assembly_mode={other!r}))", point=x)
         el, er = self._elbows(q)
-        if float(np.cross(x - el, x - er)) * check_assembly_mode(self.assembly_mode) < 0.0:
+        if _cross2(x - el, x - er) * check_assembly_mode(self.assembly_mode) < 0.0:
             raise WorkspaceError(
                 f"endpoint {x.tolist()} m is not reachable in working mode {self.working_mode!r} "
                 f"with assembly mode {self.assembly_mode!r}: its elbows meet in the other "

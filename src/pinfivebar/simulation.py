@@ -26,7 +26,7 @@ import pinocchio as pin
 from ._io import atomic_write
 from ._validation import as_positive_float, as_vector
 from .controllers import Controller
-from .exceptions import InvalidInputError, RobotFileError
+from .exceptions import InvalidInputError, PinFiveBarError, RobotFileError
 from .loading import load_robot
 from .robot import Robot
 
@@ -311,7 +311,10 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
             vm = v[midx]
             if closed:
                 remember(qm, q)
-            tau = torque(t_list[i], qm, vm)
+            try:
+                tau = torque(t_list[i], qm, vm)
+            except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                return states, tau_cmd, f"the controller failed: {exc}", i + 1
             tau_cmd[i] = tau
             tau_full[midx] = tau if lim is None else np.clip(tau, lo, lim)
         a1 = fd(model, data, q, v, tau_full, *extra)

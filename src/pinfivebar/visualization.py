@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from ._io import atomic_write_text
 from ._validation import as_positive_float, as_vector
-from .exceptions import InvalidInputError, RobotFileError, WorkspaceError
+from .exceptions import InvalidInputError, PinFiveBarError, RobotFileError, WorkspaceError
 from .robot import Robot
 
 __all__ = ["export_scene"]
@@ -54,8 +54,12 @@ _CAMERA_MARGIN = 0.08
 _CAMERA_ASPECT = 4.0 / 3.0
 
 #: RGB colours of the endpoint paths.
-PATH_COLOURS = {"desired": 0x333333, "actual": 0x2CA02C}
-#: Height of the paths above the highest visual [m], so that they are drawn on top.
+PATH_COLOURS = {"desired": 0x8C8C8C, "actual": 0x2CA02C}
+#: Widths of the bands under the path lines, as fractions of the scene's extent in the
+#: plane (WebGL draws lines one pixel wide). The desired band is wider, so that it still
+#: shows around the actual path where the two coincide.
+_BAND_WIDTHS = {"desired": 0.009, "actual": 0.004}
+#: Height step of the paths above the highest visual [m], so that they are drawn on top.
 _PATH_LIFT = 1e-3
 #: Background gradient (top, bottom), RGB in [0, 1].
 _BACKGROUND = ((1.0, 1.0, 1.0), (0.86, 0.87, 0.89))
@@ -90,8 +94,8 @@ def _viewer_js() -> str:
     try:
         source = resources.files("meshcat") / "viewer" / "dist" / "main.min.js"
         text = source.read_text(encoding="utf-8")
-    except (ModuleNotFoundError, FileNotFoundError, OSError) as exc:
-        raise RobotFileError(
+    except (ModuleNotFoundError, OSError) as exc:
+        raise PinFiveBarError(
             "export_scene needs the MeshCat viewer script meshcat/viewer/dist/main.min.js "
             "from the meshcat package (pip install 'meshcat>=0.3.2,<0.4')") from exc
     # A literal "</script" would end the inline <script> element early.
@@ -110,11 +114,20 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
         raise RobotFileError(f"URDF file not found: {source} (robot.source of "
                              f"{robot.model.name!r})")
     try:
-        return pin.buildGeomFromUrdf(robot.model, str(source), pin.GeometryType.VISUAL)
+        # Relative mesh paths resolve against the URDF's folder.
+        return pin.buildGeomFromUrdf(robot.model, str(source), pin.GeometryType.VISUAL,
+                                     package_dirs=[str(source.parent.resolve())])
     except (RuntimeError, ValueError) as exc:
         raise RobotFileError(
             f"Pinocchio cannot read the visuals of {source} for robot "
             f"{robot.model.name!r}: {exc}") from exc
+
+
+def _import_meshcat() -> None:
+    """Import meshcat quietly: its package imports its ZMQ server, which warns on pyzmq."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat  # noqa: F401
 
 
 def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]:
@@ -281,7 +294,10 @@ def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     camera at distance d along the unit vector w, the point is in view if its lateral
     coordinates u (right) and v (up) satisfy ``|v| <= (d - p.w) tan(fov/2)`` and
     ``|u| <= (d - p.w) tan(fov/2) aspect``; d is the smallest distance for which all are.
+    With no points (nothing drawn), the camera is 1 m away from the origin.
     """
+    if len(points) == 0:
+        points = np.zeros((1, 3))
     lo, hi = points.min(axis=0), points.max(axis=0)
     target = (lo + hi) / 2.0
     elevation = math.radians(_CAMERA_ELEVATION_DEG)
@@ -295,7 +311,7 @@ def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     tan_half = math.tan(math.radians(_CAMERA_FOV_DEG) / 2.0) / (1.0 + _CAMERA_MARGIN)
     needed = rel @ w + np.maximum(np.abs(rel @ up) / tan_half,
                                   np.abs(rel @ right) / (tan_half * _CAMERA_ASPECT))
-    distance = max(float(needed.max()), 1e-3)
+    distance = max(float(needed.max()), 1.0 if np.ptp(points) == 0.0 else 1e-3)
     return target, distance * w
 
 
@@ -310,11 +326,35 @@ def _line(points: np.ndarray, colour: int) -> Any:
     import meshcat.geometry as mg
 
     geometry = mg.PointsGeometry(np.ascontiguousarray(points.T, dtype=np.float32))
-    return mg.Line(geometry, mg.LineBasicMaterial(color=colour, linewidth=2.0))
+    return mg.Line(geometry, mg.LineBasicMaterial(color=colour))
+
+
+def _band(points: np.ndarray, width: float, colour: int) -> Any | None:
+    """A flat strip ``width`` [m] wide along ``points`` [m], shape (m, 3), or None.
+
+    None if the path has fewer than two distinct points.
+    """
+    import meshcat.geometry as mg
+
+    step = np.linalg.norm(np.diff(points[:, :2], axis=0), axis=1)
+    points = points[np.concatenate([[True], step > 1e-9 * max(1.0, float(step.sum()))])]
+    if len(points) < 2:
+        return None
+    tangent = np.gradient(points[:, :2], axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    side = np.column_stack([-tangent[:, 1], tangent[:, 0], np.zeros(len(points))])
+    vertices = np.empty((2 * len(points), 3))
+    vertices[0::2] = points + 0.5 * width * side
+    vertices[1::2] = points - 0.5 * width * side
+    i = 2 * np.arange(len(points) - 1)
+    faces = np.concatenate([np.column_stack([i, i + 1, i + 2]),
+                            np.column_stack([i + 1, i + 3, i + 2])])
+    return mg.Mesh(mg.TriangularMeshGeometry(vertices, faces),
+                   mg.MeshBasicMaterial(color=colour))
 
 
 def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, rate: float,
-              paths: dict[str, np.ndarray]) -> tuple[list[Any], list[_Visual]]:
+              paths: dict[str, np.ndarray]) -> list[Any]:
     """MeshCat commands drawing the robot at ``q_full[0]``, its animation and the paths.
 
     Args:
@@ -325,6 +365,7 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
         rate: Keyframe rate [1/s] (MeshCat clip times are in frames of 1 / rate).
         paths: Endpoint paths (x, y) [m] to draw as lines, by name in PATH_COLOURS.
     """
+    _import_meshcat()
     import meshcat.animation as ma
     import meshcat.geometry as mg
     from meshcat.commands import SetAnimation, SetObject, SetProperty, SetTransform
@@ -345,11 +386,19 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
         commands.append(SetObject(visual.shape, material, scene_path(visual.path)))
         commands.append(SetTransform(poses[0, j], scene_path(visual.path)))
     lines = []
-    for name, xy in paths.items():
-        xyz = np.column_stack([_thin(xy), np.full(len(_thin(xy)), top + _PATH_LIFT)])
-        lines.append(xyz)
+    for xy in paths.values():
+        xy = _thin(xy)
+        lines.append(np.column_stack([xy, np.zeros(len(xy))]))
+    everything = np.concatenate([corners, *lines]) if lines else corners
+    extent = float(np.ptp(everything[:, :2], axis=0).max()) if len(everything) else 0.0
+    for level, (name, xyz) in enumerate(zip(paths, lines, strict=True)):
+        xyz[:, 2] = top + (2 * level + 1) * _PATH_LIFT
+        band = _band(xyz - [0.0, 0.0, 0.5 * _PATH_LIFT], _BAND_WIDTHS[name] * extent,
+                     PATH_COLOURS[name])
+        if band is not None:
+            commands.append(SetObject(band, path=scene_path(f"/meshcat/paths/{name}/band")))
         commands.append(SetObject(_line(xyz, PATH_COLOURS[name]),
-                                  path=scene_path(f"/meshcat/paths/{name}")))
+                                  path=scene_path(f"/meshcat/paths/{name}/line")))
     if frame_times is not None and len(frame_times) > 1:
         animation = ma.Animation(default_framerate=rate)
         for j, visual in enumerate(visuals):
@@ -361,21 +410,23 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
                 frame.set_transform(poses[k, j])
         commands.append(SetAnimation(animation, play=True, repetitions=_REPETITIONS))
 
-    target, offset = _camera(np.concatenate([corners, *lines]) if lines else corners)
-    to_target = np.eye(4)
-    to_target[:3, 3] = target
+    # The viewer's orbit controls look at the world origin whatever the transform of
+    # /Cameras/default, so the scene is moved to put its centre there instead.
+    target, offset = _camera(everything)
+    centring = np.eye(4)
+    centring[:3, 3] = -target
     camera = ScenePath(("Cameras", "default", "rotated", "<object>"))
     commands += [
         SetProperty("visible", False, scene_path("/Grid")),
         SetProperty("visible", False, scene_path("/Axes")),
         SetProperty("top_color", list(_BACKGROUND[0]), scene_path("/Background")),
         SetProperty("bottom_color", list(_BACKGROUND[1]), scene_path("/Background")),
-        SetTransform(to_target, scene_path("/Cameras/default")),
+        SetTransform(centring, scene_path("/meshcat")),
         # The camera's frame is y-up: world (x, y, z) is (x, -z, y) there.
         SetProperty("position", [float(offset[0]), float(offset[2]), float(-offset[1])], camera),
         SetProperty("fov", _CAMERA_FOV_DEG, camera),
     ]
-    return commands, visuals
+    return commands
 
 
 def _encode(command: Any) -> bytes:
@@ -493,7 +544,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         bot = robot_or_result
         q_motor = _default_q(bot) if q is None else as_vector(q, bot.n_motors, "q")
         q_full = bot.full_configuration(q_motor)[None, :]
-        commands, _ = _commands(bot, q_full, None, DEFAULT_FPS, {})
+        commands = _commands(bot, q_full, None, DEFAULT_FPS, {})
         title = f"{bot.model.name} (pinfivebar)"
         legend = _legend(bot, paths=False)
     elif all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
@@ -509,7 +560,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         rate = DEFAULT_FPS if fps is None else as_positive_float(fps, "fps [1/s]")
         t, q_full, x, x_desired = _result_arrays(robot_or_result, bot)
         idx, rate = _frame_indices(t, rate)
-        commands, _ = _commands(bot, q_full[idx], t[idx] - t[0], rate,
+        commands = _commands(bot, q_full[idx], t[idx] - t[0], rate,
                                 {"desired": x_desired, "actual": x})
         title = f"{bot.model.name} simulation (pinfivebar)"
         legend = _legend(bot, paths=True)
