@@ -21,6 +21,7 @@ from .loading import default_robot_path, load_robot
 from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .robot import MotorDynamics, Robot
 from .simulation import SimulationResult, TrackingError, simulate
+from .visualization import export_scene
 
 __version__ = "0.1.0"
 
@@ -45,6 +46,7 @@ __all__ = [
     "TrackingError",
     "WorkspaceError",
     "default_robot_path",
+    "export_scene",
     "load_robot",
     "minimum_jerk",
     "minimum_jerk_path",

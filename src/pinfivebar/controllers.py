@@ -119,7 +119,10 @@ class Controller:
             raise InvalidInputError(
                 f"unknown velocity_estimate {velocity_estimate!r}; valid: {list(_VELOCITY_ESTIMATES)}")
         for name, gain in (("kp", kp), ("kd", kd)):
-            arr = np.atleast_1d(np.asarray(gain, dtype=float))
+            try:
+                arr = np.atleast_1d(np.asarray(gain, dtype=float))
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(f"{name} must be numeric, got {gain!r}") from exc
             if arr.ndim != 1:
                 raise InvalidInputError(f"{name} must be a scalar or a vector, got shape {arr.shape}")
             if not np.all(np.isfinite(arr)):

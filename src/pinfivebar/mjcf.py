@@ -105,7 +105,7 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
                CLOSURE_FRAMES, strict=True)
     body_lines = []
     for k, (side, (xm, ym), proximal, distal, motor, passive, tip) in enumerate(legs):
-        z_prox, z_dist = -2.5 * radius * k, 2.5 * radius * (1 + k)
+        z_prox, z_dist = -2.5 * radius * k + 0.0, 2.5 * radius * (1 + k)
         body_lines += [
             f'      <body name="proximal_{side}" pos="{_f(xm)} {_f(ym)} 0">',
             f'        <joint name="{motor}" type="hinge" axis="0 0 1" limited="false" '
@@ -232,10 +232,11 @@ def load_mjcf(
     """Load a robot from an MJCF file with Pinocchio's parser.
 
     The loop closure is the file's single ``connect`` equality (``site1``/``site2`` or
-    ``body1``/``anchor`` form); its two points become the closure frames (the sites'
-    frames, or frames added to the model). The motors are the joints driven by the
-    file's actuators; a file without an equality is a serial tree whose joints are all
-    motors.
+    ``body1``/``anchor`` form; in the latter, as in MuJoCo, the point on ``body2`` is
+    where the anchor lies at ``qpos = 0``); its two points become the closure frames
+    (the sites' frames, or frames ``closure_a`` / ``closure_b`` added to the model).
+    The motors are the joints driven by the file's actuators; a file without an
+    equality is a serial tree whose joints are all motors.
 
     Args:
         path: MJCF file.

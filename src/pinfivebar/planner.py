@@ -140,7 +140,8 @@ class MinimumJerkPath:
         scalar = np.ndim(t) == 0
         times = np.atleast_1d(np.asarray(t, dtype=float))
         if not np.all(np.isfinite(times)):
-            raise InvalidInputError("sample times must be finite")
+            raise InvalidInputError(
+                f"sample times must be finite, got {times[~np.isfinite(times)].tolist()}")
         seg = np.clip(np.searchsorted(self._knots, times, side="right") - 1, 0,
                       len(self.durations) - 1)
         duration = self.durations[seg]
@@ -174,8 +175,13 @@ def minimum_jerk(start, goal, duration: float, *, space: str = "task",
         >>> traj.sample(1.0).velocity  # peak speed 1.875 |D| / T at T / 2
         array([-0.1875 , -0.09375])
     """
-    start = np.atleast_1d(np.asarray(start, dtype=float))
-    goal = as_vector(goal, start.shape[0], "goal")
+    try:
+        start = np.atleast_1d(np.asarray(start, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"start must be numeric, got {start!r}") from exc
+    if start.ndim != 1:
+        raise InvalidInputError(f"start must have shape (n,), got shape {start.shape}")
+    goal = as_vector(goal if np.ndim(goal) else [goal], start.shape[0], "goal")
     return MinimumJerkPath(np.stack([start, goal]), [as_positive_float(duration, "duration [s]")],
                            space=space, start_time=start_time)
 

@@ -273,6 +273,12 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                ) -> tuple[np.ndarray, np.ndarray, str, int]:
     """The hot loop: fixed-step RK4 in tree coordinates with a zero-order-hold controller.
 
+    The stages live in one preallocated buffer whose row ``j`` is ``(q_j, v_j, a_j)``, so
+    the stage state ``y_j = (q_j, v_j)`` and its derivative ``k_j = (v_j, a_j)`` are two
+    overlapping views of it: each RK4 stage is one dynamics call plus two in-place NumPy
+    operations on the stacked state, with the same floating-point operations, in the same
+    order, as ``q + h v`` and ``v + h a`` written separately.
+
     Returns:
         Tree states (N, nq + nv), commanded torques (N, n), the divergence reason ("" if
         none) and the number of valid samples.
@@ -297,8 +303,18 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     states = np.empty((n_steps + 1, 2 * nq))
     tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
     tau_full = np.zeros(model.nv)
-    states[0, :nq] = q
-    states[0, nq:] = v
+    # Row j of `stages`: (q_j, v_j, a_j) of RK4 stage j; all views are made once here.
+    stages = np.empty((4, 3 * nq))
+    y0, y1, y2, y3 = (stages[j, :2 * nq] for j in range(4))
+    k0, k1, k2, k3 = (stages[j, nq:] for j in range(4))
+    q0, q1, q2, q3 = (stages[j, :nq] for j in range(4))
+    v0, v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(4))
+    a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
+    tmp = np.empty(2 * nq)
+    mul, add = np.multiply, np.add
+    q0[:] = q
+    v0[:] = v
+    states[0] = y0
     h = t_list[1] - t_list[0] if n_steps else 0.0
     h2, h6 = 0.5 * h, h / 6.0
     max2 = max_speed * max_speed
@@ -307,40 +323,47 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     i = 0
     for i in range(n_steps):
         if i % every == 0:
-            qm = q[midx]
-            vm = v[midx]
+            # The controller sees fresh arrays (views of a copy), never the live buffer.
+            snapshot = y0.copy()
+            q_now = snapshot[:nq]
+            qm = q_now[midx]
+            vm = snapshot[nq:][midx]
             if closed:
-                remember(qm, q)
-            try:
-                tau = torque(t_list[i], qm, vm)
-            except PinFiveBarError as exc:  # e.g. the state reached a singularity
-                return states, tau_cmd, f"the controller failed: {exc}", i + 1
+                remember(qm, q_now)
+            tau = torque(t_list[i], qm, vm)
             tau_cmd[i] = tau
-            tau_full[midx] = tau if lim is None else np.clip(tau, lo, lim)
-        a1 = fd(model, data, q, v, tau_full, *extra)
-        v2 = v + h2 * a1
-        a2 = fd(model, data, q + h2 * v, v2, tau_full, *extra)
-        v3 = v + h2 * a2
-        a3 = fd(model, data, q + h2 * v2, v3, tau_full, *extra)
-        v4 = v + h * a3
-        a4 = fd(model, data, q + h * v3, v4, tau_full, *extra)
-        q = q + h6 * (v + 2.0 * (v2 + v3) + v4)
-        v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-        vv = v.dot(v)
+            # Same values as np.clip(tau, lo, lim), without its Python-level dispatch.
+            tau_full[midx] = tau if lim is None else np.minimum(np.maximum(tau, lo), lim)
+        a0[:] = fd(model, data, q0, v0, tau_full, *extra)
+        add(y0, mul(k0, h2, out=tmp), out=y1)
+        a1[:] = fd(model, data, q1, v1, tau_full, *extra)
+        add(y0, mul(k1, h2, out=tmp), out=y2)
+        a2[:] = fd(model, data, q2, v2, tau_full, *extra)
+        add(y0, mul(k2, h, out=tmp), out=y3)
+        a3[:] = fd(model, data, q3, v3, tau_full, *extra)
+        # y0 + h/6 (k0 + 2 (k1 + k2) + k3), in place.
+        add(k1, k2, out=tmp)
+        mul(tmp, 2.0, out=tmp)
+        add(k0, tmp, out=tmp)
+        add(tmp, k3, out=tmp)
+        mul(tmp, h6, out=tmp)
+        add(y0, tmp, out=y0)
+        vv = v0.dot(v0)
         if not vv < max2:  # also catches NaN
             reason = (f"motor speed exceeded {math.sqrt(max2):.6g} rad/s"
                       if math.isfinite(vv) else "the state became non-finite")
             return states, tau_cmd, reason, i + 1
         if closed and i % _CLOSURE_CHECK_EVERY == 0:
-            fd(model, data, q, v, tau_full, *extra)
+            fd(model, data, q0, v0, tau_full, *extra)
             err = cdata.oMc1.translation - cdata.oMc2.translation
             if err.dot(err) > PROJECTION_THRESHOLD**2:
                 try:
-                    q, v = _projected_state(robot, q, v)
+                    q_new, v_new = _projected_state(robot, q0, v0)
                 except Exception as exc:  # noqa: BLE001 - any failure means the loop broke
                     return states, tau_cmd, f"the loop could not be closed: {exc}", i + 1
-        states[i + 1, :nq] = q
-        states[i + 1, nq:] = v
+                q0[:] = q_new
+                v0[:] = v_new
+        states[i + 1] = y0
     tau_cmd[n_steps] = tau_cmd[n_steps - 1] if n_steps else 0.0
     return states, tau_cmd, reason, n_steps + 1
 
@@ -384,18 +407,17 @@ def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: n
 def _endpoints(robot: Robot, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Endpoint positions [m] and closure residuals [m] of tree configurations."""
     n = len(q_full)
-    x = np.full((n, 2), np.nan)
-    residual = np.zeros(n)
     if not robot.is_closed:
-        return x, residual
+        return np.full((n, 2), np.nan), np.zeros(n)
     model, data = robot.model, robot.data
     fa, fb = robot._frame_ids
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
-    for i in range(n):
-        fk(model, data, q_full[i])
-        pa = place(model, data, fa).translation
-        pb = place(model, data, fb).translation
-        x[i] = pa[:2]
-        d = pa - pb
-        residual[i] = math.sqrt(d.dot(d))
-    return x, residual
+    pa = np.empty((n, 3))
+    pb = np.empty((n, 3))
+    for i, q in enumerate(q_full):
+        fk(model, data, q)
+        pa[i] = place(model, data, fa).translation
+        pb[i] = place(model, data, fb).translation
+    d = (pa - pb)[:, None, :]
+    # Row-wise d . d as a stacked matmul: the same dot kernel as d.dot(d) per sample.
+    return pa[:, :2].copy(), np.sqrt((d @ d.transpose(0, 2, 1))[:, 0, 0])

@@ -58,9 +58,9 @@ PATH_COLOURS = {"desired": 0x8C8C8C, "actual": 0x2CA02C}
 #: Widths of the bands under the path lines, as fractions of the scene's extent in the
 #: plane (WebGL draws lines one pixel wide). The desired band is wider, so that it still
 #: shows around the actual path where the two coincide.
-_BAND_WIDTHS = {"desired": 0.009, "actual": 0.004}
+_BAND_WIDTHS = {"desired": 0.011, "actual": 0.004}
 #: Height step of the paths above the highest visual [m], so that they are drawn on top.
-_PATH_LIFT = 1e-3
+_PATH_LIFT = 2e-4
 #: Background gradient (top, bottom), RGB in [0, 1].
 _BACKGROUND = ((1.0, 1.0, 1.0), (0.86, 0.87, 0.89))
 
@@ -78,6 +78,9 @@ class _Visual:
         rgba: Colour and opacity from the URDF, each in [0, 1].
         offset: Transform from the Pinocchio geometry frame to the MeshCat object's
             frame (three.js cylinders run along y, Pinocchio's along z), shape (4, 4).
+        scale: Scale of a mesh file, shape (3,) (ones for a primitive).
+        bounds: Lower and upper corners of the shape's bounding box in the Pinocchio
+            geometry frame [m], shape (2, 3).
         moves: True if the visual is not attached to the universe (it is animated).
     """
 
@@ -86,6 +89,8 @@ class _Visual:
     shape: Any
     rgba: tuple[float, float, float, float]
     offset: np.ndarray
+    scale: np.ndarray
+    bounds: np.ndarray
     moves: bool
 
 
@@ -131,33 +136,53 @@ def _import_meshcat() -> None:
 
 
 def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]:
-    """MeshCat objects for the boxes, cylinders and spheres of a geometry model."""
+    """MeshCat objects for the visuals of a geometry model.
+
+    Boxes, cylinders, spheres and STL, OBJ or COLLADA mesh files are drawn; other
+    shapes are skipped with a warning.
+    """
     import coal
     import meshcat.geometry as mg
 
+    loaders = {".stl": mg.StlMeshGeometry.from_file, ".obj": mg.ObjMeshGeometry.from_file,
+               ".dae": mg.DaeMeshGeometry.from_file}
     root = f"/meshcat/{_path_name(robot.model.name)}"
     visuals = []
     skipped = []
     for index, obj in enumerate(geom_model.geometryObjects):
         shape = obj.geometry
         offset = np.eye(4)
+        scale = np.ones(3)
         if isinstance(shape, coal.Box):
-            mc_shape = mg.Box((2.0 * np.asarray(shape.halfSide)).tolist())
+            half = np.asarray(shape.halfSide, dtype=float)
+            mc_shape = mg.Box((2.0 * half).tolist())
         elif isinstance(shape, coal.Cylinder):
+            half = np.array([shape.radius, shape.radius, shape.halfLength], dtype=float)
             mc_shape = mg.Cylinder(2.0 * float(shape.halfLength), float(shape.radius))
             offset[:3, :3] = pin.utils.rotate("x", math.pi / 2.0)  # three.js y -> z
         elif isinstance(shape, coal.Sphere):
+            half = np.full(3, float(shape.radius))
             mc_shape = mg.Sphere(float(shape.radius))
+        elif (Path(obj.meshPath).suffix.lower() in loaders and Path(obj.meshPath).is_file()
+              and isinstance(shape, coal.BVHModelBase)):
+            mc_shape = loaders[Path(obj.meshPath).suffix.lower()](obj.meshPath)
+            scale = np.asarray(obj.meshScale, dtype=float)
+            shape.computeLocalAABB()  # Pinocchio's vertices are already scaled.
+            half = None
+            bounds = np.array([shape.aabb_local.min_, shape.aabb_local.max_])
         else:
-            skipped.append(f"{obj.name} ({type(shape).__name__})")
+            kind = Path(obj.meshPath).name if Path(obj.meshPath).suffix else type(shape).__name__
+            skipped.append(f"{obj.name} ({kind})")
             continue
+        if half is not None:
+            bounds = np.array([-half, half])
         rgba = tuple(float(c) for c in obj.meshColor)
-        visuals.append(_Visual(f"{root}/{_path_name(obj.name)}", index, mc_shape,
-                               rgba, offset, obj.parentJoint != 0))
+        visuals.append(_Visual(f"{root}/{_path_name(obj.name)}", index, mc_shape, rgba,
+                               offset, scale, bounds, obj.parentJoint != 0))
     if skipped:
         warnings.warn(
-            f"export_scene draws box, cylinder and sphere visuals only; skipped {skipped}",
-            stacklevel=3)
+            "export_scene draws boxes, cylinders, spheres and STL, OBJ or COLLADA mesh "
+            f"files; skipped {skipped}", stacklevel=4)
     return visuals
 
 
@@ -168,7 +193,7 @@ def _path_name(name: str) -> str:
 
 def _placements(robot: Robot, geom_model: pin.GeometryModel, visuals: list[_Visual],
                 q_full: np.ndarray) -> np.ndarray:
-    """World poses of the visuals' MeshCat objects, shape (frames, visuals, 4, 4).
+    """World poses of the visuals' geometry frames, shape (frames, visuals, 4, 4).
 
     Args:
         robot: The robot.
@@ -182,30 +207,24 @@ def _placements(robot: Robot, geom_model: pin.GeometryModel, visuals: list[_Visu
     for k, q in enumerate(q_full):
         pin.updateGeometryPlacements(model, data, geom_model, geom_data, q)
         for j, visual in enumerate(visuals):
-            out[k, j] = geom_data.oMg[visual.index].homogeneous @ visual.offset
+            out[k, j] = geom_data.oMg[visual.index].homogeneous
     return out
 
 
 def _corners(visuals: list[_Visual], poses: np.ndarray) -> np.ndarray:
-    """World positions of the visuals' bounding-box corners [m], shape (m, 3)."""
-    points = []
+    """World positions of the visuals' bounding-box corners [m], shape (m, 3).
+
+    Args:
+        visuals: The drawn visuals.
+        poses: Their geometry frames, shape (frames, visuals, 4, 4).
+    """
+    points = [np.zeros((0, 3))]
     for j, visual in enumerate(visuals):
-        half = _half_extents(visual.shape)
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        local = signs * half  # (8, 3)
+        (x0, y0, z0), (x1, y1, z1) = visual.bounds
+        local = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
         rot, trans = poses[:, j, :3, :3], poses[:, j, :3, 3]
         points.append((local @ rot.transpose(0, 2, 1) + trans[:, None, :]).reshape(-1, 3))
-    return np.concatenate(points) if points else np.zeros((0, 3))
-
-
-def _half_extents(shape: Any) -> np.ndarray:
-    """Half sizes of a MeshCat shape's bounding box in its own frame [m]."""
-    if hasattr(shape, "lengths"):
-        return np.asarray(shape.lengths, dtype=float) / 2.0
-    if hasattr(shape, "radiusTop"):  # cylinder along y
-        r = max(shape.radiusTop, shape.radiusBottom)
-        return np.array([r, shape.height / 2.0, r])
-    return np.full(3, float(shape.radius))
+    return np.concatenate(points)
 
 
 def _default_q(robot: Robot) -> np.ndarray:
@@ -217,7 +236,7 @@ def _default_q(robot: Robot) -> np.ndarray:
     """
     if not robot.is_closed:
         return np.zeros(robot.n_motors)
-    left, right = robot._legs
+    left, right = robot._legs  # noqa: SLF001 - planar leg parameters read by the Robot
     centre = (left.motor + right.motor) / 2.0
     half_gap = float(np.hypot(*(right.motor - left.motor))) / 2.0
     reach = min((abs(leg.proximal - leg.distal) + leg.proximal + leg.distal) / 2.0
@@ -235,7 +254,11 @@ def _default_q(robot: Robot) -> np.ndarray:
 
 
 def _result_arrays(result: Any, robot: Robot) -> tuple[np.ndarray, ...]:
-    """Checked (t, q_full, x, x_desired) of a simulation result."""
+    """Checked (t, q_full, x, x_desired) of a simulation result.
+
+    Times and configurations must be finite; endpoint rows may be NaN (a serial robot's
+    result has no endpoint path): they are left out of the paths.
+    """
     arrays = {}
     for name in _RESULT_FIELDS:
         try:
@@ -253,13 +276,38 @@ def _result_arrays(result: Any, robot: Robot) -> tuple[np.ndarray, ...]:
                 f"result.{name} must have shape {shape} for {n} samples of robot "
                 f"{robot.model.name!r} (nq = {robot.model.nq}), got shape {arrays[name].shape}")
         finite = np.isfinite(arrays[name].reshape(n, -1)).all(axis=1)
-        if not finite.all():
+        if name in ("t", "q_full") and not finite.all():
             raise InvalidInputError(
                 f"result.{name} is not finite at sample {int(np.argmin(finite))} "
                 f"(t = {arrays['t'][int(np.argmin(finite))]} s)")
     if np.any(np.diff(arrays["t"]) < 0.0):
         raise InvalidInputError("result.t must be non-decreasing times [s]")
     return tuple(arrays[name] for name in _RESULT_FIELDS)
+
+
+def _result_robot(result: Any, robot: Robot | None) -> Robot:
+    """The robot to draw a result with.
+
+    That is ``robot``, else ``result.robot``, else the robot loaded from
+    ``result.robot_source``: only its URDF and tree matter for drawing, not its modes.
+    """
+    if robot is None:
+        robot = getattr(result, "robot", None)
+    source = getattr(result, "robot_source", "")
+    if robot is None and source:
+        from .loading import load_robot
+
+        try:
+            robot = load_robot(source)
+        except RobotFileError as exc:
+            raise InvalidInputError(
+                f"export_scene cannot load the result's robot from robot_source {source!r} "
+                f"({exc}); pass robot=...") from exc
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(
+            "export_scene needs the pinfivebar.Robot of a simulation result: pass robot=... "
+            f"(or a result with .robot or .robot_source), got {type(robot).__name__}")
+    return robot
 
 
 def _frame_indices(t: np.ndarray, fps: float) -> tuple[np.ndarray, float]:
@@ -363,7 +411,8 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
         frame_times: Keyframe times from the start [s], shape (frames,), or None for a
             still scene.
         rate: Keyframe rate [1/s] (MeshCat clip times are in frames of 1 / rate).
-        paths: Endpoint paths (x, y) [m] to draw as lines, by name in PATH_COLOURS.
+        paths: Endpoint paths (x, y) [m] to draw as lines, by name in PATH_COLOURS;
+            non-finite rows are left out, and a path of fewer than 2 points is not drawn.
     """
     _import_meshcat()
     import meshcat.animation as ma
@@ -380,15 +429,18 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
     corners = _corners(visuals, poses)
     top = float(corners[:, 2].max()) if len(corners) else 0.0
 
+    # Poses of the MeshCat objects; a mesh's scale is set once, under the animation.
+    if visuals:
+        poses = poses @ np.stack([visual.offset for visual in visuals])[None]
     commands: list[Any] = []
     for j, visual in enumerate(visuals):
         material = mg.MeshLambertMaterial(color=_rgb_int(visual.rgba), opacity=visual.rgba[3])
         commands.append(SetObject(visual.shape, material, scene_path(visual.path)))
-        commands.append(SetTransform(poses[0, j], scene_path(visual.path)))
-    lines = []
-    for xy in paths.values():
-        xy = _thin(xy)
-        lines.append(np.column_stack([xy, np.zeros(len(xy))]))
+        scaled = poses[0, j] @ np.diag([*visual.scale, 1.0])
+        commands.append(SetTransform(scaled, scene_path(visual.path)))
+    paths = {name: _thin(xy[np.isfinite(xy).all(axis=1)]) for name, xy in paths.items()}
+    paths = {name: xy for name, xy in paths.items() if len(xy) >= 2}
+    lines = [np.column_stack([xy, np.zeros(len(xy))]) for xy in paths.values()]
     everything = np.concatenate([corners, *lines]) if lines else corners
     extent = float(np.ptp(everything[:, :2], axis=0).max()) if len(everything) else 0.0
     for level, (name, xyz) in enumerate(zip(paths, lines, strict=True)):
@@ -499,12 +551,14 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
                  robot: Robot | None = None, fps: float | None = None) -> Path:
     """Write a static, self-contained MeshCat scene of a robot or a simulation to HTML.
 
-    The links are the URDF's box, cylinder and sphere visuals in their URDF colours,
-    placed by Pinocchio (``updateGeometryPlacements``). For a simulation result the page
-    also draws the desired and the actual endpoint paths as lines and plays the motion
-    in a loop (pause and scrub it under "Animations" in the viewer's controls). The
-    camera is set so that the robot and the paths fill the view. The file embeds the
-    viewer script, so it needs neither a server nor a network connection.
+    The links are the URDF's visuals (boxes, cylinders, spheres and STL, OBJ or COLLADA
+    meshes) in their URDF colours, placed by Pinocchio (``updateGeometryPlacements``).
+    For a simulation result the page also draws the desired (grey) and the actual
+    (green) endpoint paths, as lines on flat bands, and plays the motion in a loop
+    (pause and scrub it under "Animations" in the viewer's controls). The camera is set
+    so that the robot and the paths fill the view, seen from the front and above. The
+    file embeds the viewer script, so it needs neither a server nor a network
+    connection; it takes well under a second to write.
 
     Args:
         robot_or_result: A :class:`~pinfivebar.Robot`, or a simulation result: an
@@ -515,7 +569,8 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         q: Motor angles [rad], shape (n,), at which to draw a robot; None puts the
             endpoint in the middle of the workspace (q = 0 for a tree robot). Only for a
             robot.
-        robot: The robot of a simulation result; None uses ``result.robot``.
+        robot: The robot of a simulation result; None uses ``result.robot`` if present,
+            else loads the URDF named by ``result.robot_source``.
         fps: Highest keyframe rate of the animation [1/s] (default 60); long motions
             get fewer, at most 600 keyframes. Only for a simulation result.
 
@@ -524,8 +579,10 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
 
     Raises:
         InvalidInputError: If ``robot_or_result`` is neither a robot nor a result, a
-            result's arrays have wrong shapes or non-finite values, ``q`` or ``fps`` is
-            invalid or given for the wrong kind of scene, or ``path`` is a directory.
+            result has no robot, its arrays have wrong shapes or non-finite times or
+            configurations (non-finite endpoints are left out of the paths), ``q`` or
+            ``fps`` is invalid or given for the wrong kind of scene, or ``path`` is a
+            directory.
         RobotFileError: If the robot's URDF (``robot.source``) is missing or unreadable.
         ClosureError: If the loop cannot close at ``q``.
     """
@@ -548,11 +605,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         title = f"{bot.model.name} (pinfivebar)"
         legend = _legend(bot, paths=False)
     elif all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
-        bot = robot if robot is not None else getattr(robot_or_result, "robot", None)
-        if not isinstance(bot, Robot):
-            raise InvalidInputError(
-                "export_scene needs the pinfivebar.Robot of a simulation result: pass "
-                f"robot=..., got {type(bot).__name__}")
+        bot = _result_robot(robot_or_result, robot)
         if q is not None:
             raise InvalidInputError(
                 "export_scene: q is the pose of a robot drawn still; a simulation result's "
@@ -561,7 +614,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         t, q_full, x, x_desired = _result_arrays(robot_or_result, bot)
         idx, rate = _frame_indices(t, rate)
         commands = _commands(bot, q_full[idx], t[idx] - t[0], rate,
-                                {"desired": x_desired, "actual": x})
+                             {"desired": x_desired, "actual": x})
         title = f"{bot.model.name} simulation (pinfivebar)"
         legend = _legend(bot, paths=True)
     else:
