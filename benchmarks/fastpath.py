@@ -12,9 +12,10 @@ This class does the same job with:
 - one cached closed configuration *and* its null-space map ``S``, keyed on the motor
   angles (repeated calls at one state, as a controller makes, skip all kinematics);
 - the closed-form assembly of ``Robot._assembly_guess`` in Python floats (the same
-  floating-point operations), checked with one ``computeJointJacobians`` +
-  ``updateFramePlacements`` whose Jacobians also give ``S`` (Newton refinement only as a
-  fallback, through ``Robot.full_configuration``);
+  floating-point operations), checked with one ``computeJointJacobians`` and the two
+  closure frames' ``updateFramePlacement`` (cheaper from Python than indexing
+  ``data.oMf``); the same Jacobians give ``S``
+  (Newton refinement only as a fallback, through ``Robot.full_configuration``);
 - 2x2 solves and determinants written out;
 - forward dynamics as the motor rows of ``pin.constraintDynamics(q_tree, S v, tau)``
   (no mass matrix, no bias, no ``S_dot``), and the bias as ``-H a(tau = 0)``.
@@ -112,9 +113,9 @@ class FastMotorDynamics:
         for attempt in range(2):
             if q_full is None:  # the robot's own Newton solve raises the right error
                 q_full = self.robot.full_configuration(np.array([q0, q1]))
-            pin.computeJointJacobians(model, data, q_full)
-            pin.updateFramePlacements(model, data)
-            r = data.oMf[self.fa].translation - data.oMf[self.fb].translation
+            pin.computeJointJacobians(model, data, q_full)  # also forward kinematics
+            r = (pin.updateFramePlacement(model, data, self.fa).translation
+                 - pin.updateFramePlacement(model, data, self.fb).translation)
             if attempt or r.dot(r) <= 1e-26:  # robot.CLOSURE_TOLERANCE ** 2
                 break
             q_full = None

@@ -19,8 +19,11 @@ from .exceptions import (
 from .geometry import FiveBarGeometry, Link
 from .loading import default_robot_path, load_robot
 from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
+from .mjcf import load_mjcf, write_mjcf
 from .robot import MotorDynamics, Robot
 from .simulation import SimulationResult, TrackingError, simulate
+from .singularities import SingularityMeasures, check_path, singularity_measures
+from .workspace import Workspace, compute_workspace
 from .visualization import export_scene
 
 __version__ = "0.1.0"
@@ -43,12 +46,19 @@ __all__ = [
     "RobotFileError",
     "SimulationResult",
     "SingularityError",
+    "SingularityMeasures",
     "TrackingError",
+    "Workspace",
     "WorkspaceError",
+    "check_path",
+    "compute_workspace",
     "default_robot_path",
     "export_scene",
+    "load_mjcf",
     "load_robot",
     "minimum_jerk",
     "minimum_jerk_path",
     "simulate",
+    "singularity_measures",
+    "write_mjcf",
 ]

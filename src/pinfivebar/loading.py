@@ -96,10 +96,10 @@ def load_robot(
     """Load a robot from a URDF and its loop-closure sidecar, or from an MJCF file.
 
     A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
-    loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked
-    for beside the URDF with the same stem; a URDF without one loads as a serial tree
-    whose joints are all motors. Pass ``sidecar`` to name it explicitly (then it must
-    exist).
+    loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
+    (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked for beside
+    the URDF with the same stem; a URDF without one loads as a serial tree whose joints
+    are all motors. Pass ``sidecar`` to name it explicitly (then it must exist).
 
     Args:
         path: URDF (or ``.xml`` MJCF) file; None loads the embedded default robot (the
