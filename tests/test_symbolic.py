@@ -139,7 +139,7 @@ def test_numeric_terms_with_other_links_equal_pinocchio(tmp_path, tutorial_sampl
 
 
 def test_default_parameters_are_the_tutorials():
-    """alpha = 0.08 kg m^2 and beta = 2 m l l_m = 0.04 kg m^2 at q_R = q_L for the tutorial."""
+    """The default links are the tutorial's: alpha = 0.08, beta(q_R = q_L) = 0.04 kg m^2."""
     np.testing.assert_allclose(mass_matrix([0.3, 0.3]), [[0.08, 0.04], [0.04, 0.08]],
                                rtol=0, atol=1e-15)
 

@@ -1,4 +1,4 @@
-"""The tutorial's Question 1 done symbolically: Lagrange's equations of the parallelogram.
+r"""The tutorial's Question 1 done symbolically: Lagrange's equations of the parallelogram.
 
 :func:`lagrange_derivation` derives the dynamics of the tutorial's parallelogram from
 first principles with sympy, for four identical links (mass ``m``, length ``l``, centre
@@ -16,18 +16,18 @@ motor angles ``q = (q_L, q_R)``:
 
 2. The kinetic energy, with the velocities differentiated in time:
 
-   .. math:: T = \\sum_{links} \\tfrac12 m |\\dot c|^2 + \\tfrac12 I \\omega^2
+   .. math:: T = \sum_{links} \tfrac12 m |\dot c|^2 + \tfrac12 I \omega^2
 
    (no potential energy: gravity is normal to the plane of motion).
 
-3. The mass matrix as the Hessian of ``T`` in the rates, ``H = d^2 T / d\\dot q^2``.
+3. The mass matrix as the Hessian of ``T`` in the rates, ``H = d^2 T / d\dot q^2``.
 
 4. Lagrange's equations with ``q_L(t)``, ``q_R(t)`` as functions of time,
 
-   .. math:: \\tau = \\frac{d}{dt}\\frac{\\partial T}{\\partial \\dot q}
-             - \\frac{\\partial T}{\\partial q} = H(q) \\ddot q + V(q, \\dot q),
+   .. math:: \tau = \frac{d}{dt}\frac{\partial T}{\partial \dot q}
+             - \frac{\partial T}{\partial q} = H(q) \ddot q + V(q, \dot q),
 
-   and the velocity terms ``V`` are what remains after taking away ``H \\ddot q``.
+   and the velocity terms ``V`` are what remains after taking away ``H \ddot q``.
 
 The result simplifies to the tutorial's ``H = [[alpha, beta], [beta, alpha]]`` and
 ``V = [[0, -gamma], [gamma, 0]] (q_L_dot^2, q_R_dot^2)`` with
@@ -89,9 +89,9 @@ class LagrangeDerivation(NamedTuple):
     a_L: sp.Symbol
     a_R: sp.Symbol
     m: sp.Symbol
-    l: sp.Symbol
+    l: sp.Symbol  # noqa: E741 - the tutorial's notation
     l_m: sp.Symbol
-    I: sp.Symbol
+    I: sp.Symbol  # noqa: E741 - the tutorial's notation
     com_positions: tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]
     link_angles: tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]
     kinetic_energy: sp.Expr
@@ -143,7 +143,7 @@ def lagrange_derivation() -> LagrangeDerivation:
         >>> d.mass_matrix[0, 1]
         2*l*l_m*m*cos(q_L - q_R)
     """
-    m, l, l_m, inertia = sp.symbols("m l l_m I", positive=True)
+    m, l, l_m, inertia = sp.symbols("m l l_m I", positive=True)  # noqa: E741
     q_L, q_R = sp.symbols("q_L q_R", real=True)
     v_L, v_R = sp.symbols("qdot_L qdot_R", real=True)
     a_L, a_R = sp.symbols("qddot_L qddot_R", real=True)
