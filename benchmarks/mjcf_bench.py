@@ -135,7 +135,7 @@ class MujocoFiveBar:
             d.qpos[:] = self.to_mujoco(q_pin)
             d.qvel[:] = 0.0
             mujoco.mj_forward(m, d)
-            mujoco.mj_fullM(m, full, d.qM)
+            mujoco.mj_fullM(m, d, full)
             m_pin = pin.crba(pin_model, pdata, q_pin)
             m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
             g_pin = pin.computeGeneralizedGravity(pin_model, pdata, q_pin)

@@ -238,7 +238,8 @@ def test_controller_bad_input(make, message):
 
 
 @pytest.mark.parametrize(("reference", "message"), [
-    (minimum_jerk([0.0, 0.0, 0.3], [0.1, 0.1, 0.3], 1.0), "a task-space reference must be 2-D, got 3-D"),
+    (minimum_jerk([0.0, 0.0, 0.3], [0.1, 0.1, 0.3], 1.0),
+     "a task-space reference must be 2-D, got 3-D"),
     (minimum_jerk([0.0, 0.0, 0.3], [0.1, 0.1, 0.3], 1.0, space="joint"),
      "a joint-space reference for this robot must have 2 coordinates, got 3"),
 ])
@@ -246,7 +247,8 @@ def test_reference_of_the_wrong_dimension(tutorial_robot, reference, message):
     """Binding checks the reference's dimension and space against the robot."""
     with pytest.raises(InvalidInputError, match=f"^{re.escape(message)}$"):
         PDController(reference, 1.0, 1.0).bind(tutorial_robot)
-    with pytest.raises(InvalidInputError, match=re.escape("kp must have shape (2,), got shape (3,)")):
+    with pytest.raises(InvalidInputError,
+                       match=re.escape("kp must have shape (2,), got shape (3,)")):
         PDController(tutorial_reference(), [1.0, 2.0, 3.0], 1.0).bind(tutorial_robot)
 
 
@@ -268,7 +270,8 @@ def test_feedforward_beats_feedback_at_tutorial_gains(tutorial_robot):
     """At K = 0.02, k = 100 the feedforward error is over 100 times smaller."""
     ref = tutorial_reference()
     feedback = simulate(tutorial_robot, PDController.from_tutorial_gains(ref, 0.02, 100))
-    feedforward = simulate(tutorial_robot, FeedforwardPDController.from_tutorial_gains(ref, 0.02, 100))
+    feedforward = simulate(tutorial_robot,
+                           FeedforwardPDController.from_tutorial_gains(ref, 0.02, 100))
     assert feedback.ok and feedforward.ok
     fb, ff = feedback.tracking_error(), feedforward.tracking_error()
     assert ff.max < 0.01 * fb.max

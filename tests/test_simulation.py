@@ -100,7 +100,8 @@ def analytic_pd_run(path, kp, kd, dt, steps, every):
 @pytest.fixture(scope="module")
 def tutorial_feedback(tutorial_robot):
     """The tutorial's feedback reach (K = 0.02, k = 100), controlled every 1 ms."""
-    return simulate(tutorial_robot, PDController.from_tutorial_gains(tutorial_reference(), 0.02, 100))
+    controller = PDController.from_tutorial_gains(tutorial_reference(), 0.02, 100)
+    return simulate(tutorial_robot, controller)
 
 
 @pytest.fixture
@@ -171,6 +172,7 @@ def test_duration_and_urdf_path(tutorial_urdf):
 
 # ------------------------------------------------------------ results
 def assert_same_result(a: SimulationResult, b: SimulationResult) -> None:
+    """Every field equal: arrays by value and dtype, strings and floats by type too."""
     for name in SimulationResult.__dataclass_fields__:
         x, y = getattr(a, name), getattr(b, name)
         if isinstance(x, np.ndarray):
@@ -296,6 +298,10 @@ def test_failing_controller_ends_the_run_as_diverged(tutorial_robot):
     assert "the controller met a singularity" in res.reason
     assert res.diverged_at == pytest.approx(0.5, abs=1e-12)
     assert np.all(np.isfinite(res.q))
+    # Every sample kept, the last one included, is a real state on the loop.
+    x = L * np.stack([np.cos(res.q).sum(axis=1), np.sin(res.q).sum(axis=1)], axis=1)
+    np.testing.assert_allclose(res.x, x, atol=1e-12)
+    assert np.max(res.closure_residual) <= 1e-9
 
 
 # ------------------------------------------------------------ energy
@@ -315,7 +321,8 @@ def test_unactuated_run_conserves_kinetic_energy(name, tutorial_urdf, general_ur
     assert np.ptp(res.q, axis=0).min() > 1.0  # it really moved
     # The motion stays clear of singularities (where energy is not defined by H).
     assert min(planar.conditioning(q) for q in res.q[::20]) > 0.05
-    energy = np.array([0.5 * v @ robot.mass_matrix(q) @ v for q, v in zip(res.q[::10], res.v[::10])])
+    energy = np.array([0.5 * v @ robot.mass_matrix(q) @ v
+                       for q, v in zip(res.q[::10], res.v[::10])])
     assert np.max(np.abs(energy / energy[0] - 1.0)) < 1e-8
     if name == "tutorial":  # and the tutorial's own H
         q, v = res.q[-1], res.v[-1]
@@ -329,7 +336,8 @@ def double_pendulum(tmp_path_factory):
     from example_robot_data import getModelPath
     from example_robot_data.robots_loader import DoublePendulumLoader as Loader
 
-    source = Path(getModelPath(Loader.path)) / Loader.path / Loader.urdf_subpath / Loader.urdf_filename
+    package = Path(getModelPath(Loader.path)) / Loader.path
+    source = package / Loader.urdf_subpath / Loader.urdf_filename
     target = tmp_path_factory.mktemp("serial") / Loader.urdf_filename
     shutil.copy(source, target)
     assert not target.with_suffix(".yaml").exists()
@@ -440,7 +448,8 @@ def test_bad_settings_are_refused_before_simulating(tutorial_robot, no_integrati
     (lambda ref: PDController(ref, -0.02, 2.0), "kp must be >= 0, got [-0.02]"),
     (lambda ref: ComputedTorqueController(ref, 100.0, [20.0, -1.0]),
      "kd must be >= 0, got [20.0, -1.0]"),
-    (lambda ref: PDController(ref, [0.02, 0.02, 0.02], 2.0), "kp must have shape (2,), got shape (3,)"),
+    (lambda ref: PDController(ref, [0.02, 0.02, 0.02], 2.0),
+     "kp must have shape (2,), got shape (3,)"),
     (lambda ref: "feedback",
      "controller must be a pinfivebar Controller (PDController, FeedforwardPDController, "
      "ComputedTorqueController, ...), got str"),

@@ -28,6 +28,7 @@ from ._validation import as_positive_float, as_vector
 from .controllers import Controller
 from .exceptions import InvalidInputError, PinFiveBarError, RobotFileError
 from .loading import load_robot
+from .modes import check_assembly_mode
 from .robot import Robot
 
 __all__ = ["SimulationResult", "TrackingError", "simulate"]
@@ -262,26 +263,32 @@ def simulate(
     v_full = robot.null_space(q0) @ v0
 
     lim = np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf)
-    q_all, tau_cmd, reason, stop = _integrate(robot, controller, q_full, v_full, times,
-                                              every, lim if saturate else None, max_speed)
-    return _assemble(robot, controller, times, q_all, tau_cmd, lim if saturate else None,
-                     reason, stop, dt, period, max_error)
+    q_all, tips, tau_cmd, reason, stop = _integrate(robot, controller, q_full, v_full, times,
+                                                    every, lim if saturate else None,
+                                                    max_speed)
+    return _assemble(robot, controller, times, q_all, tips, tau_cmd,
+                     lim if saturate else None, reason, stop, dt, period, max_error)
 
 
 def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
                times: np.ndarray, every: int, lim: np.ndarray | None, max_speed: float
-               ) -> tuple[np.ndarray, np.ndarray, str, int]:
+               ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
     """The hot loop: fixed-step RK4 in tree coordinates with a zero-order-hold controller.
 
     The stages live in one preallocated buffer whose row ``j`` is ``(q_j, v_j, a_j)``, so
     the stage state ``y_j = (q_j, v_j)`` and its derivative ``k_j = (v_j, a_j)`` are two
     overlapping views of it: each RK4 stage is one dynamics call plus two in-place NumPy
     operations on the stacked state, with the same floating-point operations, in the same
-    order, as ``q + h v`` and ``v + h a`` written separately.
+    order, as ``q + h v`` and ``v + h a`` written separately. The first stage's
+    ``constraintDynamics`` call also places the two closure frames at the sample's
+    configuration; they are recorded for :func:`_endpoints` (the same numbers as
+    ``forwardKinematics`` + ``updateFramePlacement``, which :func:`_place_tips` uses for
+    the samples no step starts from, without a second pass over the run).
 
     Returns:
-        Tree states (N, nq + nv), commanded torques (N, n), the divergence reason ("" if
-        none) and the number of valid samples.
+        Tree states (N, nq + nv), closure-frame positions (N, 2, 3) [m] (None for a
+        serial robot), commanded torques (N, n), the divergence reason ("" if none) and
+        the number of valid samples.
     """
     model = robot.model
     closed = robot.is_closed
@@ -301,6 +308,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     n_steps = len(times) - 1
     t_list = times.tolist()
     states = np.empty((n_steps + 1, 2 * nq))
+    tips = np.empty((n_steps + 1, 2, 3)) if closed else None
     tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
     tau_full = np.zeros(model.nv)
     # Row j of `stages`: (q_j, v_j, a_j) of RK4 stage j; all views are made once here.
@@ -330,11 +338,19 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
             vm = snapshot[nq:][midx]
             if closed:
                 remember(qm, q_now)
-            tau = torque(t_list[i], qm, vm)
+            try:
+                tau = torque(t_list[i], qm, vm)
+            except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                if closed:  # sample i is valid but its first stage has not run
+                    _place_tips(robot, q0, tips[i])
+                return states, tips, tau_cmd, f"the controller failed: {exc}", i + 1
             tau_cmd[i] = tau
             # Same values as np.clip(tau, lo, lim), without its Python-level dispatch.
             tau_full[midx] = tau if lim is None else np.minimum(np.maximum(tau, lo), lim)
         a0[:] = fd(model, data, q0, v0, tau_full, *extra)
+        if closed:
+            tips[i, 0] = cdata.oMc1.translation
+            tips[i, 1] = cdata.oMc2.translation
         add(y0, mul(k0, h2, out=tmp), out=y1)
         a1[:] = fd(model, data, q1, v1, tau_full, *extra)
         add(y0, mul(k1, h2, out=tmp), out=y2)
@@ -352,7 +368,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
         if not vv < max2:  # also catches NaN
             reason = (f"motor speed exceeded {math.sqrt(max2):.6g} rad/s"
                       if math.isfinite(vv) else "the state became non-finite")
-            return states, tau_cmd, reason, i + 1
+            return states, tips, tau_cmd, reason, i + 1
         if closed and i % _CLOSURE_CHECK_EVERY == 0:
             fd(model, data, q0, v0, tau_full, *extra)
             err = cdata.oMc1.translation - cdata.oMc2.translation
@@ -360,17 +376,30 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                 try:
                     q_new, v_new = _projected_state(robot, q0, v0)
                 except Exception as exc:  # noqa: BLE001 - any failure means the loop broke
-                    return states, tau_cmd, f"the loop could not be closed: {exc}", i + 1
+                    return (states, tips, tau_cmd, f"the loop could not be closed: {exc}",
+                            i + 1)
                 q0[:] = q_new
                 v0[:] = v_new
         states[i + 1] = y0
+    if closed:  # the last sample has no step of its own
+        _place_tips(robot, q0, tips[n_steps])
     tau_cmd[n_steps] = tau_cmd[n_steps - 1] if n_steps else 0.0
-    return states, tau_cmd, reason, n_steps + 1
+    return states, tips, tau_cmd, reason, n_steps + 1
+
+
+def _place_tips(robot: Robot, q: np.ndarray, out: np.ndarray) -> None:
+    """Write the two closure frames' positions [m] at tree configuration q into out (2, 3)."""
+    model, data = robot.model, robot.data
+    fa, fb = robot._frame_ids
+    pin.forwardKinematics(model, data, q)
+    out[0] = pin.updateFramePlacement(model, data, fa).translation
+    out[1] = pin.updateFramePlacement(model, data, fb).translation
 
 
 def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: np.ndarray,
-              tau_cmd: np.ndarray, lim: np.ndarray | None, reason: str, stop: int, dt: float,
-              period: float, max_error: float) -> SimulationResult:
+              tips: np.ndarray | None, tau_cmd: np.ndarray, lim: np.ndarray | None,
+              reason: str, stop: int, dt: float, period: float, max_error: float
+              ) -> SimulationResult:
     """Turn the loop's raw arrays into a :class:`SimulationResult` (vectorised)."""
     nq = robot.model.nq
     midx = robot.motor_v_idx
@@ -392,7 +421,14 @@ def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: n
         reason = reason or f"the motor tracking error exceeded {max_error:.6g} rad"
         stop = k + 1
         q_full, v_full, q, tau_c, tau = (a[:stop] for a in (q_full, v_full, q, tau_c, tau))
-    x, residual = _endpoints(robot, q_full)
+    x, residual = _endpoints(stop, None if tips is None else tips[:stop])
+    flip = _assembly_flip(robot, q, x)
+    if flip is not None:
+        reason = (f"the loop passed through a type 2 singularity into the other assembly "
+                  f"mode at t = {times[flip]:.6g} s")
+        stop = flip
+        q_full, v_full, q, tau_c, tau, x, residual = (
+            a[:stop] for a in (q_full, v_full, q, tau_c, tau, x, residual))
     status = "diverged" if reason else "ok"
     diverged_at = float(times[stop - 1]) if reason else float("nan")
     src = "" if robot.source is None else str(robot.source)
@@ -404,20 +440,36 @@ def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: n
         controller=controller.name, dt=dt, control_period=period, robot_source=src)
 
 
-def _endpoints(robot: Robot, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Endpoint positions [m] and closure residuals [m] of tree configurations."""
-    n = len(q_full)
-    if not robot.is_closed:
+def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:
+    """First sample whose distal links meet on the other side than the robot's assembly mode.
+
+    Passing through a type 2 singularity lets a five-bar fold into its other assembly
+    mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L) tells.
+    """
+    if not robot.is_closed or len(q) == 0:
+        return None
+    elbows = []
+    for k, leg in enumerate(robot._legs):
+        theta = leg.motor_sign * q[:, k] + leg.proximal_offset
+        elbows.append(leg.motor + leg.proximal * np.stack([np.cos(theta), np.sin(theta)], 1))
+    d, p = elbows[1] - elbows[0], x - elbows[0]
+    side = (d[:, 0] * p[:, 1] - d[:, 1] * p[:, 0]) * check_assembly_mode(robot.assembly_mode)
+    wrong = side < 0.0
+    if not np.any(wrong):
+        return None
+    return max(1, int(np.argmax(wrong)))
+
+
+def _endpoints(n: int, tips: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Endpoint positions [m] and closure residuals [m] of ``n`` samples.
+
+    Args:
+        n: Number of samples.
+        tips: Positions of the two closure frames [m], shape (n, 2, 3); None for a serial
+            robot (endpoint NaN, residual 0).
+    """
+    if tips is None:
         return np.full((n, 2), np.nan), np.zeros(n)
-    model, data = robot.model, robot.data
-    fa, fb = robot._frame_ids
-    fk, place = pin.forwardKinematics, pin.updateFramePlacement
-    pa = np.empty((n, 3))
-    pb = np.empty((n, 3))
-    for i, q in enumerate(q_full):
-        fk(model, data, q)
-        pa[i] = place(model, data, fa).translation
-        pb[i] = place(model, data, fb).translation
-    d = (pa - pb)[:, None, :]
+    d = (tips[:, 0] - tips[:, 1])[:, None, :]
     # Row-wise d . d as a stacked matmul: the same dot kernel as d.dot(d) per sample.
-    return pa[:, :2].copy(), np.sqrt((d @ d.transpose(0, 2, 1))[:, 0, 0])
+    return tips[:, 0, :2].copy(), np.sqrt((d @ d.transpose(0, 2, 1))[:, 0, 0])

@@ -1,0 +1,147 @@
+"""Stability of the sampled PD loop against closed forms derived here.
+
+At rest in the horizontal plane the linearised plant is a pure inertia H (no gravity, the
+velocity terms are quadratic), and with equal gains on both motors the loop splits into
+one scalar loop per eigenvalue lambda of H. For ``lambda q'' = u`` with zero-order hold
+over T and ``u_k = -Kp q_k - Kd v_k`` the closed-loop matrix is
+
+    [[1 - Kp T^2 / 2 lambda, T - Kd T^2 / 2 lambda], [-Kp T / lambda, 1 - Kd T / lambda]]
+
+and its characteristic polynomial at z = -1 equals 4 - 2 Kd T / lambda: Kp cancels, and
+the loop leaves the unit circle at Kd T / lambda = 2 (its determinant 1 - d + p/2 stays
+below one there). With Kp = K, Kd = k K the threshold is K = 2 lambda_min / (k T), with
+lambda_min = alpha - |beta| from the tutorial's formulas at the start angles.
+
+With the backward-difference speed the loop is the cubic
+``z (z - 1)^2 + T^2 / (2 lambda) (z + 1) (Kp z + Kd (z - 1) / T)`` (transfer-function
+form, written here), whose roots give the threshold by bisection.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pinfivebar import InvalidInputError
+from pinfivebar.stability import (
+    critical_gain,
+    is_sampled_loop_unstable,
+    sampled_loop_stability,
+    simulated_critical_gain,
+)
+
+PERIOD = 0.01  # the tutorial's 100 Hz loop [s]
+K_RATIO = 100.0  # the tutorial's k = Kd / Kp [s]
+L = 0.2
+
+
+def start_angles():
+    """The tutorial's IK of (0.273, 0.273) m: A +- B."""
+    x, y = 0.273, 0.273
+    a = math.atan2(y, x)
+    b = math.acos(math.hypot(x, y) / (2 * L))
+    return np.array([a + b, a - b])
+
+
+def smallest_inertia(q):
+    """lambda_min of H = [[alpha, beta], [beta, alpha]]: alpha - |beta| [kg m^2]."""
+    alpha = 2 * 1.0 * 0.1**2 + 1.0 * 0.2**2 + 2 * 0.01
+    beta = 2 * 1.0 * 0.2 * 0.1 * math.cos(q[1] - q[0])
+    return alpha - abs(beta)
+
+
+def bisect(unstable, lo, hi, iterations=60):
+    """Smallest gain in [lo, hi] for which ``unstable`` holds."""
+    assert not unstable(lo) and unstable(hi)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    return hi
+
+
+def backward_difference_radius(gain, lam, period=PERIOD, k=K_RATIO):
+    """Largest root modulus of the backward-difference loop's cubic."""
+    kp, kd = gain, k * gain
+    c = period**2 / (2 * lam)
+    cubic = np.polyadd(np.polymul([1.0, 0.0], [1.0, -2.0, 1.0]),
+                       c * np.polymul([1.0, 1.0], [kp + kd / period, -kd / period]))
+    return float(np.max(np.abs(np.roots(cubic))))
+
+
+@pytest.fixture(scope="module")
+def q_start():
+    """The tutorial's start angles [rad]."""
+    return start_angles()
+
+
+def test_start_pose_inertia(tutorial_robot, q_start):
+    """The start angles are ~60.16 and ~29.84 deg, and lambda_min of H is about 0.045."""
+    np.testing.assert_allclose(np.degrees(q_start), [60.16, 29.84], atol=0.01)
+    stab = sampled_loop_stability(tutorial_robot, q_start, 0.02, 2.0, PERIOD)
+    lam = smallest_inertia(q_start)
+    assert lam == pytest.approx(0.045, abs=1e-3)
+    np.testing.assert_allclose(stab.mass_matrix_eigenvalues.min(), lam, rtol=1e-12)
+
+
+def test_critical_gain_equals_closed_form(tutorial_robot, q_start):
+    """critical_gain = 2 lambda_min / (k T) within 1e-3 relative."""
+    predicted = critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO)
+    closed_form = 2 * smallest_inertia(q_start) / (K_RATIO * PERIOD)
+    assert predicted == pytest.approx(closed_form, rel=1e-3)
+    # The boundary is the z = -1 crossing: the spectral radius is 1 there.
+    below = sampled_loop_stability(tutorial_robot, q_start, 0.99 * closed_form,
+                                   0.99 * closed_form * K_RATIO, PERIOD)
+    above = sampled_loop_stability(tutorial_robot, q_start, 1.01 * closed_form,
+                                   1.01 * closed_form * K_RATIO, PERIOD)
+    assert below.spectral_radius < 1.0 < above.spectral_radius
+    worst = above.eigenvalues[np.argmax(np.abs(above.eigenvalues))]
+    assert worst.real < -1.0 and abs(worst.imag) < 1e-9
+
+
+def test_critical_gain_scales_with_period(tutorial_robot, q_start):
+    """Halving the period doubles the threshold, as 2 lambda / (k T) says."""
+    for period in (0.005, 0.02):
+        predicted = critical_gain(tutorial_robot, q_start, period, K_RATIO)
+        assert predicted == pytest.approx(2 * smallest_inertia(q_start) / (K_RATIO * period),
+                                          rel=1e-3)
+
+
+def test_backward_difference_threshold_matches_cubic(tutorial_robot, q_start):
+    """With the digital speed estimate the threshold is the cubic's, by bisection here."""
+    lam = smallest_inertia(q_start)
+    want = bisect(lambda g: backward_difference_radius(g, lam) > 1.0, 1e-3, 1.0)
+    got = critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO, "backward_difference")
+    assert got == pytest.approx(want, rel=1e-3)
+
+
+def test_simulated_threshold_matches_prediction(tutorial_robot, q_start):
+    """Bisection on simulated runs finds the eigenvalue threshold within 2 %."""
+    predicted = critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO)
+    simulated = simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO,
+                                        low=0.05, high=0.2, rtol=1e-3)
+    assert simulated == pytest.approx(predicted, rel=0.02)
+
+
+def test_sampled_loop_stable_at_tutorial_gain_unstable_at_large(tutorial_robot, q_start):
+    """At 100 Hz, K = 0.02 decays and K = 0.15 grows, by simulation."""
+    assert not is_sampled_loop_unstable(tutorial_robot, q_start, 0.02, PERIOD, K_RATIO)
+    assert is_sampled_loop_unstable(tutorial_robot, q_start, 0.15, PERIOD, K_RATIO)
+    # Controlled at 1 kHz the same large gain is stable (the threshold is 10 times higher).
+    assert not is_sampled_loop_unstable(tutorial_robot, q_start, 0.15, 0.001, K_RATIO)
+
+
+def test_bad_stability_arguments(tutorial_robot, q_start):
+    """Bad estimates, periods, poses and brackets raise InvalidInputError."""
+    with pytest.raises(InvalidInputError, match=r"^unknown velocity_estimate 'kalman'; valid: "
+                                                r"\['measured', 'backward_difference'\]$"):
+        sampled_loop_stability(tutorial_robot, q_start, 0.02, 2.0, PERIOD, "kalman")
+    with pytest.raises(InvalidInputError, match=r"^period \[s\] must be > 0, got 0.0$"):
+        sampled_loop_stability(tutorial_robot, q_start, 0.02, 2.0, 0.0)
+    with pytest.raises(InvalidInputError, match=r"^q must have shape \(2,\), got shape \(3,\)$"):
+        sampled_loop_stability(tutorial_robot, [1.0, 0.5, 0.0], 0.02, 2.0, PERIOD)
+    with pytest.raises(InvalidInputError,
+                       match=r"^the bracket \[0.15, 0.2\] N m/rad does not contain the "
+                             r"stability threshold$"):
+        simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO, low=0.15, high=0.2)

@@ -1,0 +1,109 @@
+"""Gain sweeps: the same rows whatever executor runs them, each row a plain simulation."""
+
+from __future__ import annotations
+
+import re
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+import pinfivebar
+from pinfivebar import FeedforwardPDController, InvalidInputError, PDController, simulate
+from pinfivebar.sweep import SerialExecutor, SweepRow, gain_sweep
+from pinfivebar.tutorial import tutorial_reference
+
+GAINS = (0.02, 0.05, 0.3)
+PERIODS = (None, 0.01)
+DURATION = 0.5  # [s]: the sampled loop at K = 0.3 diverges within 0.1 s
+
+
+def as_lists(result):
+    """Rows as plain lists (NaN compares equal under ``assert_equal``)."""
+    return [list(row) for row in result.rows]
+
+
+@pytest.fixture(scope="module")
+def serial_sweep(tutorial_urdf):
+    """The small sweep run in this process: 3 gains, continuous and 100 Hz."""
+    return gain_sweep(tutorial_urdf, tutorial_reference(), GAINS, control_periods=PERIODS,
+                      duration=DURATION, executor=SerialExecutor())
+
+
+def test_rows_cover_every_combination_in_job_order(serial_sweep):
+    """Controllers x periods x gains, in that order, as SweepRow with the K ratio kept."""
+    rows = serial_sweep.rows
+    assert len(rows) == 2 * 2 * 3
+    assert all(isinstance(r, SweepRow) for r in rows)
+    want = [(c, g, p) for c in ("feedback", "feedforward") for p in (0.0, 0.01) for g in GAINS]
+    assert [(r.controller, r.gain, r.control_period) for r in rows] == want
+    assert serial_sweep.k == 100.0
+    sampled = serial_sweep.select("feedback", 0.01)
+    assert [r.gain for r in sampled] == sorted(GAINS)
+    # K = 0.3 breaks the 100 Hz loop only, as the stability analysis predicts (K > 0.091).
+    status = {(r.controller, r.gain, r.control_period): r.status for r in rows}
+    assert status[("feedback", 0.3, 0.01)] == "diverged"
+    assert status[("feedback", 0.3, 0.0)] == "ok"
+    assert status[("feedback", 0.02, 0.01)] == "ok"
+
+
+def test_rows_equal_direct_simulations(serial_sweep, tutorial_robot):
+    """Each row's numbers are those of simulate() run here with the same settings."""
+    classes = {"feedback": PDController, "feedforward": FeedforwardPDController}
+    for row in serial_sweep.rows[::3]:
+        controller = classes[row.controller](tutorial_reference(), row.gain, 100.0 * row.gain)
+        res = simulate(tutorial_robot, controller, duration=DURATION,
+                       control_period=row.control_period or None, saturate=False)
+        err = res.tracking_error()
+        np.testing.assert_equal([res.status, err.rms, err.max, res.diverged_at],
+                                [row.status, row.rms_error, row.max_error, row.diverged_at])
+
+
+def test_default_pool_and_explicit_pool_give_identical_rows(serial_sweep, tutorial_urdf):
+    """The default process pool and ProcessPoolExecutor(2) reproduce the serial rows."""
+    ref = tutorial_reference()
+    default = gain_sweep(tutorial_urdf, ref, GAINS, control_periods=PERIODS, duration=DURATION)
+    with ProcessPoolExecutor(2) as pool:
+        explicit = gain_sweep(tutorial_urdf, ref, GAINS, control_periods=PERIODS,
+                              duration=DURATION, executor=pool)
+    np.testing.assert_equal(as_lists(default), as_lists(serial_sweep))
+    np.testing.assert_equal(as_lists(explicit), as_lists(serial_sweep))
+
+
+def test_robot_object_or_path(tutorial_robot):
+    """A robot loaded from a file works like its path."""
+    a = gain_sweep(tutorial_robot, tutorial_reference(), [0.02], controllers=["feedback"],
+                   control_periods=[None], duration=0.1, executor=SerialExecutor())
+    assert len(a.rows) == 1 and a.rows[0].status == "ok"
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"controllers": ["feedback", "pid"]},
+     "unknown controllers ['pid']; valid: ['feedback', 'feedforward']"),
+    ({"gains": [0.02, -0.01]}, "gains must be finite and >= 0, got [-0.01]"),
+    ({"gains": [float("nan")]}, "gains must be finite and >= 0, got [nan]"),
+    ({"control_periods": [0.0]}, "control_period [s] must be > 0, got 0.0"),
+])
+def test_bad_sweep_arguments(tutorial_urdf, kwargs, message):
+    """Unknown controllers and bad gains or periods raise InvalidInputError naming them."""
+    args = {"gains": [0.02], "executor": SerialExecutor(), **kwargs}
+    with pytest.raises(InvalidInputError, match=f"^{re.escape(message)}$"):
+        gain_sweep(tutorial_urdf, tutorial_reference(), **args)
+
+
+def test_robot_without_file_is_refused(tutorial_robot):
+    """Workers load the robot from its file, so a robot must have one."""
+    robot = pinfivebar.Robot(tutorial_robot.model, tutorial_robot.motor_joints,
+                             tutorial_robot.closure_frames)
+    with pytest.raises(InvalidInputError,
+                       match=r"^gain_sweep needs a robot loaded from a file \(robot.source\)$"):
+        gain_sweep(robot, tutorial_reference(), [0.02], executor=SerialExecutor())
+
+
+def test_serial_executor_hands_back_exceptions():
+    """SerialExecutor runs at once and keeps a job's exception in its future."""
+    future = SerialExecutor().submit(divmod, 7, 2)
+    assert future.result() == (3, 1)
+    failed = SerialExecutor().submit(divmod, 1, 0)
+    with pytest.raises(ZeroDivisionError):
+        failed.result()

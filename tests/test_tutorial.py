@@ -1,0 +1,118 @@
+"""The tutorial's Question 2 run end to end, checked against its closed forms."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pinfivebar import SimulationResult
+from pinfivebar.sweep import SerialExecutor
+from pinfivebar.tutorial import run_tutorial, tutorial_reference
+
+FILES = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
+         "summary.json", "feedback.npz", "feedforward.npz")
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def tutorial_ik_deg(x, y, length=0.2):
+    """The tutorial's IK in degrees: A = atan2(y, x), B = acos(|x| / 2l), (A + B, A - B)."""
+    a = math.atan2(y, x)
+    b = math.acos(math.hypot(x, y) / (2 * length))
+    return math.degrees(a + b), math.degrees(a - b)
+
+
+@pytest.fixture(scope="module")
+def tutorial_run(tmp_path_factory):
+    """One run of the tutorial with a 3-gain sweep, no scene: (folder, result)."""
+    out = tmp_path_factory.mktemp("tutorial")
+    return out, run_tutorial(out, gains=(0.01, 0.02, 0.05), scene=False,
+                             executor=SerialExecutor())
+
+
+def test_writes_every_file(tutorial_run):
+    """Figures, summary and both results are written, and nothing else is claimed."""
+    out, result = tutorial_run
+    for name in FILES:
+        path = out / name
+        assert path.is_file() and path.stat().st_size > 0, name
+        if name.endswith(".png"):
+            assert path.read_bytes()[:8] == PNG_SIGNATURE, name
+    assert not (out / "scene.html").exists()
+    assert {p.name for p in result.files.values()} == set(FILES)
+    assert all(p.parent == out for p in result.files.values())
+
+
+def test_summary_start_angles_are_the_tutorial_ik(tutorial_run):
+    """The start angles are the IK of (0.273, 0.273) m: about 60.16 and 29.84 deg."""
+    out, result = tutorial_run
+    summary = json.loads((out / "summary.json").read_text())
+    want = tutorial_ik_deg(0.273, 0.273)
+    np.testing.assert_allclose(summary["start_angles_deg"], want, atol=1e-9)
+    np.testing.assert_allclose(want, (60.16, 29.84), atol=0.01)
+    assert summary["start_endpoint_m"] == [0.273, 0.273]
+    assert summary["gains"]["kp_N_m_per_rad"] == 0.02
+    assert summary["gains"]["kd_N_m_s_per_rad"] == pytest.approx(2.0)
+
+
+def test_feedforward_beats_feedback(tutorial_run):
+    """Feedforward's error is far below feedback's; the summary says by how much."""
+    out, result = tutorial_run
+    summary = json.loads((out / "summary.json").read_text())
+    fb = summary["controllers"]["feedback"]
+    ff = summary["controllers"]["feedforward"]
+    assert fb["status"] == ff["status"] == "ok"
+    assert ff["max_endpoint_error_m"] < fb["max_endpoint_error_m"]
+    assert ff["rms_endpoint_error_m"] < fb["rms_endpoint_error_m"]
+    assert summary["feedforward_improvement_factor"] == pytest.approx(
+        fb["max_endpoint_error_m"] / ff["max_endpoint_error_m"])
+    assert summary["feedforward_improvement_factor"] > 100
+    # The saved results are the ones summarised.
+    for name in ("feedback", "feedforward"):
+        saved = SimulationResult.load(out / f"{name}.npz")
+        err = np.linalg.norm(saved.x - saved.x_desired, axis=1)
+        assert summary["controllers"][name]["max_endpoint_error_m"] == pytest.approx(err.max())
+        np.testing.assert_allclose(saved.x_desired, tutorial_reference().sample(saved.t).position,
+                                   atol=1e-15)
+
+
+def test_thresholds_present_and_consistent(tutorial_run):
+    """Both velocity estimates have a predicted and a simulated 100 Hz threshold."""
+    out, result = tutorial_run
+    sampled = json.loads((out / "summary.json").read_text())["sampled_loop"]
+    assert sampled["control_period_s"] == 0.01
+    alpha = 2 * 1.0 * 0.1**2 + 1.0 * 0.2**2 + 2 * 0.01
+    q_l, q_r = np.radians(tutorial_ik_deg(0.273, 0.273))
+    lam_min = alpha - abs(2 * 1.0 * 0.2 * 0.1 * math.cos(q_r - q_l))
+    assert min(sampled["mass_matrix_eigenvalues_at_start_kg_m2"]) == pytest.approx(lam_min)
+    for estimate in ("measured", "backward_difference"):
+        th = sampled["thresholds"][estimate]
+        predicted, simulated = th["predicted_threshold_K"], th["simulated_threshold_K"]
+        assert math.isfinite(predicted) and math.isfinite(simulated)
+        assert simulated == pytest.approx(predicted, rel=0.02)
+    assert sampled["thresholds"]["measured"]["predicted_threshold_K"] == pytest.approx(
+        2 * lam_min / (100 * 0.01), rel=1e-3)
+    # No swept gain (<= 0.05) reaches the threshold (~0.09): nothing diverged.
+    assert math.isnan(sampled["smallest_diverging_K_in_reach_sweep"])
+    assert all(r.status == "ok" for r in result.sweep.rows)
+
+
+def test_sweep_covers_the_gains(tutorial_run):
+    """The sweep ran both controllers, continuous and 100 Hz, at the gains asked for."""
+    _, result = tutorial_run
+    for controller in ("feedback", "feedforward"):
+        for period in (0.0, 0.01):
+            rows = result.sweep.select(controller, period)
+            assert [r.gain for r in rows] == [0.01, 0.02, 0.05]
+    errors = [r.max_error for r in result.sweep.select("feedback", 0.0)]
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_validation_numbers(tutorial_run):
+    """The summary's check of Pinocchio against alpha/beta/gamma is at round-off."""
+    out, _ = tutorial_run
+    validation = json.loads((out / "summary.json").read_text())["validation"]
+    assert validation["max_abs_H_difference_kg_m2"] < 1e-12
+    assert validation["max_abs_coriolis_difference_N_m"] < 1e-11
