@@ -125,6 +125,7 @@ class Engine:
     finish: Callable[[object], tuple[np.ndarray, np.ndarray | None]]
     timed: str
     times: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
     q: np.ndarray | None = None
     closure: np.ndarray | None = None
 
@@ -193,10 +194,12 @@ def bench_scenario(sc: Scenario, repeats: int) -> dict:
         e.q, e.closure = e.finish(e.run())
     for _ in range(repeats):  # interleaved so that load changes hit every engine alike
         for e in engines:
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             e.run()
             e.times.append(time.perf_counter() - t0)
-    return {"scenario": sc, "engines": engines, "q_ref": q_ref, "ref_what": ref_what,
+            e.cpu.append(time.process_time() - c0)
+    return {"scenario": sc, "engines": engines, "mujoco": mj, "q_ref": q_ref,
+            "ref_what": ref_what,
             "ref_cost": ref_cost, "mjcf_check": (dm, dg), "n_steps": len(sc.times) - 1}
 
 
@@ -233,6 +236,34 @@ def bench_calls(sc: Scenario, calls: int, repeats: int) -> dict:
                                              repeats, vary)
         rows.append(row)
     return {"rows": rows, "agreement": agreement, "states": len(q)}
+
+
+def bench_pieces(sc: Scenario, mj: MujocoFiveBar, calls: int, repeats: int) -> dict:
+    """Per-call cost [s] of what one simulation step is made of, in each engine."""
+    robot = sc.robot
+    model, data = robot.model, robot.model.createData()
+    cmodels = robot._constraint_models
+    cdatas = pin.StdVec_RigidConstraintData()
+    cdatas.append(cmodels[0].createData())
+    pin.initConstraintDynamics(model, data, cmodels, cdatas)
+    prox = pin.ProximalSettings(1e-14, 1e-14, 1e-9, 20)
+    q, v, tau = sc.q0_tree, np.zeros(model.nv), np.zeros(model.nv)
+    y, tmp, out = np.zeros(2 * model.nq), np.zeros(2 * model.nq), np.zeros(2 * model.nq)
+    controller = sc.make_controller()
+    controller.bind(robot, sc.times[:1])
+    qm, vm = sc.q_des[0].copy(), sc.v_des[0].copy()
+    mujoco.mj_resetData(mj.model, mj.data)
+    mj.data.qpos[:] = mj.to_mujoco(sc.q0_tree)
+    pieces = {
+        "pin.constraintDynamics (one call)":
+            lambda: pin.constraintDynamics(model, data, q, v, tau, cmodels, cdatas, prox),
+        "NumPy ufunc on the 8-vector state (np.add, out=)": lambda: np.add(y, tmp, out=out),
+        "PDController.torque (one call)": lambda: controller.torque(0.0, qm, vm),
+        "mujoco.mj_step (one RK4 step, 4 stages)": lambda: mujoco.mj_step(mj.model, mj.data),
+    }
+    cost = {name: min(timeit.repeat(fn, number=calls, repeat=repeats)) / calls
+            for name, fn in pieces.items()}
+    return cost
 
 
 # ----------------------------------------------------------------------------- scaling
@@ -306,6 +337,33 @@ def bench_sweep(sizes: tuple[int, ...], workers: int) -> list[dict]:
     return rows
 
 
+# ----------------------------------------------------------------------------- profile
+def profile_text(sc: Scenario, runs: int = 10, calls: int = 2000) -> str:
+    """pyinstrument profiles of simulate and of Robot's per-call dynamics (not timed)."""
+    from pyinstrument import Profiler
+
+    robot = sc.robot
+    result = pf.simulate(robot, sc.make_controller())
+    q, v, tau = result.q, result.v, result.tau
+    jobs = {
+        f"{runs} x pinfivebar.simulate (tutorial reach)":
+            lambda: [pf.simulate(robot, sc.make_controller()) for _ in range(runs)],
+        f"{calls} x Robot.mass_matrix (varying states)":
+            lambda: [robot.mass_matrix(q[i % len(q)]) for i in range(calls)],
+        f"{calls} x Robot.forward_dynamics (varying states)":
+            lambda: [robot.forward_dynamics(q[i % len(q)], v[i % len(q)], tau[i % len(q)])
+                     for i in range(calls)],
+    }
+    parts = []
+    for title, job in jobs.items():
+        profiler = Profiler(interval=1e-4)
+        profiler.start()
+        job()
+        profiler.stop()
+        parts += [f"## {title}", "", profiler.output_text(unicode=False, show_all=True), ""]
+    return "\n".join(parts)
+
+
 # ----------------------------------------------------------------------------- report
 def machine_info() -> dict[str, str]:
     """nproc, CPU model, load and versions."""
@@ -365,9 +423,9 @@ def scenario_table(res: dict, lines: list[str]) -> dict:
               f"(took {res['ref_cost']:.1f} s). MJCF check against Pinocchio: "
               f"max |M_mujoco - M_pinocchio| = {res['mjcf_check'][0]:.1e} kg m^2, "
               f"max |g_mujoco - g_pinocchio| = {res['mjcf_check'][1]:.1e} N m.", "",
-              "| engine | run [ms] median | min | max | per step [us] | x MuJoCo "
-              "| max motor error [rad] | max closure residual [m] |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+              "| engine | run [ms] median | min | max | CPU [ms] median | per step [us] "
+              "| x MuJoCo | max motor error [rad] | max closure residual [m] |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     scores = {}
     for e in engines:
         med = statistics.median(e.times)
@@ -375,7 +433,8 @@ def scenario_table(res: dict, lines: list[str]) -> dict:
         clo = None if e.closure is None else float(np.max(e.closure))
         scores[e.name] = (med, err, clo)
         lines.append(f"| {e.name} | {_ms(med)} | {_ms(min(e.times))} | {_ms(max(e.times))} "
-                     f"| {_us(med / n)} | {med / mujoco_time:.2f} | {_e(err)} | {_e(clo)} |")
+                     f"| {_ms(statistics.median(e.cpu))} | {_us(med / n)} "
+                     f"| {med / mujoco_time:.2f} | {_e(err)} | {_e(clo)} |")
     lines += ["", "Timed region: " + "; ".join(f"{e.name.split()[0]} {e.timed}"
                                                for e in engines[:3]) + ".", ""]
     sim, mjc = scores[engines[0].name], scores[engines[1].name]
@@ -383,7 +442,7 @@ def scenario_table(res: dict, lines: list[str]) -> dict:
             "mj_err": mjc[1], "sim_clo": sim[2], "mj_clo": mjc[2]}
 
 
-def report(info: dict, scenarios: list[dict], calls: dict, durations: list[dict],
+def report(info: dict, scenarios: list[dict], calls: dict, pieces: dict, durations: list[dict],
            sweep: list[dict], args: argparse.Namespace, elapsed: float) -> str:
     """The whole report as markdown."""
     lines = ["# pinfivebar performance benchmark", "",
@@ -411,7 +470,23 @@ def report(info: dict, scenarios: list[dict], calls: dict, durations: list[dict]
                      f"| {_us(row['robot', True])} | {_us(row['fast', False])} "
                      f"| {_us(row['fast', True])} | {target} "
                      f"| {calls['agreement'][row['name']]:.1e} |")
-    lines += ["", "## How cost grows", "", "Against the simulated duration (tutorial robot; "
+    fd, uf, tq, step = pieces.values()
+    floor = 4 * fd + 12 * uf + tq
+    tut = scenarios[0]
+    sim_step, mj_step = (statistics.median(tut["engines"][k].times) / tut["n_steps"]
+                         for k in (0, 1))
+    lines += ["", "## What one step costs", "",
+              "Per call [us], best of "
+              f"{args.call_repeats} x {5 * args.calls} calls (tutorial robot):", "",
+              "| piece | per call [us] |", "|---|---:|"]
+    lines += [f"| {name} | {_us(c)} |" for name, c in pieces.items()]
+    lines += ["", f"A step of `simulate` needs at least 4 dynamics calls, 12 NumPy operations "
+              f"(the RK4 combinations on the stacked state) and one controller call: "
+              f"{_us(floor)} us, against {_us(step)} us for `mj_step`, which runs its four "
+              f"RK4 stages in one C call. Measured per step in this run: simulate "
+              f"{_us(sim_step)} us, MuJoCo (with its PD line in Python) {_us(mj_step)} us.",
+              ""]
+    lines += ["## How cost grows", "", "Against the simulated duration (tutorial robot; "
               "after 2 s the reference holds the goal):", "",
               "| duration [s] | steps | simulate [ms] | per step [us] | MuJoCo [ms] "
               "| per step [us] | x MuJoCo |", "|---:|---:|---:|---:|---:|---:|---:|"]
@@ -436,21 +511,25 @@ def report(info: dict, scenarios: list[dict], calls: dict, durations: list[dict]
 
     lines += ["", "## Targets", ""]
     for j in judged:
+        fast = j["ratio"] <= TARGET_SPEED_RATIO
+        factor = j["mj_clo"] / max(j["sim_clo"], 1e-300)
+        tight = factor >= TARGET_CLOSURE_FACTOR and j["sim_clo"] <= TARGET_CLOSURE
         lines.append(f"- {j['name']}: simulate / MuJoCo time = {j['ratio']:.2f} "
-                     f"(target <= {TARGET_SPEED_RATIO:g}): {_verdict(j['ratio'] <= TARGET_SPEED_RATIO)}; "
+                     f"(target <= {TARGET_SPEED_RATIO:g}): {_verdict(fast)}; "
                      f"closure {_e(j['sim_clo'])} m vs MuJoCo {_e(j['mj_clo'])} m, "
-                     f"{j['mj_clo'] / max(j['sim_clo'], 1e-300):.0f}x tighter (target >= "
-                     f"{TARGET_CLOSURE_FACTOR:g}x and <= {TARGET_CLOSURE:g} m): "
-                     f"{_verdict(j['mj_clo'] >= TARGET_CLOSURE_FACTOR * j['sim_clo'] and j['sim_clo'] <= TARGET_CLOSURE)}; "
+                     f"{factor:.0f}x tighter (target >= {TARGET_CLOSURE_FACTOR:g}x and "
+                     f"<= {TARGET_CLOSURE:g} m): {_verdict(tight)}; "
                      f"motor error {_e(j['sim_err'])} rad vs MuJoCo {_e(j['mj_err'])} rad "
                      f"(target: as accurate): {_verdict(j['sim_err'] <= j['mj_err'])}.")
     for row in calls["rows"]:
-        if row["target"] is None:
+        target = row["target"]
+        if target is None:
             continue
-        lines.append(f"- Robot.{row['name']} <= {_us(row['target'])} us: same state "
-                     f"{_us(row['robot', False])} us {_verdict(row['robot', False] <= row['target'])}, "
-                     f"varying {_us(row['robot', True])} us {_verdict(row['robot', True] <= row['target'])} "
-                     f"(prototype: {_us(row['fast', False])} / {_us(row['fast', True])} us).")
+        same, vary = row["robot", False], row["robot", True]
+        lines.append(f"- Robot.{row['name']} <= {_us(target)} us: same state {_us(same)} us "
+                     f"{_verdict(same <= target)}, varying {_us(vary)} us "
+                     f"{_verdict(vary <= target)} (prototype: {_us(row['fast', False])} / "
+                     f"{_us(row['fast', True])} us).")
     lines += ["", "Timings on a shared 2-core machine: other processes ran during the "
               "benchmark (see the load averages), so single numbers can move by tens of "
               "per cent between runs; the engines are timed interleaved so that a load "
@@ -467,8 +546,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--output", type=Path, default=HERE / "results.md",
                         help="markdown file to write (default: benchmarks/results.md)")
     parser.add_argument("--workers", type=int, default=2, help="process pool size")
+    parser.add_argument("--profile", action="store_true",
+                        help="only write pyinstrument profiles to benchmarks/profile.txt")
     args = parser.parse_args(argv)
-    args.repeats = 3 if args.quick else 7
+    if args.profile:
+        text = profile_text(tutorial_scenario())
+        (HERE / "profile.txt").write_text(text, encoding="utf-8")
+        print(text)
+        return 0
+    args.repeats = 3 if args.quick else 11
     args.calls = 300 if args.quick else 2000
     args.call_repeats = 3 if args.quick else 5
     sizes = (1, 10) if args.quick else (1, 10, 100)
@@ -480,9 +566,10 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = [bench_scenario(tutorial, args.repeats),
                      bench_scenario(vertical_scenario(Path(tmp)), args.repeats)]
     calls = bench_calls(tutorial, args.calls, args.call_repeats)
+    pieces = bench_pieces(tutorial, scenarios[0]["mujoco"], 5 * args.calls, args.call_repeats)
     duration_rows = bench_durations(tutorial, durations, 1 if args.quick else 3)
     sweep_rows = bench_sweep(sizes, args.workers)
-    text = report(info, scenarios, calls, duration_rows, sweep_rows, args,
+    text = report(info, scenarios, calls, pieces, duration_rows, sweep_rows, args,
                   time.perf_counter() - start)
     print(text)
     args.output.write_text(text, encoding="utf-8")
