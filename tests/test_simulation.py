@@ -472,3 +472,25 @@ def test_base_controller_needs_a_law(tutorial_robot):
     """The base class has no control law."""
     with pytest.raises(NotImplementedError):
         simulate(tutorial_robot, Controller(tutorial_reference(), 1.0, 1.0), duration=0.01)
+
+
+class CallingPD(PDController):
+    """The same PD law, always evaluated through torque() (no affine fast path)."""
+
+    def torque(self, t, q, v):  # noqa: D102
+        return super().torque(t, q, v)
+
+
+@pytest.mark.parametrize("period", [None, 0.01])
+def test_affine_fast_path_equals_calling_the_controller(tutorial_robot, period):
+    """simulate's affine PD path gives the same run as calling torque() every tick."""
+    ref = tutorial_reference()
+    fast = PDController(ref, 0.05, 3.0)
+    assert fast.affine_law() is None  # not bound yet
+    a = simulate(tutorial_robot, fast, control_period=period)
+    assert fast.affine_law() is not None
+    slow = CallingPD(ref, 0.05, 3.0)
+    b = simulate(tutorial_robot, slow, control_period=period)
+    assert slow.affine_law() is None
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-14)

@@ -108,6 +108,9 @@ class Controller:
 
     #: Short name used in results and figures.
     name = "controller"
+    #: Whether :meth:`torque` evaluates the robot model (then the simulator caches the
+    #: sample's tree configuration for it).
+    uses_model = True
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, velocity_estimate: str = "measured") -> None:
@@ -174,17 +177,19 @@ class Controller:
         if times is None:
             times = np.array([self.reference.start_time])
         self.samples = reference_samples(robot, self.reference, times, tolerance)
-        self._times = self.samples.t
+        self._times = self.samples.t.tolist()
         self._cursor = 0
         self._last: tuple[float, np.ndarray] | None = None
+        # kp q_d + kd v_d on the grid: a PD law is then kp, kd and one row lookup.
+        self._pd_offset = self.kp * self.samples.q + self.kd * self.samples.v
 
     def reset(self) -> None:
         """Forget the controller's memory (previous sample) before a new run."""
         self._cursor = 0
         self._last = None
 
-    def desired(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Desired motor angles [rad], speeds [rad/s] and accelerations [rad/s^2] at t [s]."""
+    def _grid_index(self, t: float) -> int:
+        """Index of t [s] in the precomputed grid (times are visited in order), or -1."""
         times = self._times
         c = self._cursor
         n = len(times)
@@ -192,16 +197,31 @@ class Controller:
             c += 1
         if c < n and times[c] == t:
             self._cursor = c
+            return c
+        return -1
+
+    def desired(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired motor angles [rad], speeds [rad/s] and accelerations [rad/s^2] at t [s]."""
+        c = self._grid_index(t)
+        if c >= 0:
             s = self.samples
             return s.q[c], s.v[c], s.a[c]
         one = reference_samples(self.robot, self.reference, np.array([t]))
         return one.q[0], one.v[0], one.a[0]
 
     def _desired_task_acceleration(self, t: float) -> np.ndarray:
-        c = self._cursor
-        if c < len(self._times) and self._times[c] == t:
+        c = self._grid_index(t)
+        if c >= 0:
             return self.samples.xdd[c]
         return self.reference.sample(t).acceleration
+
+    def _pd(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Kp (q_d - q) + Kd (v_d - v_est) [N m]."""
+        c = self._grid_index(t)
+        if c >= 0:
+            return self._pd_offset[c] - self.kp * q - self.kd * self._speed(t, q, v)
+        qd, vd, _ = self.desired(t)
+        return self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
 
     def _speed(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         if self.velocity_estimate == "measured":
@@ -225,10 +245,26 @@ class PDController(Controller):
     """
 
     name = "feedback"
+    uses_model = False
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        qd, vd, _ = self.desired(t)
-        return self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
+        return self._pd(t, q, v)
+
+    def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The law as ``tau_k = offsets[k] - gain @ (q, v)`` on the bound grid, if it is one.
+
+        With measured speeds a PD law is affine in the state, so a simulator may evaluate
+        it as one row lookup and one matrix product instead of calling :meth:`torque`.
+
+        Returns:
+            ``(offsets (N, n) [N m], gain (n, 2 n))``, or None when backward-difference
+            speeds keep a memory (the law is then not a function of the current state
+            alone) or a subclass overrides :meth:`torque`.
+        """
+        if (self.velocity_estimate != "measured" or self.samples is None
+                or type(self).torque is not PDController.torque):  # a subclass changed the law
+            return None
+        return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
 
 
 class GravityCompensatedPDController(Controller):
@@ -237,9 +273,7 @@ class GravityCompensatedPDController(Controller):
     name = "pd+gravity"
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        qd, vd, _ = self.desired(t)
-        return (self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
-                + self.robot.gravity_forces(q))
+        return self._pd(t, q, v) + self.robot.gravity_forces(q)
 
 
 class FeedforwardPDController(Controller):
@@ -267,7 +301,7 @@ class FeedforwardPDController(Controller):
                                         jacobian=terms.jacobian)
         else:
             a_ff = ad
-        pd = self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
+        pd = self._pd(t, q, v)
         return terms.mass_matrix @ a_ff + terms.bias_forces + pd
 
 

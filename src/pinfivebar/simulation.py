@@ -37,6 +37,8 @@ __all__ = ["SimulationResult", "TrackingError", "simulate"]
 PROJECTION_THRESHOLD = 1e-10
 #: Steps between two checks of the closure residual.
 _CLOSURE_CHECK_EVERY = 50
+#: Steps between two checks of the speed bound (a failing check looks back over them).
+_DIVERGENCE_CHECK_EVERY = 10
 
 
 class TrackingError(NamedTuple):
@@ -295,7 +297,10 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     nq = model.nq
     if closed:
         data = robot._constraint_data
-        extra = (robot._constraint_models, robot._constraint_datas, robot._prox)
+        # mu = 1e-12: two proximal iterations reach the exact constrained acceleration
+        # (to ~1e-15) where mu = 1e-9 needs three.
+        extra = (robot._constraint_models, robot._constraint_datas,
+                 pin.ProximalSettings(1e-14, 1e-14, 1e-12, 20))
         fd = pin.constraintDynamics
         cdata = robot._constraint_datas[0]
     else:
@@ -303,6 +308,13 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
         extra = ()
         fd = pin.aba
     midx = _motor_index(robot.motor_v_idx)
+    iq = np.asarray(robot.motor_v_idx)
+    iv = nq + iq
+    # Model-based controllers call the robot at the sample's tree state: cache it for them.
+    uses_model = closed and getattr(controller, "uses_model", True)
+    iqv = np.concatenate([iq, iv])
+    affine = controller.affine_law() if hasattr(controller, "affine_law") else None
+    offsets, gain = affine if affine is not None else (None, None)
     remember = robot._remember
     torque = controller.torque
     n_steps = len(times) - 1
@@ -318,35 +330,55 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     q0, q1, q2, q3 = (stages[j, :nq] for j in range(4))
     v0, v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(4))
     a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
+    k_rows = stages[:, nq:]
     tmp = np.empty(2 * nq)
-    mul, add = np.multiply, np.add
+    mul, add, dot = np.multiply, np.add, np.dot
+    last = n_steps - 1
     q0[:] = q
     v0[:] = v
     states[0] = y0
     h = t_list[1] - t_list[0] if n_steps else 0.0
     h2, h6 = 0.5 * h, h / 6.0
+    weights = np.array([h6, 2.0 * h6, 2.0 * h6, h6])
     max2 = max_speed * max_speed
     lo = None if lim is None else -lim
+    lim_list = None if lim is None else lim.tolist()
+    # The tightest symmetric bound: inside it no joint can be clipped.
+    lim_hi = None if lim is None else float(np.min(lim))
+    lim_lo = None if lim is None else -lim_hi
     reason = ""
     i = 0
+    tau_log: list[np.ndarray] = []
+
+    def done(reason: str, stop: int):
+        if tau_log:  # commanded torques of the control instants, in order
+            tau_cmd[: len(tau_log) * every : every] = tau_log
+        return states, tips, tau_cmd, reason, stop
+
     for i in range(n_steps):
         if i % every == 0:
-            # The controller sees fresh arrays (views of a copy), never the live buffer.
-            snapshot = y0.copy()
-            q_now = snapshot[:nq]
-            qm = q_now[midx]
-            vm = snapshot[nq:][midx]
-            if closed:
-                remember(qm, q_now)
-            try:
-                tau = torque(t_list[i], qm, vm)
-            except PinFiveBarError as exc:  # e.g. the state reached a singularity
-                if closed:  # sample i is valid but its first stage has not run
-                    _place_tips(robot, q0, tips[i])
-                return states, tips, tau_cmd, f"the controller failed: {exc}", i + 1
-            tau_cmd[i] = tau
-            # Same values as np.clip(tau, lo, lim), without its Python-level dispatch.
-            tau_full[midx] = tau if lim is None else np.minimum(np.maximum(tau, lo), lim)
+            if affine is not None:  # tau = offsets[i] - gain (q, v): same law, no call
+                tau = offsets[i] - gain @ y0[iqv]
+            else:
+                # The controller sees fresh arrays (fancy indexing copies), not the buffer.
+                qm = y0[iq]
+                vm = y0[iv]
+                if uses_model:
+                    remember(qm, y0[:nq].copy())
+                try:
+                    tau = torque(t_list[i], qm, vm)
+                except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                    if closed:  # sample i is valid but its first stage has not run
+                        _place_tips(robot, q0, tips[i])
+                    return done(f"the controller failed: {exc}", i + 1)
+            tau_log.append(tau)
+            # Clip to the effort limits only when needed (np.clip costs more than a test).
+            if lim is not None:
+                tl = tau.tolist()
+                if not (lim_lo <= min(tl) and max(tl) <= lim_hi) and not all(
+                        -b <= x <= b for x, b in zip(tl, lim_list)):
+                    tau = np.minimum(np.maximum(tau, lo), lim)
+            tau_full[midx] = tau
         a0[:] = fd(model, data, q0, v0, tau_full, *extra)
         if closed:
             tips[i, 0] = cdata.oMc1.translation
@@ -357,18 +389,24 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
         a2[:] = fd(model, data, q2, v2, tau_full, *extra)
         add(y0, mul(k2, h, out=tmp), out=y3)
         a3[:] = fd(model, data, q3, v3, tau_full, *extra)
-        # y0 + h/6 (k0 + 2 (k1 + k2) + k3), in place.
-        add(k1, k2, out=tmp)
-        mul(tmp, 2.0, out=tmp)
-        add(k0, tmp, out=tmp)
-        add(tmp, k3, out=tmp)
-        mul(tmp, h6, out=tmp)
+        # y0 + h/6 (k0 + 2 k1 + 2 k2 + k3): one weighted sum over the stage rows.
+        dot(weights, k_rows, out=tmp)
         add(y0, tmp, out=y0)
-        vv = v0.dot(v0)
-        if not vv < max2:  # also catches NaN
-            reason = (f"motor speed exceeded {math.sqrt(max2):.6g} rad/s"
-                      if math.isfinite(vv) else "the state became non-finite")
-            return states, tips, tau_cmd, reason, i + 1
+        if i % _DIVERGENCE_CHECK_EVERY == 0 or i == last:
+            vv = v0.dot(v0)
+            if not vv < max2:  # also catches NaN
+                # The state went bad within the last check interval: stop at the first
+                # recorded sample that is bad, keeping the finite ones before it.
+                states[i + 1] = y0
+                first = i + 1
+                for j in range(max(0, i + 1 - _DIVERGENCE_CHECK_EVERY), i + 2):
+                    vj = states[j, nq:]
+                    if not vj.dot(vj) < max2:
+                        first = j
+                        break
+                reason = (f"motor speed exceeded {math.sqrt(max2):.6g} rad/s"
+                          if math.isfinite(vv) else "the state became non-finite")
+                return done(reason, max(first, 1))
         if closed and i % _CLOSURE_CHECK_EVERY == 0:
             fd(model, data, q0, v0, tau_full, *extra)
             err = cdata.oMc1.translation - cdata.oMc2.translation
@@ -376,15 +414,15 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                 try:
                     q_new, v_new = _projected_state(robot, q0, v0)
                 except Exception as exc:  # noqa: BLE001 - any failure means the loop broke
-                    return (states, tips, tau_cmd, f"the loop could not be closed: {exc}",
-                            i + 1)
+                    return done(f"the loop could not be closed: {exc}", i + 1)
                 q0[:] = q_new
                 v0[:] = v_new
         states[i + 1] = y0
     if closed:  # the last sample has no step of its own
         _place_tips(robot, q0, tips[n_steps])
+    out = done(reason, n_steps + 1)
     tau_cmd[n_steps] = tau_cmd[n_steps - 1] if n_steps else 0.0
-    return states, tips, tau_cmd, reason, n_steps + 1
+    return out
 
 
 def _place_tips(robot: Robot, q: np.ndarray, out: np.ndarray) -> None:
