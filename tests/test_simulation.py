@@ -494,3 +494,18 @@ def test_affine_fast_path_equals_calling_the_controller(tutorial_robot, period):
     assert slow.affine_law() is None
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-14)
     np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-14)
+
+
+def test_control_delay_applies_each_command_one_period_late(tutorial_robot):
+    """control_delay=1: the torque held on [t_k, t_k+1) is the command computed at t_{k-1}
+    (zero in the first period), and each command is the PD law at its own sample."""
+    ref = tutorial_reference()
+    res = simulate(tutorial_robot, PDController(ref, 0.02, 2.0), control_period=0.01,
+                   control_delay=1)
+    q_d, v_d = analytic_reference(ref, res.t)
+    k = np.arange(0, 2000, 10)
+    law = 0.02 * (q_d[k] - res.q[k]) + 2.0 * (v_d[k] - res.v[k])
+    np.testing.assert_array_equal(res.tau[:10], 0.0)
+    np.testing.assert_allclose(res.tau[k[1:]], law[:-1], rtol=0, atol=1e-12)
+    with pytest.raises(InvalidInputError, match="control_delay"):
+        simulate(tutorial_robot, PDController(ref, 0.02, 2.0), control_delay=-1)

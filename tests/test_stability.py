@@ -145,3 +145,32 @@ def test_bad_stability_arguments(tutorial_robot, q_start):
                        match=r"^the bracket \[0.15, 0.2\] N m/rad does not contain the "
                              r"stability threshold$"):
         simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO, low=0.15, high=0.2)
+
+
+def test_one_sample_delay_halves_the_threshold(tutorial_robot):
+    """With the command applied one period late, the fast mode obeys
+    v_{k+1} = v_k - (Kd T / lambda) v_{k-1}, unstable once Kd T / lambda > 1 (Kp's part is
+    O(T) smaller), so K* ~ lambda_min / (k T): half the undelayed 2 lambda_min / (k T)."""
+    from pinfivebar.analytic import TutorialModel
+
+    q0 = TutorialModel().inverse_kinematics(np.array([0.273, 0.273]))
+    h = TutorialModel().mass_matrix(q0)
+    lam = float(np.min(np.linalg.eigvalsh(h)))
+    k, period = 100.0, 0.01
+    delayed = critical_gain(tutorial_robot, q0, period, k, delay=1)
+    assert delayed == pytest.approx(lam / (k * period), rel=1e-2)
+    simulated = simulated_critical_gain(tutorial_robot, q0, period, k, low=0.005, high=0.5,
+                                        delay=1)
+    assert simulated == pytest.approx(delayed, rel=0.02)
+    assert delayed < 0.6 * critical_gain(tutorial_robot, q0, period, k)
+
+
+def test_critical_gain_refuses_a_pose_no_gain_stabilises(tmp_path):
+    """A vertical five-bar with Kd = 100 Kp: gravity needs Kp ~ m g l, whose Kd breaks the
+    100 Hz loop, so no K is stable and there is no threshold to report."""
+    from pinfivebar import FiveBarGeometry, load_robot
+
+    robot = load_robot(FiveBarGeometry.vertical().write_urdf(tmp_path / "v.urdf"))
+    q = robot.inverse_kinematics([0.0, 0.2])
+    with pytest.raises(InvalidInputError, match="unstable for every K"):
+        critical_gain(robot, q, 0.01, 100.0)

@@ -58,6 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-3, help="integration step [s]")
     p.add_argument("--control-period", type=float, default=None,
                    help="controller period [s] (a multiple of dt; default dt)")
+    p.add_argument("--control-delay", type=int, default=0,
+                   help="control periods between sampling and applying a torque")
     p.add_argument("--out", type=Path, required=True, help="output folder")
 
     p = sub.add_parser("sweep", help="gain sweep of the tutorial reach",
@@ -101,6 +103,9 @@ def _tutorial(args: argparse.Namespace) -> None:
     th = s["sampled_loop"]["thresholds"]["measured"]
     print(f"100 Hz loop unstable above K = {th['predicted_threshold_K']:.4f} (eigenvalues), "
           f"{th['simulated_threshold_K']:.4f} (simulation)")
+    th1 = s["sampled_loop"]["thresholds"]["measured_one_sample_delay"]
+    print(f"  with a one-sample control delay: K = {th1['predicted_threshold_K']:.4f} "
+          f"(eigenvalues), {th1['simulated_threshold_K']:.4f} (simulation)")
     print(f"wrote {len(res.files)} files to {args.out}")
 
 
@@ -124,7 +129,7 @@ def _simulate(args: argparse.Namespace) -> None:
            "computed-torque": c.ComputedTorqueController,
            "pd+gravity": c.GravityCompensatedPDController}[args.controller]
     res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
-                   control_period=args.control_period)
+                   control_period=args.control_period, control_delay=args.control_delay)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     res.save(out / "result.npz")

@@ -84,12 +84,14 @@ def plot_endpoint_path(ax: Axes, results: Mapping[str, SimulationResult]) -> Axe
 
 
 def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float | None = None,
-                    simulated_threshold: float | None = None) -> Axes:
+                    simulated_threshold: float | None = None,
+                    delayed_threshold: float | None = None) -> Axes:
     """Maximum endpoint error [m] against K for every controller and period.
 
     Diverged runs are marked with crosses; the sampled loop's stability threshold (as
     predicted from eigenvalues and as found by simulation) is drawn as vertical lines,
-    with the unstable range shaded.
+    with the unstable range shaded; ``delayed_threshold`` marks the threshold of the
+    same loop with a one-sample control delay.
     """
     combos = sorted({(r.controller, r.control_period) for r in sweep.rows})
     for controller, period in combos:
@@ -109,6 +111,9 @@ def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float 
     if simulated_threshold is not None and math.isfinite(simulated_threshold):
         ax.axvline(simulated_threshold, color="k", ls=":", lw=1.5,
                    label=f"simulated threshold K = {simulated_threshold:.4f}")
+    if delayed_threshold is not None and math.isfinite(delayed_threshold):
+        ax.axvline(delayed_threshold, color="purple", ls="--", lw=1.2,
+                   label=f"with a one-sample delay: K = {delayed_threshold:.4f}")
     ax.set_xlabel(f"K [N m/rad]  (Kp = K, Kd = {sweep.k:g} K)")
     ax.set_ylabel("max endpoint error [m]")
     ax.set_title("Gain sweep")

@@ -63,7 +63,8 @@ class SimulationResult:
         v: Motor speeds [rad/s], shape (N, n).
         tau: Applied (held, saturated) motor torques [N m], shape (N, n); ``tau[i]`` acts
             on [t_i, t_{i+1}).
-        tau_commanded: Torques the controller asked for before saturation [N m].
+        tau_commanded: Controller torques in effect before saturation [N m] (delayed by
+            ``control_delay`` periods when there is one).
         saturated: True where the effort limit clipped the torque, shape (N, n).
         x: Endpoint [m], shape (N, 2) (NaN for a serial robot).
         q_desired: Reference motor angles [rad], shape (N, n).
@@ -197,6 +198,7 @@ def simulate(
     duration: float | None = None,
     dt: float = 1e-3,
     control_period: float | None = None,
+    control_delay: int = 0,
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
     saturate: bool = True,
@@ -211,6 +213,10 @@ def simulate(
         duration: Length of the run [s]; default: until the reference ends.
         dt: Integration step [s].
         control_period: Controller period [s], a positive multiple of dt; default dt.
+        control_delay: Control periods between sampling the state and applying the
+            torque computed from it (0: applied at once; 1: a digital controller that
+            outputs its command at the next tick). Before the first delayed command
+            arrives the motors give zero torque.
         q0: Initial motor angles [rad]; default: the reference's first point.
         v0: Initial motor speeds [rad/s]; default: the reference's first speed (at rest
             for a minimum-jerk reference).
@@ -250,6 +256,11 @@ def simulate(
             f"control_period = {period} s must be a positive multiple of dt = {dt} s "
             f"(ratio {ratio:.6g})")
     max_error = as_positive_float(max_error, "max_error [rad]")
+    if isinstance(control_delay, bool) or not isinstance(control_delay, (int, np.integer)) \
+            or control_delay < 0:
+        raise InvalidInputError(
+            f"control_delay must be a whole number of control periods >= 0, got {control_delay!r}")
+    delay = int(control_delay)
     times = t0 + dt * np.arange(n_steps + 1)
     controller.bind(robot, times)
     controller.reset()
@@ -267,14 +278,14 @@ def simulate(
     lim = np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf)
     q_all, tips, tau_cmd, reason, stop = _integrate(robot, controller, q_full, v_full, times,
                                                     every, lim if saturate else None,
-                                                    max_speed)
+                                                    max_speed, delay)
     return _assemble(robot, controller, times, q_all, tips, tau_cmd,
-                     lim if saturate else None, reason, stop, dt, period, max_error)
+                     lim if saturate else None, reason, stop, dt, period, max_error, delay)
 
 
 def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
-               times: np.ndarray, every: int, lim: np.ndarray | None, max_speed: float
-               ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
+               times: np.ndarray, every: int, lim: np.ndarray | None, max_speed: float,
+               delay: int = 0) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
     """The hot loop: fixed-step RK4 in tree coordinates with a zero-order-hold controller.
 
     The stages live in one preallocated buffer whose row ``j`` is ``(q_j, v_j, a_j)``, so
@@ -349,6 +360,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     reason = ""
     i = 0
     tau_log: list[np.ndarray] = []
+    zero_tau = np.zeros(robot.n_motors)
 
     def done(reason: str, stop: int):
         if tau_log:  # commanded torques of the control instants, in order
@@ -372,6 +384,9 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                         _place_tips(robot, q0, tips[i])
                     return done(f"the controller failed: {exc}", i + 1)
             tau_log.append(tau)
+            if delay:  # apply the command computed `delay` ticks ago
+                k = len(tau_log) - 1 - delay
+                tau = tau_log[k] if k >= 0 else zero_tau
             # Clip to the effort limits only when needed (np.clip costs more than a test).
             if lim is not None:
                 tl = tau.tolist()
@@ -436,8 +451,8 @@ def _place_tips(robot: Robot, q: np.ndarray, out: np.ndarray) -> None:
 
 def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: np.ndarray,
               tips: np.ndarray | None, tau_cmd: np.ndarray, lim: np.ndarray | None,
-              reason: str, stop: int, dt: float, period: float, max_error: float
-              ) -> SimulationResult:
+              reason: str, stop: int, dt: float, period: float, max_error: float,
+              delay: int = 0) -> SimulationResult:
     """Turn the loop's raw arrays into a :class:`SimulationResult` (vectorised)."""
     nq = robot.model.nq
     midx = robot.motor_v_idx
@@ -446,9 +461,11 @@ def _assemble(robot: Robot, controller: Controller, times: np.ndarray, states: n
     q_full = states[:stop, :nq]
     v_full = states[:stop, nq:]
     q = q_full[:, midx]
-    # The held torque: the last controller output at or before each sample.
-    held_idx = (np.arange(stop) // every) * every
-    tau_c = tau_cmd[np.minimum(held_idx, len(tau_cmd) - 1)]
+    # The held torque: the controller output of the tick `delay` periods before the
+    # last tick at or before each sample (zero before the first delayed command).
+    held_idx = (np.arange(stop) // every - delay) * every
+    tau_c = tau_cmd[np.clip(held_idx, 0, len(tau_cmd) - 1)]
+    tau_c[held_idx < 0] = 0.0
     if stop == len(times):
         tau_c[-1] = tau_c[-2] if stop > 1 else tau_c[-1]
     tau = tau_c if lim is None else np.clip(tau_c, -lim, lim)

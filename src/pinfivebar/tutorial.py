@@ -121,12 +121,16 @@ def run_tutorial(
     sweep = gain_sweep(robot, ref, gains, k=TUTORIAL_k, control_periods=(None, SAMPLED_PERIOD),
                        executor=executor, progress=progress)
     q0 = feedback.q[0]
-    stab = {}
-    for estimate in ("measured", "backward_difference"):
-        predicted = critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k, estimate)
-        simulated = simulated_critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k, estimate,
-                                            low=0.01, high=0.5)
-        stab[estimate] = {"predicted_threshold_K": predicted, "simulated_threshold_K": simulated}
+    stab: dict[str, dict] = {}
+    for delay in (0, 1):
+        for estimate in ("measured", "backward_difference"):
+            predicted = critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k, estimate,
+                                      delay=delay)
+            simulated = simulated_critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k,
+                                                estimate, low=0.005, high=0.5, delay=delay)
+            name = estimate if delay == 0 else f"{estimate}_one_sample_delay"
+            stab[name] = {"predicted_threshold_K": predicted,
+                          "simulated_threshold_K": simulated, "control_delay": delay}
     lam = sampled_loop_stability(robot, q0, TUTORIAL_K, TUTORIAL_K * TUTORIAL_k,
                                  SAMPLED_PERIOD).mass_matrix_eigenvalues
     sampled_rows = sweep.select("feedback", SAMPLED_PERIOD)
@@ -148,7 +152,9 @@ def run_tutorial(
             "explanation": (
                 "With zero-order hold the fast mode of inertia lambda_min is unstable when "
                 "Kd T / lambda_min > 2, i.e. K > 2 lambda_min / (k T); it is the start pose's "
-                "threshold, and the reach moves to poses of larger lambda_min."),
+                "threshold, and the reach moves to poses of larger lambda_min. A one-sample "
+                "delay between sampling and applying the torque roughly halves it, bringing "
+                "it near the tutorial's observed K ~ 0.06."),
         },
         "validation": _validation_numbers(robot),
     }
@@ -165,7 +171,8 @@ def run_tutorial(
     fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
     plot_gain_sweep(fig.add_subplot(), sweep,
                     predicted_threshold=stab["measured"]["predicted_threshold_K"],
-                    simulated_threshold=stab["measured"]["simulated_threshold_K"])
+                    simulated_threshold=stab["measured"]["simulated_threshold_K"],
+                    delayed_threshold=stab["measured_one_sample_delay"]["predicted_threshold_K"])
     files["gain_sweep"] = _save_figure(fig, out / "gain_sweep.png")
     for name, res in results.items():
         files[f"{name}_result"] = res.save(out / f"{name}.npz")
