@@ -1,11 +1,14 @@
-"""Prototype of a lean motor-coordinate path for ``Robot`` (a proposal, not package code).
+"""Prototype of a lean motor-coordinate path for ``Robot`` (a comparison, not package code).
 
-``Robot.mass_matrix`` / ``bias_forces`` / ``forward_dynamics`` spend most of their time
-in Python around Pinocchio (see benchmarks/README.md for the profile): argument checks
-with ``np.all``, ``np.linalg.solve`` and ``np.linalg.det`` on 2x2 matrices (about 10 us
-each, mostly NumPy's Python wrapper and ``errstate``), the closure Jacobian computed twice
-(once in ``full_configuration``'s Newton check, again for the null space) and, for the
-bias, a second-order pass (``computeJointJacobiansTimeVariation`` + ``rnea``).
+``Robot`` spent most of its time in Python around Pinocchio (see benchmarks/README.md for
+the profile): argument checks with ``np.all``, ``np.linalg.solve`` and ``np.linalg.det``
+on 2x2 matrices (about 10 us each, mostly NumPy's Python wrapper and ``errstate``), the
+closure Jacobian computed twice (once in ``full_configuration``'s Newton check, again for
+the null space) and, for the bias, a second-order pass
+(``computeJointJacobiansTimeVariation`` + ``rnea``). ``Robot`` now follows this prototype
+for the cache, the closure and the 2x2 algebra (and caches H as well); it keeps
+``forward_dynamics = H^-1 (tau - bias)`` with the bias from one ``rnea``, where this
+prototype calls ``constraintDynamics``.
 
 This class does the same job with:
 
@@ -138,6 +141,10 @@ class FastMotorDynamics:
         return q_full, s
 
     # ------------------------------------------------------------------ dynamics
+    def full_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Closed tree configuration [rad], shape (nq,)."""
+        return self.closed(q)[0].copy()
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """H = S^T M S [kg m^2], shape (2, 2)."""
         q_full, s = self.closed(q)
@@ -163,10 +170,10 @@ def check(robot: Robot, states: np.ndarray, speeds: np.ndarray, torques: np.ndar
     """Largest differences between the prototype and the Robot methods on given states."""
     fast = FastMotorDynamics(robot)
     worst = {"mass_matrix": 0.0, "bias_forces": 0.0, "forward_dynamics": 0.0,
-             "q_full": 0.0}
+             "full_configuration": 0.0}
     for q, v, tau in zip(states, speeds, torques, strict=True):
         fast._key = None
-        worst["q_full"] = max(worst["q_full"], float(np.max(np.abs(
+        worst["full_configuration"] = max(worst["full_configuration"], float(np.max(np.abs(
             fast.closed(q)[0] - robot.full_configuration(q)))))
         for name in ("mass_matrix", "bias_forces", "forward_dynamics"):
             args = {"mass_matrix": (q,), "bias_forces": (q, v),

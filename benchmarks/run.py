@@ -223,10 +223,12 @@ def bench_calls(sc: Scenario, calls: int, repeats: int) -> dict:
     agreement = check(robot, q[::4], v[::4], tau[::4])
     rows = []
     for name, target in (("mass_matrix", TARGET_MASS_MATRIX), ("bias_forces", None),
-                         ("forward_dynamics", TARGET_FORWARD_DYNAMICS)):
+                         ("forward_dynamics", TARGET_FORWARD_DYNAMICS),
+                         ("full_configuration", None)):
         def call(obj: object, i: int, name: str = name) -> object:
             args = {"mass_matrix": (q[i],), "bias_forces": (q[i], v[i]),
-                    "forward_dynamics": (q[i], v[i], tau[i])}[name]
+                    "forward_dynamics": (q[i], v[i], tau[i]),
+                    "full_configuration": (q[i],)}[name]
             return getattr(obj, name)(*args)
 
         row = {"name": name, "target": target}
@@ -458,9 +460,9 @@ def report(info: dict, scenarios: list[dict], calls: dict, pieces: dict, duratio
     lines += ["## Per-call motor-coordinate dynamics (tutorial robot)", "",
               f"Time per call [us], best of {args.call_repeats} x {args.calls} calls, loop "
               f"overhead subtracted. *same state*: every call at one state (Robot caches the "
-              f"closed configuration of the last motor angles); *varying*: cycling through "
-              f"{calls['states']} states of the reach. *prototype*: benchmarks/fastpath.py "
-              "(a proposal, not package code).", "",
+              f"closed configuration, S and H of the last motor angles); *varying*: cycling "
+              f"through {calls['states']} states of the reach. *prototype*: "
+              "benchmarks/fastpath.py (a comparison, not package code).", "",
               "| function | Robot, same state | Robot, varying | prototype, same state "
               "| prototype, varying | target | prototype vs Robot (max rel. diff) |",
               "|---|---:|---:|---:|---:|---:|---:|"]

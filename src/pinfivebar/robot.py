@@ -43,6 +43,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CLOSURE_TOLERANCE = 1e-13
 #: Determinants below this (relative to the link lengths squared) count as singular.
 SINGULAR_TOLERANCE = 1e-9
+_FLOAT64 = np.dtype(np.float64)
 
 
 class MotorDynamics(NamedTuple):
@@ -99,6 +100,9 @@ class Robot:
         assembly_mode: Side on which the distal links meet, used by
             :meth:`full_configuration`.
         effort_limit: Motor torque limits from the URDF in [N m], shape (n,).
+
+    The closed tree configuration, S and H of the last motor angles asked for are cached,
+    so that several terms at one state cost one closure solve and one ``crba``.
     """
 
     def __init__(
@@ -132,8 +136,11 @@ class Robot:
         self.effort_limit = np.array(model.effortLimit)[self.motor_v_idx].copy()
         self.velocity_limit = np.array(model.velocityLimit)[self.motor_v_idx].copy()
         self._zero_nv = np.zeros(model.nv)
-        self._cache_q: np.ndarray | None = None
-        self._cache_full: np.ndarray | None = None
+        # Work arrays for the tree velocity S v and the accelerations S_dot v (closed robots).
+        self._v_tree = np.zeros(model.nv)
+        self._a_tree = np.zeros(model.nv)
+        self._motor_shape = (self.n_motors,)
+        self._clear_cache()
         self.closure_frames = None if closure_frames is None else tuple(closure_frames)
         if self.closure_frames is None:
             if len(self.passive_v_idx):
@@ -195,12 +202,19 @@ class Robot:
         # Delassus matrix is singular, so the proximal solver needs mu > 0.
         self._prox = pin.ProximalSettings(1e-14, 1e-14, 1e-9, 20)
         self._legs = self._read_legs()
+        # The same with the motor position as a tuple of floats, for _assembly_guess.
+        self._leg_floats = tuple(leg._replace(motor=tuple(leg.motor.tolist()))
+                                 for leg in self._legs)
         # Passive velocity indices in leg order (the closure frames' order), which need not
         # be the tree's order: _assembly_guess writes leg k's passive angle at index k.
         self.passive_v_idx = np.array(
             [model.joints[model.frames[f].parentJoint].idx_v for f in self._frame_ids], dtype=int)
         lengths = [leg.proximal for leg in self._legs] + [leg.distal for leg in self._legs]
         self._length_scale = max(lengths)
+        self._det_tolerance = SINGULAR_TOLERANCE * self._length_scale**2
+        # The four tree indices as ints: motors and passive joints in leg order.
+        self._motor_idx = (int(self.motor_v_idx[0]), int(self.motor_v_idx[1]))
+        self._passive_idx = (int(self.passive_v_idx[0]), int(self.passive_v_idx[1]))
 
     def _read_legs(self) -> tuple[_Leg, _Leg] | None:
         """Planar parameters of the two legs, or None if the tree is not a planar five-bar."""
@@ -361,11 +375,20 @@ class Robot:
         return out[0], out[1]
 
     def _assembly_guess(self, q: np.ndarray) -> np.ndarray:
-        """Tree configuration in this robot's assembly mode from the closed-form geometry."""
-        left, right = self._legs
-        el, er = self._elbows(q)
-        delta = er - el
-        dist = float(np.hypot(*delta))
+        """Tree configuration in this robot's assembly mode from the closed-form geometry.
+
+        In Python floats: on 2-vectors each NumPy call costs more than its arithmetic.
+        """
+        left, right = self._leg_floats
+        q_left, q_right = q.tolist()
+        t_left = left.motor_sign * q_left + left.proximal_offset
+        t_right = right.motor_sign * q_right + right.proximal_offset
+        elx = left.motor[0] + left.proximal * math.cos(t_left)
+        ely = left.motor[1] + left.proximal * math.sin(t_left)
+        erx = right.motor[0] + right.proximal * math.cos(t_right)
+        ery = right.motor[1] + right.proximal * math.sin(t_right)
+        dx, dy = erx - elx, ery - ely
+        dist = math.hypot(dx, dy)
         r1, r2 = left.distal, right.distal
         tiny = 1e-12 * self._length_scale
         if dist < tiny:
@@ -391,16 +414,109 @@ class Robot:
                 f"{abs(r1 - r2):.6g} and {r1 + r2:.6g} m (off by {gap:.3g} m)",
                 q=q, residual=gap)
         sigma = check_assembly_mode(self.assembly_mode)
-        u = delta / dist
-        p = el + a * u + sigma * math.sqrt(h2) * np.array([-u[1], u[0]])
-        q_full = np.zeros(self.model.nq)
-        q_full[self.motor_v_idx] = q
-        for k, (leg, elbow) in enumerate(((left, el), (right, er))):
-            theta = math.atan2(p[1] - elbow[1], p[0] - elbow[0])
+        ux, uy = dx / dist, dy / dist
+        hs = sigma * math.sqrt(h2)
+        px = elx + a * ux + hs * -uy
+        py = ely + a * uy + hs * ux
+        values = [0.0] * self.model.nq
+        (m0, m1), (p0, p1) = self._motor_idx, self._passive_idx
+        values[m0], values[m1] = q_left, q_right
+        for p, leg, ex, ey, angle in ((p0, left, elx, ely, q_left),
+                                      (p1, right, erx, ery, q_right)):
+            theta = math.atan2(py - ey, px - ex)
             # distal direction angle = motor_sign q + passive_sign p + distal_offset
-            passive = leg.passive_sign * (theta - leg.motor_sign * q[k] - leg.distal_offset)
-            q_full[self.passive_v_idx[k]] = _wrap(passive)
-        return q_full
+            values[p] = _wrap(leg.passive_sign * (theta - leg.motor_sign * angle
+                                                  - leg.distal_offset))
+        return np.array(values)
+
+    # ----------------------------------------------------------------- motor coordinates
+    # Everything that depends on the motor angles alone -- the closed tree configuration,
+    # the closure Jacobians there, S, J_p^-1 and H -- is cached for the last motor angles
+    # (a controller and an integrator stage ask for several terms at one state). The key
+    # ``_cache_q`` is the motor angles as a tuple of floats; None empties the cache.
+    def _clear_cache(self) -> None:
+        """Forget the cached state."""
+        self._cache_q: tuple[float, ...] | None = None
+        self._cache_full: np.ndarray | None = None
+        # Planar closure Jacobian J_c as lists of floats, and the endpoint Jacobian (2, nv).
+        self._cache_jacobians: tuple[list[list[float]], np.ndarray] | None = None
+        self._cache_s: np.ndarray | None = None
+        self._cache_sp: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self._cache_jp_inv: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self._cache_h: np.ndarray | None = None
+        self._cache_h_items: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def _set_cache(self, key: tuple[float, ...], q_full: np.ndarray,
+                   jacobians: tuple[list[list[float]], np.ndarray] | None) -> None:
+        """Cache a tree configuration (and, if known, its closure Jacobians) for ``key``."""
+        self._clear_cache()
+        self._cache_full, self._cache_jacobians = q_full, jacobians
+        self._cache_q = key
+
+    def _motor_vector(self, value: np.ndarray, name: str) -> tuple[np.ndarray, list[float]]:
+        """``as_vector(value, n, name)`` and its items as floats.
+
+        A finite float64 array of the right shape is returned as it is, after a check of
+        its items with :func:`math.isfinite` (cheaper than NumPy's on two numbers).
+        """
+        if (type(value) is np.ndarray and value.dtype is _FLOAT64
+                and value.shape == self._motor_shape):
+            items = value.tolist()
+            if math.isfinite(sum(items)):  # false for inf and nan items (and overflow)
+                return value, items
+        value = as_vector(value, self.n_motors, name)
+        return value, value.tolist()
+
+    def _closed(self, q: np.ndarray, items: list[float]) -> np.ndarray:
+        """Cached closed tree configuration at motor angles q (solved on a cache miss)."""
+        key = tuple(items)
+        if key != self._cache_q:
+            q_full, jacobians = self._solve_closure(q)
+            self._set_cache(key, q_full, jacobians)
+        return self._cache_full
+
+    def _frame_jacobians(self) -> tuple[list[list[float]], np.ndarray]:
+        """J_c (as lists) and the endpoint Jacobian (2, nv), after computeJointJacobians."""
+        model, data = self.model, self.data
+        fa, fb = self._frame_ids
+        ja = pin.getFrameJacobian(model, data, fa, _LWA)[:2]
+        jb = pin.getFrameJacobian(model, data, fb, _LWA)[:2]
+        return (ja - jb).tolist(), ja
+
+    def _solve_closure(self, q: np.ndarray
+                       ) -> tuple[np.ndarray, tuple[list[list[float]], np.ndarray]]:
+        """Closed tree configuration at motor angles q and the closure Jacobians there.
+
+        Newton iterations on the passive columns of the closure Jacobian, from the
+        closed-form assembly.
+        """
+        model, data = self.model, self.data
+        fa, fb = self._frame_ids
+        p0, p1 = self._passive_idx
+        q_full = self._assembly_guess(q)
+        for _ in range(20):
+            pin.computeJointJacobians(model, data, q_full)  # and the joint placements
+            xa, ya, za = pin.updateFramePlacement(model, data, fa).translation.tolist()
+            xb, yb, zb = pin.updateFramePlacement(model, data, fb).translation.tolist()
+            rx, ry, rz = xa - xb, ya - yb, za - zb
+            jacobians = self._frame_jacobians()
+            norm = math.sqrt(rx * rx + ry * ry + rz * rz)
+            if norm <= CLOSURE_TOLERANCE:
+                return q_full, jacobians
+            (j00, j01, j10, j11) = self._passive_block(jacobians[0])
+            det = j00 * j11 - j01 * j10
+            if abs(det) < self._det_tolerance:
+                raise self._type2_error(det, q)
+            q_full[p0] -= (j11 * rx - j01 * ry) / det
+            q_full[p1] -= (j00 * ry - j10 * rx) / det
+        raise ClosureError(
+            f"Newton iterations on the closure did not converge at q = {q.tolist()} rad "
+            f"(residual {norm:.3g} m)", q=q, residual=norm)
+
+    def _passive_block(self, jc: list[list[float]]) -> tuple[float, float, float, float]:
+        """J_p, the passive columns of J_c, row by row."""
+        p0, p1 = self._passive_idx
+        return jc[0][p0], jc[0][p1], jc[1][p0], jc[1][p1]
 
     def full_configuration(self, q: np.ndarray) -> np.ndarray:
         """Tree configuration for given motor angles, with the loop closed.
@@ -419,39 +535,71 @@ class Robot:
             ClosureError: If the loop cannot close at these motor angles.
             SingularityError: If the passive closure Jacobian is singular (type 2).
         """
-        q = as_vector(q, self.n_motors, "q")
-        if not self.is_closed:
+        q, items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
             return q.copy()
-        if self._cache_q is not None and np.array_equal(q, self._cache_q):
-            return self._cache_full.copy()
-        q_full = self._assembly_guess(q)
-        p_idx = self.passive_v_idx
-        for _ in range(20):
-            residual, jc, _ = self._closure_terms(q_full)
-            norm = float(np.linalg.norm(residual))
-            if norm <= CLOSURE_TOLERANCE:
-                break
-            jp = jc[:, p_idx]
-            self._check_type2(jp, q)
-            q_full[p_idx] -= np.linalg.solve(jp, residual[:2])
-        else:
-            raise ClosureError(
-                f"Newton iterations on the closure did not converge at q = {q.tolist()} rad "
-                f"(residual {norm:.3g} m)", q=q, residual=norm)
-        self._cache_q, self._cache_full = q.copy(), q_full.copy()
-        return q_full
+        return self._closed(q, items).copy()
+
+    def _type2_error(self, det: float, q: np.ndarray) -> SingularityError:
+        """The error for a passive closure Jacobian with determinant ``det`` [m^2] at q."""
+        return SingularityError(
+            f"parallel (type 2) singularity at q = {q.tolist()} rad: det J_p = {det:.3e} "
+            "m^2 (the distal links are aligned and the loop gains an uncontrolled motion)",
+            q=q, kind="type 2", measure=det)
 
     def _check_type2(self, jp: np.ndarray, q: np.ndarray) -> None:
-        det = float(np.linalg.det(jp))
-        if abs(det) < SINGULAR_TOLERANCE * self._length_scale**2:
-            raise SingularityError(
-                f"parallel (type 2) singularity at q = {q.tolist()} rad: det J_p = {det:.3e} "
-                "m^2 (the distal links are aligned and the loop gains an uncontrolled motion)",
-                q=q, kind="type 2", measure=det)
+        """Raise a SingularityError if the passive closure Jacobian ``jp`` (2, 2) is singular."""
+        (j00, j01), (j10, j11) = np.asarray(jp, dtype=float).tolist()
+        det = j00 * j11 - j01 * j10
+        if abs(det) < self._det_tolerance:
+            raise self._type2_error(det, q)
 
     def _remember(self, q: np.ndarray, q_full: np.ndarray) -> None:
-        """Cache a closed tree configuration for motor angles ``q`` (used by the simulator)."""
-        self._cache_q, self._cache_full = q, q_full
+        """Cache a closed tree configuration for motor angles ``q`` (used by the simulator).
+
+        ``q_full`` is used as it is (not re-solved); S and H follow from it when asked for.
+        """
+        self._set_cache(tuple(np.asarray(q, dtype=float).tolist()), q_full, None)
+
+    def _cached_null_space(self, q: np.ndarray) -> np.ndarray:
+        """S at the cached configuration (of motor angles q), computed once per state.
+
+        Raises:
+            SingularityError: If the passive closure Jacobian is singular (type 2).
+        """
+        s = self._cache_s
+        if s is not None:
+            return s
+        if self._cache_jacobians is None:  # a configuration from _remember
+            pin.computeJointJacobians(self.model, self.data, self._cache_full)
+            self._cache_jacobians = self._frame_jacobians()
+        jc = self._cache_jacobians[0]
+        (m0, m1), (p0, p1) = self._motor_idx, self._passive_idx
+        j00, j01, j10, j11 = self._passive_block(jc)
+        det = j00 * j11 - j01 * j10
+        if abs(det) < self._det_tolerance:
+            raise self._type2_error(det, q)
+        # J_p^-1 = [[j11, -j01], [-j10, j00]] / det; the passive rows of S are -J_p^-1 J_a.
+        i00, i01, i10, i11 = j11 / det, -j01 / det, -j10 / det, j00 / det
+        a00, a01, a10, a11 = jc[0][m0], jc[0][m1], jc[1][m0], jc[1][m1]
+        sp = (-(i00 * a00 + i01 * a10), -(i00 * a01 + i01 * a11),
+              -(i10 * a00 + i11 * a10), -(i10 * a01 + i11 * a11))
+        rows: list[tuple[float, float]] = [(0.0, 0.0)] * self.model.nv
+        rows[m0], rows[m1] = (1.0, 0.0), (0.0, 1.0)
+        rows[p0], rows[p1] = sp[:2], sp[2:]
+        s = np.array(rows)
+        self._cache_sp, self._cache_jp_inv, self._cache_s = sp, (i00, i01, i10, i11), s
+        return s
+
+    def _cached_mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """H = S^T M S at the cached configuration (of motor angles q), once per state."""
+        h = self._cache_h
+        if h is None:
+            s = self._cached_null_space(q)
+            h = s.T @ pin.crba(self.model, self.data, self._cache_full) @ s
+            self._cache_h_items = tuple(h.ravel().tolist())
+            self._cache_h = h
+        return h
 
     def null_space(self, q: np.ndarray) -> np.ndarray:
         """Map S from motor velocities to tree velocities, shape (nv, n).
@@ -461,21 +609,11 @@ class Robot:
         Args:
             q: Motor angles [rad], shape (n,).
         """
-        q_full = self.full_configuration(q)
-        return self._null_space_full(q_full, q)[0]
-
-    def _null_space_full(self, q_full: np.ndarray, q: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """S (nv, n), the planar closure Jacobian and the endpoint Jacobian (tree coords)."""
-        if not self.is_closed:
-            return np.eye(self.model.nv), None, None
-        _, jc, jend = self._closure_terms(q_full)
-        jp = jc[:, self.passive_v_idx]
-        self._check_type2(jp, q)
-        s = np.zeros((self.model.nv, self.n_motors))
-        s[self.motor_v_idx, np.arange(self.n_motors)] = 1.0
-        s[self.passive_v_idx] = -np.linalg.solve(jp, jc[:, self.motor_v_idx])
-        return s, jc, jend
+        q, items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return np.eye(self.model.nv)
+        self._closed(q, items)
+        return self._cached_null_space(q).copy()
 
     def full_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Tree velocity S(q) v [rad/s] for motor angles q [rad] and speeds v [rad/s]."""
@@ -483,6 +621,31 @@ class Robot:
         return self.null_space(q) @ v
 
     # ----------------------------------------------------------------- dynamics
+    def _cached_bias(self, q: np.ndarray, v: list[float]) -> tuple[float, float]:
+        """S^T rnea(q_tree, S v, a_0) at the cached configuration (motor speeds v as floats).
+
+        ``a_0 = S_dot v``: zero motor accelerations and the passive ones that keep the
+        loop closed, ``-J_p^-1 (J_c_dot v_tree)``. ``J_c_dot v_tree`` is the difference of
+        the two closure frames' classical accelerations when the tree accelerations are 0.
+        """
+        if self._cache_s is None:
+            self._cached_null_space(q)
+        model, data = self.model, self.data
+        fa, fb = self._frame_ids
+        (m0, m1), (p0, p1) = self._motor_idx, self._passive_idx
+        s00, s01, s10, s11 = self._cache_sp
+        q_full, v_full, a_0 = self._cache_full, self._v_tree, self._a_tree
+        v0, v1 = v
+        v_full[m0], v_full[m1] = v0, v1  # S v
+        v_full[p0], v_full[p1] = s00 * v0 + s01 * v1, s10 * v0 + s11 * v1
+        pin.forwardKinematics(model, data, q_full, v_full, self._zero_nv)
+        dx, dy, _ = (pin.getFrameClassicalAcceleration(model, data, fa, _LWA)
+                     - pin.getFrameClassicalAcceleration(model, data, fb, _LWA)).linear.tolist()
+        i00, i01, i10, i11 = self._cache_jp_inv
+        a_0[p0], a_0[p1] = -(i00 * dx + i01 * dy), -(i10 * dx + i11 * dy)
+        t = pin.rnea(model, data, q_full, v_full, a_0).tolist()
+        return t[m0] + s00 * t[p0] + s10 * t[p1], t[m1] + s01 * t[p0] + s11 * t[p1]
+
     def motor_dynamics(self, q: np.ndarray, v: np.ndarray) -> MotorDynamics:
         """Mass matrix, bias forces, endpoint Jacobian and its derivative in one pass.
 
@@ -493,31 +656,27 @@ class Robot:
         Returns:
             The terms at this state (see :class:`MotorDynamics`).
         """
-        v = as_vector(v, self.n_motors, "v")
-        q_full = self.full_configuration(q)
+        v, v_items = self._motor_vector(v, "v")
+        q, q_items = self._motor_vector(q, "q")
         model, data = self.model, self.data
-        s, jc, jend = self._null_space_full(q_full, q)
-        v_full = s @ v
-        if not self.is_closed:
-            h = pin.crba(model, data, q_full)
-            bias = pin.nonLinearEffects(model, data, q_full, v_full).copy()
+        if self._frame_ids is None:
+            h = pin.crba(model, data, q)
+            bias = pin.nonLinearEffects(model, data, q, v).copy()
             return MotorDynamics(h.copy(), bias, None, None)
+        q_full = self._closed(q, q_items)
+        s = self._cached_null_space(q)
+        h = self._cached_mass_matrix(q)
+        bias = np.array(self._cached_bias(q, v_items))
         # Time variation of the Jacobians gives both J_c_dot (for S_dot) and J_dot.
-        pin.computeJointJacobiansTimeVariation(model, data, q_full, v_full)
+        pin.computeJointJacobiansTimeVariation(model, data, q_full, s @ v)
         fa, fb = self._frame_ids
         dja = pin.getFrameJacobianTimeVariation(model, data, fa, _LWA)[:2]
         djb = pin.getFrameJacobianTimeVariation(model, data, fb, _LWA)[:2]
-        djc = dja - djb
-        jp = jc[:, self.passive_v_idx]
+        jp_inv = np.array(self._cache_jp_inv).reshape(2, 2)
         s_dot = np.zeros_like(s)
-        s_dot[self.passive_v_idx] = -np.linalg.solve(jp, djc @ s)
-        a0 = s_dot @ v  # tree accelerations that keep the loop closed at zero motor accel.
-        m = pin.crba(model, data, q_full)
-        h = s.T @ m @ s
-        bias = s.T @ pin.rnea(model, data, q_full, v_full, a0)
-        j = jend @ s
-        j_dot = dja @ s + jend @ s_dot
-        return MotorDynamics(h, bias, j, j_dot)
+        s_dot[self.passive_v_idx] = -jp_inv @ ((dja - djb) @ s)
+        jend = self._cache_jacobians[1]
+        return MotorDynamics(h.copy(), bias, jend @ s, dja @ s + jend @ s_dot)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Mass matrix H(q) in motor coordinates, shape (n, n) [kg m^2].
@@ -527,10 +686,11 @@ class Robot:
         Args:
             q: Motor angles [rad], shape (n,).
         """
-        q_full = self.full_configuration(q)
-        s = self._null_space_full(q_full, q)[0]
-        m = pin.crba(self.model, self.data, q_full)
-        return s.T @ m @ s
+        q, items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return pin.crba(self.model, self.data, q).copy()
+        self._closed(q, items)
+        return self._cached_mass_matrix(q).copy()
 
     def bias_forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques in motor coordinates, shape (n,) [N m].
@@ -541,7 +701,12 @@ class Robot:
             q: Motor angles [rad], shape (n,).
             v: Motor speeds [rad/s], shape (n,).
         """
-        return self.motor_dynamics(q, v).bias_forces
+        v, v_items = self._motor_vector(v, "v")
+        q, q_items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return pin.nonLinearEffects(self.model, self.data, q, v).copy()
+        self._closed(q, q_items)
+        return np.array(self._cached_bias(q, v_items))
 
     def coriolis_forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Velocity-dependent part of :meth:`bias_forces` (no gravity), shape (n,) [N m]."""
@@ -553,8 +718,11 @@ class Robot:
         Args:
             q: Motor angles [rad], shape (n,).
         """
-        q_full = self.full_configuration(q)
-        s = self._null_space_full(q_full, q)[0]
+        q, items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        q_full = self._closed(q, items)
+        s = self._cached_null_space(q)
         return s.T @ pin.computeGeneralizedGravity(self.model, self.data, q_full)
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -565,9 +733,21 @@ class Robot:
             v: Motor speeds [rad/s], shape (n,).
             tau: Motor torques [N m], shape (n,).
         """
-        tau = as_vector(tau, self.n_motors, "tau")
-        terms = self.motor_dynamics(q, v)
-        return np.linalg.solve(terms.mass_matrix, tau - terms.bias_forces)
+        tau, tau_items = self._motor_vector(tau, "tau")
+        v, v_items = self._motor_vector(v, "v")
+        q, q_items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return pin.aba(self.model, self.data, q, v, tau).copy()
+        self._closed(q, q_items)
+        if self._cache_h is None:
+            self._cached_mass_matrix(q)
+        b0, b1 = self._cached_bias(q, v_items)
+        r0, r1 = tau_items[0] - b0, tau_items[1] - b1
+        h00, h01, h10, h11 = self._cache_h_items
+        det = h00 * h11 - h01 * h10
+        if not det > 0.0:  # H is positive definite for links with mass: never here
+            return np.linalg.solve(self._cache_h, [r0, r1])
+        return np.array([(h11 * r0 - h01 * r1) / det, (h00 * r1 - h10 * r0) / det])
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Motor torques tau = H a + bias [N m], shape (n,).
@@ -577,9 +757,18 @@ class Robot:
             v: Motor speeds [rad/s], shape (n,).
             a: Motor accelerations [rad/s^2], shape (n,).
         """
-        a = as_vector(a, self.n_motors, "a")
-        terms = self.motor_dynamics(q, v)
-        return terms.mass_matrix @ a + terms.bias_forces
+        a, a_items = self._motor_vector(a, "a")
+        v, v_items = self._motor_vector(v, "v")
+        q, q_items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            return pin.rnea(self.model, self.data, q, v, a).copy()
+        self._closed(q, q_items)
+        if self._cache_h is None:
+            self._cached_mass_matrix(q)
+        b0, b1 = self._cached_bias(q, v_items)
+        a0, a1 = a_items
+        h00, h01, h10, h11 = self._cache_h_items
+        return np.array([h00 * a0 + h01 * a1 + b0, h10 * a0 + h11 * a1 + b1])
 
     # ----------------------------------------------------------------- kinematics
     def endpoint(self, q: np.ndarray) -> np.ndarray:
@@ -598,12 +787,13 @@ class Robot:
         Args:
             q: Motor angles [rad], shape (n,).
         """
-        q_full = self.full_configuration(q)
-        s, _, jend = self._null_space_full(q_full, q)
-        if jend is None:
-            pin.computeJointJacobians(self.model, self.data, q_full)
-            jend = pin.getFrameJacobian(self.model, self.data, self._endpoint_id, _LWA)[:2]
-        return jend @ s
+        q, items = self._motor_vector(q, "q")
+        if self._frame_ids is None:
+            pin.computeJointJacobians(self.model, self.data, q)
+            return pin.getFrameJacobian(self.model, self.data, self._endpoint_id, _LWA)[:2].copy()
+        self._closed(q, items)
+        s = self._cached_null_space(q)
+        return self._cache_jacobians[1] @ s
 
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Time derivative of the endpoint Jacobian, shape (2, n) [m/(rad s)].
