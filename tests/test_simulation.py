@@ -509,3 +509,18 @@ def test_control_delay_applies_each_command_one_period_late(tutorial_robot):
     np.testing.assert_allclose(res.tau[k[1:]], law[:-1], rtol=0, atol=1e-12)
     with pytest.raises(InvalidInputError, match="control_delay"):
         simulate(tutorial_robot, PDController(ref, 0.02, 2.0), control_delay=-1)
+
+
+def test_projection_stays_on_the_branch_of_the_state(tutorial_robot):
+    """Projecting a drifted state keeps its own assembly branch: a state of the robot's
+    other assembly mode, nudged off the loop, comes back closed and next to where it was."""
+    other = tutorial_robot.with_modes(assembly_mode="-")
+    q_m = np.array([1.3, 0.4])
+    q_full = other.full_configuration(q_m)
+    v_full = other.null_space(q_m) @ np.array([0.3, -0.2])
+    drifted = q_full.copy()
+    drifted[tutorial_robot.passive_v_idx] += 1e-7
+    q_new, v_new = simulation_module._projected_state(tutorial_robot, drifted, v_full)
+    assert tutorial_robot.closure_residual(q_new) <= 1e-14
+    np.testing.assert_allclose(q_new, q_full, atol=1e-12)
+    np.testing.assert_allclose(tutorial_robot.closure_jacobian(q_new) @ v_new, 0.0, atol=1e-14)

@@ -26,7 +26,7 @@ import pinocchio as pin
 from ._io import atomic_write
 from ._validation import as_positive_float, as_vector
 from .controllers import Controller
-from .exceptions import InvalidInputError, PinFiveBarError, RobotFileError
+from .exceptions import ClosureError, InvalidInputError, PinFiveBarError, RobotFileError
 from .loading import load_robot
 from .modes import check_assembly_mode
 from .robot import Robot
@@ -34,7 +34,7 @@ from .robot import Robot
 __all__ = ["SimulationResult", "TrackingError", "simulate"]
 
 #: Closure residual [m] above which the simulator projects back onto the loop.
-PROJECTION_THRESHOLD = 1e-10
+PROJECTION_THRESHOLD = 1e-12
 #: Steps between two checks of the closure residual.
 _CLOSURE_CHECK_EVERY = 50
 #: Steps between two checks of the speed bound (a failing check looks back over them).
@@ -172,13 +172,28 @@ class SimulationResult:
 
 def _projected_state(robot: Robot, q: np.ndarray, v: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Project a drifting tree state back onto the loop (positions, then velocities)."""
-    midx = robot.motor_v_idx
-    q_m = q[midx].copy()
+    """Project a drifting tree state back onto the loop (positions, then velocities).
+
+    Newton steps on the passive columns of the closure Jacobian start from the current
+    passive angles, so the state stays on its own branch of the loop (a re-solve from
+    the motor angles alone could jump to the robot's nominal assembly mode).
+    """
+    m_idx, p_idx = robot.motor_v_idx, robot.passive_v_idx
+    q = q.copy()
+    for _ in range(10):
+        residual, jc, _ = robot._closure_terms(q)
+        jp = jc[:, p_idx]
+        if float(np.linalg.norm(residual)) <= 1e-14:
+            break
+        q[p_idx] -= np.linalg.solve(jp, residual[:2])
+    else:
+        raise ClosureError(f"projection onto the loop did not converge (residual "
+                           f"{float(np.linalg.norm(residual)):.3g} m)", q=q[m_idx],
+                           residual=float(np.linalg.norm(residual)))
+    v = v.copy()
+    v[p_idx] = -np.linalg.solve(jp, jc[:, m_idx] @ v[m_idx])
     robot._cache_q = None
-    q_new = robot.full_configuration(q_m)
-    v_new = robot.null_space(q_m) @ v[midx]
-    return q_new, v_new
+    return q, v
 
 
 def _motor_index(idx: np.ndarray) -> slice | np.ndarray:
