@@ -118,5 +118,5 @@ def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float 
     ax.set_ylabel("max endpoint error [m]")
     ax.set_title("Gain sweep")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax

@@ -168,7 +168,7 @@ def run_tutorial(
         fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
         plot(fig.add_subplot(), data)
         files[name] = _save_figure(fig, out / f"{name}.png")
-    fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
+    fig = matplotlib.figure.Figure(figsize=(11, 5), layout="constrained")
     plot_gain_sweep(fig.add_subplot(), sweep,
                     predicted_threshold=stab["measured"]["predicted_threshold_K"],
                     simulated_threshold=stab["measured"]["simulated_threshold_K"],
