@@ -410,6 +410,7 @@ def test_reference_through_a_singularity(tutorial_robot, no_integration):
     assert err.time - 1e-3 < t_sing <= err.time
     assert err.measure < 0.01
     point = path.sample(err.time).position
+    np.testing.assert_allclose(err.point, point, atol=1e-15)
     np.testing.assert_allclose(err.q, analytic_ik(point)[0], atol=1e-9)
     message = str(err)
     assert f"t = {err.time:.6g} s" in message

@@ -57,15 +57,17 @@ class SingularityError(PinFiveBarError):
             the passive part of the closure Jacobian).
         measure: The determinant that fell below its tolerance.
         time: Time along a reference in [s], when the singularity is met on a path.
+        point: Endpoint position (x, y) in [m], when the singularity is met on a path.
     """
 
     def __init__(self, message: str, q=None, kind: str = "", measure: float | None = None,
-                 time: float | None = None):
+                 time: float | None = None, point=None):
         super().__init__(message)
         self.q = q
         self.kind = kind
         self.measure = measure
         self.time = time
+        self.point = point
 
 
 class WorkspaceError(PinFiveBarError):

@@ -148,7 +148,8 @@ def task_to_joint(
                 f"the path comes within {tolerance:g} of a {kind} singularity at "
                 f"t = {times[i]:.6g} s, endpoint {x[i].tolist()} m, q = {q[i].tolist()} rad "
                 f"(measure {measure[i]:.3g}: {what})",
-                q=q[i], kind=kind, measure=float(measure[i]), time=float(times[i]))
+                q=q[i], kind=kind, measure=float(measure[i]), time=float(times[i]),
+                point=x[i].copy())
     # Keep the angles in (-pi, pi] at the first sample, unwrapped after.
     q -= 2.0 * np.pi * np.round(q[0] / (2.0 * np.pi))
     return JointPath(q, v, a, type1, type2)

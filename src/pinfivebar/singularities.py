@@ -203,17 +203,19 @@ def check_path(robot: Robot, t: np.ndarray, x: np.ndarray, tol: float = DEFAULT_
         except SingularityError as exc:
             raise SingularityError(f"the path meets a {exc.kind} singularity at {where}: {exc}",
                                    q=exc.q, kind=exc.kind, measure=exc.measure,
-                                   time=float(t[i])) from exc
+                                   time=float(t[i]), point=x[i].copy()) from exc
         if m.type1 < tol:
             raise SingularityError(
                 f"the path comes within {tol:g} of a type 1 (serial) singularity at {where}: "
                 f"type1 = {m.type1:.3g} (leg elbow sines {m.legs[0]:.3g}, "
                 f"{m.legs[1]:.3g}; a leg is nearly stretched or folded)",
-                q=q[i].copy(), kind="type 1", measure=m.type1, time=float(t[i]))
+                q=q[i].copy(), kind="type 1", measure=m.type1, time=float(t[i]),
+                point=np.asarray(x[i], dtype=float).copy())
         if abs(m.type2) < tol:
             raise SingularityError(
                 f"the path comes within {tol:g} of a type 2 (parallel) singularity at {where}: "
                 f"|type2| = {abs(m.type2):.3g} (the distal links are nearly aligned)",
-                q=q[i].copy(), kind="type 2", measure=m.type2, time=float(t[i]))
+                q=q[i].copy(), kind="type 2", measure=m.type2, time=float(t[i]),
+                point=np.asarray(x[i], dtype=float).copy())
         type1[i], type2[i], cond[i] = m.type1, m.type2, m.condition_number
     return PathMeasures(q, type1, type2, cond)
