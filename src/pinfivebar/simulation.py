@@ -329,6 +329,9 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                  pin.ProximalSettings(1e-14, 1e-14, 1e-12, 20))
         fd = pin.constraintDynamics
         cdata = robot._constraint_datas[0]
+        # Live views of the closure frames' positions, refreshed by every dynamics call.
+        tip_a = cdata.oMc1.translation
+        tip_b = cdata.oMc2.translation
     else:
         data = model.createData()
         extra = ()
@@ -411,8 +414,8 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
             tau_full[midx] = tau
         a0[:] = fd(model, data, q0, v0, tau_full, *extra)
         if closed:
-            tips[i, 0] = cdata.oMc1.translation
-            tips[i, 1] = cdata.oMc2.translation
+            tips[i, 0] = tip_a
+            tips[i, 1] = tip_b
         add(y0, mul(k0, h2, out=tmp), out=y1)
         a1[:] = fd(model, data, q1, v1, tau_full, *extra)
         add(y0, mul(k1, h2, out=tmp), out=y2)
@@ -439,7 +442,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                 return done(reason, max(first, 1))
         if closed and i % _CLOSURE_CHECK_EVERY == 0:
             fd(model, data, q0, v0, tau_full, *extra)
-            err = cdata.oMc1.translation - cdata.oMc2.translation
+            err = tip_a - tip_b
             if err.dot(err) > PROJECTION_THRESHOLD**2:
                 try:
                     q_new, v_new = _projected_state(robot, q0, v0)
