@@ -352,6 +352,15 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     tips = np.empty((n_steps + 1, 2, 3)) if closed else None
     tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
     tau_full = np.zeros(model.nv)
+    if affine is not None and delay == 0 and isinstance(midx, slice):
+        # The law straight onto the tree torques: tau_tree = offsets_tree[i] - G_tree y.
+        gain_tree = np.zeros((model.nv, 2 * nq))
+        gain_tree[np.ix_(iq, iqv)] = gain
+        offsets_tree = np.zeros((len(offsets), model.nv))
+        offsets_tree[:, iq] = offsets
+        tau_motor = tau_full[midx]  # a view: the motor entries of tau_full
+    else:
+        gain_tree = None
     # Row j of `stages`: (q_j, v_j, a_j) of RK4 stage j; all views are made once here.
     stages = np.empty((4, 3 * nq))
     y0, y1, y2, y3 = (stages[j, :2 * nq] for j in range(4))
@@ -360,6 +369,11 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     v0, v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(4))
     a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
     k_rows = stages[:, nq:]
+    # (y0, k_j) as one 2-row strided view of `stages`, so y0 + c k_j is one dot product.
+    item = stages.itemsize
+    yk0, yk1, yk2 = (np.lib.stride_tricks.as_strided(
+        stages[0], shape=(2, 2 * nq), strides=((j * 3 * nq + nq) * item, item))
+        for j in range(3))
     tmp = np.empty(2 * nq)
     mul, add, dot = np.multiply, np.add, np.dot
     last = n_steps - 1
@@ -369,6 +383,8 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     h = t_list[1] - t_list[0] if n_steps else 0.0
     h2, h6 = 0.5 * h, h / 6.0
     weights = np.array([h6, 2.0 * h6, 2.0 * h6, h6])
+    c_half = np.array([1.0, h2])
+    c_full = np.array([1.0, h])
     max2 = max_speed * max_speed
     lo = None if lim is None else -lim
     lim_list = None if lim is None else lim.tolist()
@@ -383,10 +399,20 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     def done(reason: str, stop: int):
         if tau_log:  # commanded torques of the control instants, in order
             tau_cmd[: len(tau_log) * every : every] = tau_log
+        elif gain_tree is not None:  # the affine law at every control instant reached
+            ticks = np.arange(0, stop, every)
+            tau_cmd[ticks] = offsets[ticks] - states[ticks][:, iqv] @ gain.T
         return states, tips, tau_cmd, reason, stop
 
     for i in range(n_steps):
-        if i % every == 0:
+        if gain_tree is not None:
+            if i % every == 0:  # the affine law: no call, no copy, commands rebuilt after
+                np.subtract(offsets_tree[i], dot(gain_tree, y0), out=tau_full)
+                if lim is not None:
+                    tl = tau_full.tolist()
+                    if not (lim_lo <= min(tl) and max(tl) <= lim_hi):
+                        tau_motor[:] = np.minimum(np.maximum(tau_motor, lo), lim)
+        elif i % every == 0:
             if affine is not None:  # tau = offsets[i] - gain (q, v): same law, no call
                 tau = offsets[i] - gain @ y0[iqv]
             else:
@@ -416,11 +442,11 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
         if closed:
             tips[i, 0] = tip_a
             tips[i, 1] = tip_b
-        add(y0, mul(k0, h2, out=tmp), out=y1)
+        dot(c_half, yk0, out=y1)  # y0 + h/2 k0
         a1[:] = fd(model, data, q1, v1, tau_full, *extra)
-        add(y0, mul(k1, h2, out=tmp), out=y2)
+        dot(c_half, yk1, out=y2)  # y0 + h/2 k1
         a2[:] = fd(model, data, q2, v2, tau_full, *extra)
-        add(y0, mul(k2, h, out=tmp), out=y3)
+        dot(c_full, yk2, out=y3)  # y0 + h k2
         a3[:] = fd(model, data, q3, v3, tau_full, *extra)
         # y0 + h/6 (k0 + 2 k1 + 2 k2 + k3): one weighted sum over the stage rows.
         dot(weights, k_rows, out=tmp)
