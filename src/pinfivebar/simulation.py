@@ -5,7 +5,8 @@ RK4. For a closed robot each stage calls Pinocchio's ``constraintDynamics`` (the
 closure as a bilateral point constraint, solved by the proximal method), so the closed
 loop is exact at the acceleration level; the closure residual is watched during the run
 and the passive joints are projected back onto the loop (Newton on the closure
-Jacobian) if it ever exceeds :data:`PROJECTION_THRESHOLD`. A serial robot uses ``aba``.
+Jacobian) if it ever exceeds :data:`PROJECTION_THRESHOLD`. A serial robot goes through
+the same call with no constraint (plain tree dynamics, equal to ``aba``).
 
 The controller runs as a sampled loop with zero-order hold: it is called every
 ``control_period`` (a multiple of ``dt``; by default every step) and its torque, clipped
@@ -321,21 +322,22 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     model = robot.model
     closed = robot.is_closed
     nq = model.nq
+    # One dynamics call for both kinds of robot: constraintDynamics with the loop closure
+    # (mu = 1e-12: two proximal iterations reach the exact constrained acceleration, to
+    # ~1e-15, where mu = 1e-9 needs three), or with no constraint at all for a tree.
+    prox = pin.ProximalSettings(1e-14, 1e-14, 1e-12, 20)
     if closed:
         data = robot._constraint_data
-        # mu = 1e-12: two proximal iterations reach the exact constrained acceleration
-        # (to ~1e-15) where mu = 1e-9 needs three.
-        extra = (robot._constraint_models, robot._constraint_datas,
-                 pin.ProximalSettings(1e-14, 1e-14, 1e-12, 20))
-        fd = pin.constraintDynamics
-        cdata = robot._constraint_datas[0]
+        cms, cds = robot._constraint_models, robot._constraint_datas
+        cdata = cds[0]
         # Live views of the closure frames' positions, refreshed by every dynamics call.
         tip_a = cdata.oMc1.translation
         tip_b = cdata.oMc2.translation
     else:
         data = model.createData()
-        extra = ()
-        fd = pin.aba
+        cms, cds = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+        pin.initConstraintDynamics(model, data, cms, cds)
+    fd = pin.constraintDynamics
     midx = _motor_index(robot.motor_v_idx)
     iq = np.asarray(robot.motor_v_idx)
     iv = nq + iq
@@ -438,16 +440,16 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                         -b <= x <= b for x, b in zip(tl, lim_list)):
                     tau = np.minimum(np.maximum(tau, lo), lim)
             tau_full[midx] = tau
-        a0[:] = fd(model, data, q0, v0, tau_full, *extra)
+        a0[:] = fd(model, data, q0, v0, tau_full, cms, cds, prox)
         if closed:
             tips[i, 0] = tip_a
             tips[i, 1] = tip_b
         dot(c_half, yk0, out=y1)  # y0 + h/2 k0
-        a1[:] = fd(model, data, q1, v1, tau_full, *extra)
+        a1[:] = fd(model, data, q1, v1, tau_full, cms, cds, prox)
         dot(c_half, yk1, out=y2)  # y0 + h/2 k1
-        a2[:] = fd(model, data, q2, v2, tau_full, *extra)
+        a2[:] = fd(model, data, q2, v2, tau_full, cms, cds, prox)
         dot(c_full, yk2, out=y3)  # y0 + h k2
-        a3[:] = fd(model, data, q3, v3, tau_full, *extra)
+        a3[:] = fd(model, data, q3, v3, tau_full, cms, cds, prox)
         # y0 + h/6 (k0 + 2 k1 + 2 k2 + k3): one weighted sum over the stage rows.
         dot(weights, k_rows, out=tmp)
         add(y0, tmp, out=y0)
@@ -467,7 +469,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                           if math.isfinite(vv) else "the state became non-finite")
                 return done(reason, max(first, 1))
         if closed and i % _CLOSURE_CHECK_EVERY == 0:
-            fd(model, data, q0, v0, tau_full, *extra)
+            fd(model, data, q0, v0, tau_full, cms, cds, prox)
             err = tip_a - tip_b
             if err.dot(err) > PROJECTION_THRESHOLD**2:
                 try:
