@@ -377,7 +377,9 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
         stages[0], shape=(2, 2 * nq), strides=((j * 3 * nq + nq) * item, item))
         for j in range(3))
     tmp = np.empty(2 * nq)
-    mul, add, dot = np.multiply, np.add, np.dot
+    add = np.add
+    # np.dot's C function itself, past the __array_function__ dispatcher (~0.2 us a call).
+    dot = getattr(np.dot, "__wrapped__", np.dot)
     last = n_steps - 1
     q0[:] = q
     v0[:] = v
