@@ -18,13 +18,13 @@ from .exceptions import (
 )
 from .geometry import FiveBarGeometry, Link
 from .loading import default_robot_path, load_robot
-from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .mjcf import load_mjcf, write_mjcf
+from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .robot import MotorDynamics, Robot
 from .simulation import SimulationResult, TrackingError, simulate
 from .singularities import SingularityMeasures, check_path, singularity_measures
-from .workspace import Workspace, compute_workspace
 from .visualization import export_scene
+from .workspace import Workspace, compute_workspace
 
 __version__ = "0.1.0"
 

@@ -32,16 +32,16 @@ class TutorialModel:
 
     @property
     def alpha(self) -> float:
-        """alpha = 2 m l_m^2 + m l^2 + 2 I [kg m^2]."""
+        """Alpha = 2 m l_m^2 + m l^2 + 2 I [kg m^2]."""
         m, l, lm, i = self.mass, self.length, self.com_distance, self.inertia
         return 2 * m * lm**2 + m * l**2 + 2 * i
 
     def beta(self, q: np.ndarray) -> float:
-        """beta = 2 m l l_m cos(q_R - q_L) [kg m^2]."""
+        """Beta = 2 m l l_m cos(q_R - q_L) [kg m^2]."""
         return 2 * self.mass * self.length * self.com_distance * float(np.cos(q[1] - q[0]))
 
     def gamma(self, q: np.ndarray) -> float:
-        """gamma = 2 m l l_m sin(q_R - q_L) [kg m^2]."""
+        """Gamma = 2 m l l_m sin(q_R - q_L) [kg m^2]."""
         return 2 * self.mass * self.length * self.com_distance * float(np.sin(q[1] - q[0]))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -59,7 +59,7 @@ class TutorialModel:
         return np.linalg.solve(self.mass_matrix(q), np.asarray(tau) - self.coriolis_forces(q, v))
 
     def endpoint(self, q: np.ndarray) -> np.ndarray:
-        """x = l (cos q_L + cos q_R), y = l (sin q_L + sin q_R) [m]."""
+        """X = l (cos q_L + cos q_R), y = l (sin q_L + sin q_R) [m]."""
         return self.length * np.array([np.cos(q[0]) + np.cos(q[1]), np.sin(q[0]) + np.sin(q[1])])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:

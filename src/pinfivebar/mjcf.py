@@ -48,7 +48,8 @@ def _vec(values) -> str:
 
 def _home_configuration(geometry: FiveBarGeometry) -> np.ndarray | None:
     """An assembled tree configuration in modes ``"+-"``, ``"+"`` (the best-conditioned
-    point on the bisector of the motors), or None if that line is never reachable."""
+    point on the bisector of the motors), or None if that line is never reachable.
+    """
     from .workspace import _five_bar_solution, _planar_legs
 
     legs = _planar_legs(geometry)

@@ -63,7 +63,7 @@ class MotorDynamics(NamedTuple):
 
 
 def _cross2(a: np.ndarray, b: np.ndarray) -> float:
-    """z component of the cross product of two planar vectors."""
+    """Z component of the cross product of two planar vectors."""
     return float(a[0] * b[1] - a[1] * b[0])
 
 

@@ -366,7 +366,6 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     # Row j of `stages`: (q_j, v_j, a_j) of RK4 stage j; all views are made once here.
     stages = np.empty((4, 3 * nq))
     y0, y1, y2, y3 = (stages[j, :2 * nq] for j in range(4))
-    k0, k1, k2, k3 = (stages[j, nq:] for j in range(4))
     q0, q1, q2, q3 = (stages[j, :nq] for j in range(4))
     v0, v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(4))
     a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
@@ -439,7 +438,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
             if lim is not None:
                 tl = tau.tolist()
                 if not (lim_lo <= min(tl) and max(tl) <= lim_hi) and not all(
-                        -b <= x <= b for x, b in zip(tl, lim_list)):
+                        -b <= x <= b for x, b in zip(tl, lim_list, strict=True)):
                     tau = np.minimum(np.maximum(tau, lo), lim)
             tau_full[midx] = tau
         a0[:] = fd(model, data, q0, v0, tau_full, cms, cds, prox)

@@ -176,8 +176,9 @@ def gain_sweep(
     try:
         futures = [pool.submit(_run, job) for job in jobs]
         if progress:
-            from tqdm import tqdm
             from concurrent.futures import as_completed
+
+            from tqdm import tqdm
 
             for _ in tqdm(as_completed(futures), total=len(futures), desc="gain sweep",
                           unit="run"):

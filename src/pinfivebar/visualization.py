@@ -482,7 +482,7 @@ def _commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None, 
 
 
 def _encode(command: Any) -> bytes:
-    """msgpack bytes of a MeshCat command, as MeshCat's ZMQ client sends them."""
+    """Msgpack bytes of a MeshCat command, as MeshCat's ZMQ client sends them."""
     import umsgpack
 
     return umsgpack.packb(_plain(command.lower()))
