@@ -379,6 +379,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     add = np.add
     # np.dot's C function itself, past the __array_function__ dispatcher (~0.2 us a call).
     dot = getattr(np.dot, "__wrapped__", np.dot)
+    copy = getattr(np.copyto, "__wrapped__", np.copyto)
     last = n_steps - 1
     q0[:] = q
     v0[:] = v
@@ -441,16 +442,16 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                         -b <= x <= b for x, b in zip(tl, lim_list, strict=True)):
                     tau = np.minimum(np.maximum(tau, lo), lim)
             tau_full[midx] = tau
-        a0[:] = fd(model, data, q0, v0, tau_full, cms, cds, prox)
+        copy(a0, fd(model, data, q0, v0, tau_full, cms, cds, prox))
         if closed:
             tips[i, 0] = tip_a
             tips[i, 1] = tip_b
         dot(c_half, yk0, out=y1)  # y0 + h/2 k0
-        a1[:] = fd(model, data, q1, v1, tau_full, cms, cds, prox)
+        copy(a1, fd(model, data, q1, v1, tau_full, cms, cds, prox))
         dot(c_half, yk1, out=y2)  # y0 + h/2 k1
-        a2[:] = fd(model, data, q2, v2, tau_full, cms, cds, prox)
+        copy(a2, fd(model, data, q2, v2, tau_full, cms, cds, prox))
         dot(c_full, yk2, out=y3)  # y0 + h k2
-        a3[:] = fd(model, data, q3, v3, tau_full, cms, cds, prox)
+        copy(a3, fd(model, data, q3, v3, tau_full, cms, cds, prox))
         # y0 + h/6 (k0 + 2 k1 + 2 k2 + k3): one weighted sum over the stage rows.
         dot(weights, k_rows, out=tmp)
         add(y0, tmp, out=y0)
