@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 import pinfivebar
-from pinfivebar import FiveBarGeometry, Link, RobotFileError
+from pinfivebar import FiveBarGeometry, InvalidInputError, Link, RobotFileError
 from pinfivebar.mjcf import load_mjcf, mjcf_string, write_mjcf
 from pinfivebar.singularities import singularity_measures
 
@@ -187,3 +187,12 @@ def test_bad_files(tmp_path):
     serial.write_text(re.sub(r"<equality>.*</equality>", "", text, flags=re.S))
     robot = load_mjcf(serial)
     assert not robot.is_closed and robot.n_motors == 4
+
+
+def test_write_mjcf_refuses_a_robot(tutorial_robot, tmp_path):
+    """write_mjcf takes a FiveBarGeometry; a loaded Robot is refused by name, nothing written."""
+    path = tmp_path / "robot.xml"
+    with pytest.raises(InvalidInputError, match=r"^geometry must be a pinfivebar.FiveBarGeometry "
+                                                r"\(e.g. FiveBarGeometry.tutorial\(\)\), got Robot$"):
+        write_mjcf(tutorial_robot, path)
+    assert not path.exists()

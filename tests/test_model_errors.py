@@ -58,6 +58,13 @@ def test_exception_family():
 
 
 # --------------------------------------------------------------------- files
+def test_path_that_is_not_a_path():
+    """A number as the path raises InvalidInputError, not Path's TypeError."""
+    with pytest.raises(InvalidInputError, match=r"^path must be a file path \(str or "
+                                                r"os.PathLike\) or None, got int$"):
+        pinfivebar.load_robot(3)
+
+
 def test_missing_urdf(tmp_path):
     """A URDF path that does not exist names the path."""
     path = tmp_path / "nowhere.urdf"

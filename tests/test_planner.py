@@ -196,6 +196,8 @@ def test_path_is_immutable():
      "points must have shape (k + 1, n) with k >= 1 segments, got (1, 2)"),
     (lambda: minimum_jerk(START, GOAL, 1.0).sample([0.5, float("nan")]),
      "sample times must be finite, got [nan]"),
+    (lambda: minimum_jerk(START, GOAL, 1.0).sample("soon"),
+     "sample times must be numbers [s], got 'soon'"),
 ])
 def test_bad_input_is_refused_with_the_value(make, message):
     """Bad durations, shapes, values and spaces raise InvalidInputError naming the value."""

@@ -41,6 +41,8 @@ from pinfivebar import (
 from pinfivebar import simulation as simulation_module
 from pinfivebar.tutorial import tutorial_reference
 
+#: Computed-torque error dynamics at 20 Hz, critically damped: Kp [1/s^2], Kd [1/s].
+CT_GAINS = ((2.0 * math.pi * 20.0) ** 2, 4.0 * math.pi * 20.0)
 L, M, LM, INERTIA = 0.2, 1.0, 0.1, 0.01  # the tutorial's links [m], [kg], [m], [kg m^2]
 ALPHA = 2 * M * LM**2 + M * L**2 + 2 * INERTIA
 C = 2 * M * L * LM  # beta = C cos(q_R - q_L), gamma = C sin(q_R - q_L)
@@ -436,6 +438,9 @@ def test_reference_through_a_singularity(tutorial_robot, no_integration):
     ({"v0": [0.0]}, "v0 must have shape (2,), got shape (1,)"),
     ({"max_speed": -1.0}, "max_speed [rad/s] must be > 0, got -1.0"),
     ({"max_error": 0.0}, "max_error [rad] must be > 0, got 0.0"),
+    ({"duration": 1e12, "dt": 1e-12},
+     "duration = 1000000000000.0 s at dt = 1e-12 s needs 999999999999999983222784 steps, "
+     "too many to store"),
 ])
 def test_bad_settings_are_refused_before_simulating(tutorial_robot, no_integration, kwargs,
                                                     message):
@@ -525,3 +530,31 @@ def test_projection_stays_on_the_branch_of_the_state(tutorial_robot):
     assert tutorial_robot.closure_residual(q_new) <= 1e-14
     np.testing.assert_allclose(q_new, q_full, atol=1e-12)
     np.testing.assert_allclose(tutorial_robot.closure_jacobian(q_new) @ v_new, 0.0, atol=1e-14)
+
+
+@pytest.mark.parametrize("cls", [PDController, FeedforwardPDController, ComputedTorqueController])
+@pytest.mark.parametrize("estimate", ["measured", "backward_difference"])
+def test_no_state_leaks_between_runs(tutorial_urdf, cls, estimate):
+    """A controller run twice, and a robot shared by two controllers run alternately,
+    give bit-identical results equal to those of fresh objects: nothing of one run (the
+    controller's cursor and last sample, the robot's caches) leaks into the next."""
+    ref = tutorial_reference()
+    gains = CT_GAINS if cls is ComputedTorqueController else (0.05, 3.0)
+    kwargs = {"duration": 0.3, "control_period": 0.01, "velocity_estimate": estimate}
+    velocity = kwargs.pop("velocity_estimate")
+
+    def fresh_run(make_gains):
+        robot = pinfivebar.load_robot(tutorial_urdf)
+        return simulate(robot, cls(ref, *make_gains, velocity_estimate=velocity), **kwargs)
+
+    other_gains = tuple(0.5 * g for g in gains)
+    want_a, want_b = fresh_run(gains), fresh_run(other_gains)
+    robot = pinfivebar.load_robot(tutorial_urdf)
+    a = cls(ref, *gains, velocity_estimate=velocity)
+    b = cls(ref, *other_gains, velocity_estimate=velocity)
+    runs = [simulate(robot, c, **kwargs) for c in (a, b, a, b)]
+    # A different robot object in between re-binds the controller.
+    simulate(pinfivebar.load_robot(tutorial_urdf), a, **kwargs)
+    runs.append(simulate(robot, a, **kwargs))
+    for got, want in zip(runs, [want_a, want_b, want_a, want_b, want_a], strict=True):
+        assert_same_result(got, want)

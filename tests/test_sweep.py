@@ -83,10 +83,21 @@ def test_robot_object_or_path(tutorial_robot):
     ({"gains": [0.02, -0.01]}, "gains must be finite and >= 0, got [-0.01]"),
     ({"gains": [float("nan")]}, "gains must be finite and >= 0, got [nan]"),
     ({"control_periods": [0.0]}, "control_period [s] must be > 0, got 0.0"),
+    ({"gains": ["stiff"]}, "gains must be numbers [N m/rad], got ['stiff']"),
+    ({"k": float("nan")}, "k [s] must be finite, got nan"),
+    ({"k": -100.0}, "k [s] must be >= 0, got -100.0"),
+    ({"dt": 0.0}, "dt [s] must be > 0, got 0.0"),
+    ({"duration": -1.0}, "duration [s] must be > 0, got -1.0"),
 ])
 def test_bad_sweep_arguments(tutorial_urdf, kwargs, message):
-    """Unknown controllers and bad gains or periods raise InvalidInputError naming them."""
-    args = {"gains": [0.02], "executor": SerialExecutor(), **kwargs}
+    """Unknown controllers and bad gains, k, steps or periods raise InvalidInputError
+    naming them, before any job is submitted."""
+
+    class NoJobs(SerialExecutor):
+        def submit(self, fn, /, *args, **kwargs):  # noqa: D102
+            raise AssertionError("a job was submitted although the input was bad")
+
+    args = {"gains": [0.02], "executor": NoJobs(), **kwargs}
     with pytest.raises(InvalidInputError, match=f"^{re.escape(message)}$"):
         gain_sweep(tutorial_urdf, tutorial_reference(), **args)
 

@@ -11,7 +11,7 @@ import pinocchio as pin
 import yaml
 
 from ._validation import as_vector
-from .exceptions import RobotFileError
+from .exceptions import InvalidInputError, RobotFileError
 from .robot import Robot
 
 __all__ = ["default_robot_path", "load_robot"]
@@ -115,9 +115,12 @@ def load_robot(
     Raises:
         RobotFileError: On a missing or malformed file, unknown frames or joints, or a
             closure inconsistent with the motors.
-        InvalidInputError: On an unknown working or assembly mode, or a ``gravity`` that
-            is not 3 finite numbers.
+        InvalidInputError: On a ``path`` that is not a path, an unknown working or
+            assembly mode, or a ``gravity`` that is not 3 finite numbers.
     """
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise InvalidInputError(
+            f"path must be a file path (str or os.PathLike) or None, got {type(path).__name__}")
     urdf = default_robot_path() if path is None else Path(path)
     if urdf.suffix.lower() == ".xml":
         if sidecar is not None:

@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from ._io import atomic_write_text
 from .description import CLOSURE_FRAMES, COLOURS, MOTOR_JOINTS, PASSIVE_JOINTS, SIDES
-from .exceptions import RobotFileError
+from .exceptions import InvalidInputError, RobotFileError
 from .geometry import FiveBarGeometry, Link
 from .robot import Robot
 
@@ -96,7 +96,14 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
         MJCF text with joints ``motor_left``, ``passive_left``, ``motor_right``,
         ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop closure as a
         ``connect`` equality and one motor actuator per motor joint.
+
+    Raises:
+        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
     """
+    if not isinstance(geometry, FiveBarGeometry):
+        raise InvalidInputError(
+            f"geometry must be a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()), "
+            f"got {type(geometry).__name__}")
     lengths = [geometry.proximal_left.length, geometry.distal_left.length,
                geometry.proximal_right.length, geometry.distal_right.length]
     radius = 0.02 * sum(lengths) / 4.0
@@ -170,6 +177,9 @@ def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
 
     Returns:
         The path.
+
+    Raises:
+        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
     """
     return atomic_write_text(path, mjcf_string(geometry))
 

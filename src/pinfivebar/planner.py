@@ -136,9 +136,16 @@ class MinimumJerkPath:
 
         Returns:
             A :class:`TrajectorySample` with arrays of shape (n,) or (N, n).
+
+        Raises:
+            InvalidInputError: If a time is not a finite number.
         """
-        scalar = np.ndim(t) == 0
-        times = np.atleast_1d(np.asarray(t, dtype=float))
+        try:
+            times = np.asarray(t, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"sample times must be numbers [s], got {t!r}") from exc
+        scalar = times.ndim == 0
+        times = np.atleast_1d(times)
         if not np.all(np.isfinite(times)):
             raise InvalidInputError(
                 f"sample times must be finite, got {times[~np.isfinite(times)].tolist()}")

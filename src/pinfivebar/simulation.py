@@ -136,7 +136,7 @@ class SimulationResult:
         """Save to a compressed ``.npz`` file, written atomically.
 
         Args:
-            path: Destination (``.npz`` is appended by NumPy if missing, so give it).
+            path: Destination, used as given (no ``.npz`` is appended).
         """
         arrays = {f.name: getattr(self, f.name) for f in fields(self)}
 
@@ -277,7 +277,12 @@ def simulate(
         raise InvalidInputError(
             f"control_delay must be a whole number of control periods >= 0, got {control_delay!r}")
     delay = int(control_delay)
-    times = t0 + dt * np.arange(n_steps + 1)
+    try:
+        times = t0 + dt * np.arange(n_steps + 1)
+    except (ValueError, MemoryError) as exc:
+        raise InvalidInputError(
+            f"duration = {duration} s at dt = {dt} s needs {n_steps} steps, too many to "
+            f"store") from exc
     controller.bind(robot, times)
     controller.reset()
     ref = controller.samples

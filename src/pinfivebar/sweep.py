@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_positive_float
+from ._validation import as_finite_float, as_positive_float
 from .controllers import FeedforwardPDController, PDController
 from .exceptions import InvalidInputError
 from .loading import load_robot
@@ -150,7 +150,8 @@ def gain_sweep(
         The :class:`SweepResult`, rows in job order (identical whatever the executor).
 
     Raises:
-        InvalidInputError: On unknown controllers, negative gains or a robot without file.
+        InvalidInputError: On unknown controllers, negative gains, a bad k, dt or
+            duration, or a robot without file.
     """
     if isinstance(robot, Robot):
         if robot.source is None:
@@ -159,10 +160,19 @@ def gain_sweep(
     else:
         loaded = load_robot(robot)
         urdf, wmode, amode = str(loaded.source), loaded.working_mode, loaded.assembly_mode
-    gains = [float(g) for g in gains]
+    try:
+        gains = [float(g) for g in gains]
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"gains must be numbers [N m/rad], got {gains!r}") from exc
     bad = [g for g in gains if not (math.isfinite(g) and g >= 0.0)]
     if bad:
         raise InvalidInputError(f"gains must be finite and >= 0, got {bad}")
+    k = as_finite_float(k, "k [s]")
+    if k < 0.0:
+        raise InvalidInputError(f"k [s] must be >= 0, got {k}")
+    dt = as_positive_float(dt, "dt [s]")
+    if duration is not None:
+        duration = as_positive_float(duration, "duration [s]")
     controllers = list(controllers)
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown:
