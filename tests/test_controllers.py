@@ -29,24 +29,12 @@ from pinfivebar import (
 )
 from pinfivebar.kinematics import task_to_joint
 from pinfivebar.tutorial import tutorial_reference
+from tutorial_formulas import analytic_ik, analytic_jacobian
 
 L = 0.2  # tutorial link length [m]
 #: Computed-torque error dynamics at 20 Hz, critically damped: Kp [1/s^2], Kd [1/s].
 OMEGA = 2.0 * math.pi * 20.0
 CT_GAINS = (OMEGA**2, 2.0 * OMEGA)
-
-
-def analytic_ik(x):
-    """The tutorial's IK: A = atan2(y, x), B = acos(|x| / 2l), q = (A + B, A - B)."""
-    x = np.atleast_2d(x)
-    a = np.arctan2(x[:, 1], x[:, 0])
-    b = np.arccos(np.hypot(x[:, 0], x[:, 1]) / (2 * L))
-    return np.stack([a + b, a - b], axis=1)
-
-
-def analytic_jacobian(q):
-    """J(q) = l [[-sin q_L, -sin q_R], [cos q_L, cos q_R]]."""
-    return L * np.array([[-np.sin(q[0]), -np.sin(q[1])], [np.cos(q[0]), np.cos(q[1])]])
 
 
 def analytic_jacobian_derivative(q, v):

@@ -40,6 +40,7 @@ from pinfivebar import (
 )
 from pinfivebar import simulation as simulation_module
 from pinfivebar.tutorial import tutorial_reference
+from tutorial_formulas import analytic_ik, analytic_jacobian
 
 #: Computed-torque error dynamics at 20 Hz, critically damped: Kp [1/s^2], Kd [1/s].
 CT_GAINS = ((2.0 * math.pi * 20.0) ** 2, 4.0 * math.pi * 20.0)
@@ -47,19 +48,6 @@ L, M, LM, INERTIA = 0.2, 1.0, 0.1, 0.01  # the tutorial's links [m], [kg], [m], 
 ALPHA = 2 * M * LM**2 + M * L**2 + 2 * INERTIA
 C = 2 * M * L * LM  # beta = C cos(q_R - q_L), gamma = C sin(q_R - q_L)
 PROFILE = Polynomial([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
-
-
-def analytic_ik(x):
-    """The tutorial's IK: A = atan2(y, x), B = acos(|x| / 2l), q = (A + B, A - B)."""
-    x = np.atleast_2d(x)
-    a = np.arctan2(x[:, 1], x[:, 0])
-    b = np.arccos(np.hypot(x[:, 0], x[:, 1]) / (2 * L))
-    return np.stack([a + b, a - b], axis=1)
-
-
-def analytic_jacobian(q):
-    """J(q) = l [[-sin q_L, -sin q_R], [cos q_L, cos q_R]]."""
-    return L * np.array([[-np.sin(q[0]), -np.sin(q[1])], [np.cos(q[0]), np.cos(q[1])]])
 
 
 def analytic_reference(path, times):

@@ -236,6 +236,14 @@ class Controller:
         """Motor torques [N m] at time t [s] and motor state (q [rad], v [rad/s])."""
         raise NotImplementedError
 
+    def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(offsets, gain)`` if the law is ``tau_k = offsets[k] - gain @ (q, v)``, else None.
+
+        A simulator may then evaluate it without calling :meth:`torque`; see
+        :meth:`PDController.affine_law`.
+        """
+        return None
+
 
 class PDController(Controller):
     """Feedback only: tau = Kp (q_d - q) + Kd (v_d - v).

@@ -349,8 +349,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     # Model-based controllers call the robot at the sample's tree state: cache it for them.
     uses_model = closed and getattr(controller, "uses_model", True)
     iqv = np.concatenate([iq, iv])
-    affine = controller.affine_law() if hasattr(controller, "affine_law") else None
-    offsets, gain = affine if affine is not None else (None, None)
+    affine = controller.affine_law()
     remember = robot._remember
     torque = controller.torque
     n_steps = len(times) - 1
@@ -360,6 +359,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
     tau_full = np.zeros(model.nv)
     if affine is not None and delay == 0 and isinstance(midx, slice):
+        offsets, gain = affine
         # The law straight onto the tree torques: tau_tree = offsets_tree[i] - G_tree y.
         gain_tree = np.zeros((model.nv, 2 * nq))
         gain_tree[np.ix_(iq, iqv)] = gain
@@ -422,20 +422,17 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
                     if not (lim_lo <= min(tl) and max(tl) <= lim_hi):
                         tau_motor[:] = np.minimum(np.maximum(tau_motor, lo), lim)
         elif i % every == 0:
-            if affine is not None:  # tau = offsets[i] - gain (q, v): same law, no call
-                tau = offsets[i] - gain @ y0[iqv]
-            else:
-                # The controller sees fresh arrays (fancy indexing copies), not the buffer.
-                qm = y0[iq]
-                vm = y0[iv]
-                if uses_model:
-                    remember(qm, y0[:nq].copy())
-                try:
-                    tau = torque(t_list[i], qm, vm)
-                except PinFiveBarError as exc:  # e.g. the state reached a singularity
-                    if closed:  # sample i is valid but its first stage has not run
-                        _place_tips(robot, q0, tips[i])
-                    return done(f"the controller failed: {exc}", i + 1)
+            # The controller sees fresh arrays (fancy indexing copies), not the buffer.
+            qm = y0[iq]
+            vm = y0[iv]
+            if uses_model:
+                remember(qm, y0[:nq].copy())
+            try:
+                tau = torque(t_list[i], qm, vm)
+            except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                if closed:  # sample i is valid but its first stage has not run
+                    _place_tips(robot, q0, tips[i])
+                return done(f"the controller failed: {exc}", i + 1)
             tau_log.append(tau)
             if delay:  # apply the command computed `delay` ticks ago
                 k = len(tau_log) - 1 - delay
