@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ._compiled import make_engine
 from ._validation import as_vector
 from .exceptions import (
     ClosureError,
@@ -156,6 +157,8 @@ class Robot:
         self.assembly_mode = assembly_mode
         check_working_mode(working_mode)
         check_assembly_mode(assembly_mode)
+        # The same tree in C++ (pinfivebar._engine), or None: then everything runs here.
+        self._engine = make_engine(self)
 
     # ----------------------------------------------------------------- set-up
     def _setup_closure(self) -> None:
@@ -559,7 +562,10 @@ class Robot:
 
         ``q_full`` is used as it is (not re-solved); S and H follow from it when asked for.
         """
-        self._set_cache(tuple(np.asarray(q, dtype=float).tolist()), q_full, None)
+        key = tuple(np.asarray(q, dtype=float).tolist())
+        self._set_cache(key, q_full, None)
+        if self._engine is not None:
+            self._engine.remember(*key, q_full)
 
     def _cached_null_space(self, q: np.ndarray) -> np.ndarray:
         """S at the cached configuration (of motor angles q), computed once per state.
@@ -689,6 +695,11 @@ class Robot:
         q, items = self._motor_vector(q, "q")
         if self._frame_ids is None:
             return pin.crba(self.model, self.data, q).copy()
+        if self._engine is not None:
+            try:
+                return self._engine.mass_matrix(*items)
+            except RuntimeError:  # the Python path below raises the package's error
+                pass
         self._closed(q, items)
         return self._cached_mass_matrix(q).copy()
 
@@ -705,6 +716,11 @@ class Robot:
         q, q_items = self._motor_vector(q, "q")
         if self._frame_ids is None:
             return pin.nonLinearEffects(self.model, self.data, q, v).copy()
+        if self._engine is not None:
+            try:
+                return self._engine.bias_forces(*q_items, *v_items)
+            except RuntimeError:
+                pass
         self._closed(q, q_items)
         return np.array(self._cached_bias(q, v_items))
 
@@ -738,6 +754,11 @@ class Robot:
         q, q_items = self._motor_vector(q, "q")
         if self._frame_ids is None:
             return pin.aba(self.model, self.data, q, v, tau).copy()
+        if self._engine is not None:
+            try:
+                return self._engine.forward_dynamics(*q_items, *v_items, *tau_items)
+            except RuntimeError:
+                pass
         self._closed(q, q_items)
         if self._cache_h is None:
             self._cached_mass_matrix(q)
@@ -762,6 +783,11 @@ class Robot:
         q, q_items = self._motor_vector(q, "q")
         if self._frame_ids is None:
             return pin.rnea(self.model, self.data, q, v, a).copy()
+        if self._engine is not None:
+            try:
+                return self._engine.inverse_dynamics(*q_items, *v_items, *a_items)
+            except RuntimeError:
+                pass
         self._closed(q, q_items)
         if self._cache_h is None:
             self._cached_mass_matrix(q)

@@ -307,7 +307,139 @@ def simulate(
 def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
                times: np.ndarray, every: int, lim: np.ndarray | None, max_speed: float,
                delay: int = 0) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
-    """The hot loop: fixed-step RK4 in tree coordinates with a zero-order-hold controller.
+    """The hot loop, compiled when the robot has a compiled engine, else in Python.
+
+    Both run the same steps (:func:`_integrate_python` documents them) and give the same
+    numbers to round-off.
+    """
+    if robot._engine is not None:
+        return _integrate_compiled(robot, controller, q, v, times, every, lim, max_speed,
+                                   delay)
+    return _integrate_python(robot, controller, q, v, times, every, lim, max_speed, delay)
+
+
+def _tree_law(robot: Robot, controller: Controller, delay: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """A controller's affine law on the tree torques, if it has one and can use it here.
+
+    Returns ``(offsets, gain, offsets_tree, gain_tree)`` with the motor-level law
+    ``tau_i = offsets[i] - gain (q_tree, v_tree)[motor entries]`` and the same law on all
+    tree torques, ``tau_tree_i = offsets_tree[i] - gain_tree y_i``; None if the controller
+    has no affine law or a delay asks for its commands to be stored first.
+    """
+    affine = controller.affine_law()
+    if affine is None or delay != 0 or not isinstance(_motor_index(robot.motor_v_idx), slice):
+        return None
+    model = robot.model
+    nq = model.nq
+    iq = np.asarray(robot.motor_v_idx)
+    iqv = np.concatenate([iq, nq + iq])
+    offsets, gain = affine
+    gain_tree = np.zeros((model.nv, 2 * nq))
+    gain_tree[np.ix_(iq, iqv)] = gain
+    offsets_tree = np.zeros((len(offsets), model.nv))
+    offsets_tree[:, iq] = offsets
+    return offsets, gain, offsets_tree, gain_tree
+
+
+def _integrate_compiled(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
+                        times: np.ndarray, every: int, lim: np.ndarray | None,
+                        max_speed: float, delay: int = 0
+                        ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
+    """:func:`_integrate_python`'s loop in the compiled engine (same returns).
+
+    An affine law runs entirely in C++ (one call for the run); any other controller is
+    called from Python at each control instant and the engine integrates the steps
+    until the next one (one call per control period).
+    """
+    from . import _compiled
+
+    engine = robot._engine
+    model = robot.model
+    closed = robot.is_closed
+    nq = model.nq
+    n_steps = len(times) - 1
+    states = np.empty((n_steps + 1, 2 * nq))
+    tips = np.empty((n_steps + 1, 2, 3)) if closed else None
+    tips_rows = tips.reshape(n_steps + 1, 6) if closed else np.empty((0, 6))
+    tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
+    states[0, :nq] = q
+    states[0, nq:] = v
+    h = float(times[1] - times[0]) if n_steps else 0.0
+    max2 = max_speed * max_speed
+    law = _tree_law(robot, controller, delay)
+    iq = np.asarray(robot.motor_v_idx)
+    iqv = np.concatenate([iq, nq + iq])
+
+    def done(reason: str, stop: int):
+        if law is not None:  # the affine law at every control instant reached
+            offsets, gain = law[0], law[1]
+            ticks = np.arange(0, stop, every)
+            tau_cmd[ticks] = offsets[ticks] - states[ticks][:, iqv] @ gain.T
+        elif tau_log:
+            tau_cmd[: len(tau_log) * every : every] = tau_log
+        return states, tips, tau_cmd, reason, stop
+
+    def failed(status: int, index: int) -> tuple:
+        if status == _compiled.SPEED:
+            return done(f"motor speed exceeded {max_speed:.6g} rad/s", max(index, 1))
+        if status == _compiled.NON_FINITE:
+            return done("the state became non-finite", max(index, 1))
+        return done("the loop could not be closed: projection onto the loop did not "
+                    "converge", max(index, 1))
+
+    tau_log: list[np.ndarray] = []
+    if law is not None:
+        lim_tree = np.full(model.nv, np.inf)
+        if lim is not None:
+            lim_tree[iq] = lim
+        status, index = engine.run_affine(states, tips_rows, 0, n_steps, law[2], law[3],
+                                          lim_tree, every, h, max2, PROJECTION_THRESHOLD)
+        if status != _compiled.OK:
+            return failed(status, index)
+    else:
+        midx = _motor_index(robot.motor_v_idx)
+        uses_model = closed and getattr(controller, "uses_model", True)
+        torque = controller.torque
+        t_list = times.tolist()
+        tau_full = np.zeros(model.nv)
+        zero_tau = np.zeros(robot.n_motors)
+        lo = None if lim is None else -lim
+        for i in range(0, n_steps, every):
+            y = states[i]
+            qm = y[iq]
+            vm = y[nq + iq]
+            if uses_model:
+                robot._remember(qm, y[:nq].copy())
+            try:
+                tau = torque(t_list[i], qm, vm)
+            except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                if closed:
+                    _place_tips(robot, y[:nq], tips[i])
+                return done(f"the controller failed: {exc}", i + 1)
+            tau_log.append(tau)
+            if delay:  # apply the command computed `delay` ticks ago
+                k = len(tau_log) - 1 - delay
+                tau = tau_log[k] if k >= 0 else zero_tau
+            if lim is not None:
+                tau = np.minimum(np.maximum(tau, lo), lim)
+            tau_full[midx] = tau
+            status, index = engine.advance(states, tips_rows, i, min(every, n_steps - i),
+                                           tau_full, h, max2, PROJECTION_THRESHOLD)
+            if status != _compiled.OK:
+                return failed(status, index)
+    if closed:  # the last sample has no step of its own
+        _place_tips(robot, states[n_steps, :nq], tips[n_steps])
+    out = done("", n_steps + 1)
+    tau_cmd[n_steps] = tau_cmd[n_steps - 1] if n_steps else 0.0
+    return out
+
+
+def _integrate_python(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarray,
+                      times: np.ndarray, every: int, lim: np.ndarray | None,
+                      max_speed: float, delay: int = 0
+                      ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, str, int]:
+    """The hot loop in Python: fixed-step RK4 in tree coordinates with a zero-order hold.
 
     The stages live in one preallocated buffer whose row ``j`` is ``(q_j, v_j, a_j)``, so
     the stage state ``y_j = (q_j, v_j)`` and its derivative ``k_j = (v_j, a_j)`` are two
@@ -349,7 +481,7 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     # Model-based controllers call the robot at the sample's tree state: cache it for them.
     uses_model = closed and getattr(controller, "uses_model", True)
     iqv = np.concatenate([iq, iv])
-    affine = controller.affine_law()
+    law = _tree_law(robot, controller, delay)
     remember = robot._remember
     torque = controller.torque
     n_steps = len(times) - 1
@@ -358,13 +490,9 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     tips = np.empty((n_steps + 1, 2, 3)) if closed else None
     tau_cmd = np.zeros((n_steps + 1, robot.n_motors))
     tau_full = np.zeros(model.nv)
-    if affine is not None and delay == 0 and isinstance(midx, slice):
-        offsets, gain = affine
+    if law is not None:
         # The law straight onto the tree torques: tau_tree = offsets_tree[i] - G_tree y.
-        gain_tree = np.zeros((model.nv, 2 * nq))
-        gain_tree[np.ix_(iq, iqv)] = gain
-        offsets_tree = np.zeros((len(offsets), model.nv))
-        offsets_tree[:, iq] = offsets
+        offsets, gain, offsets_tree, gain_tree = law
         tau_motor = tau_full[midx]  # a view: the motor entries of tau_full
     else:
         gain_tree = None
