@@ -46,7 +46,7 @@ class BuildEngine(build_ext):
         unix = self.compiler.compiler_type == "unix"
         for ext in self.extensions:
             ext.include_dirs += [pybind11.get_include(), *_cmeel_include()]
-            ext.extra_compile_args += (["-std=c++17", "-O3", "-fvisibility=hidden", "-w"]
+            ext.extra_compile_args += (["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]
                                        if unix else ["/std:c++17", "/O2", "/bigobj", "/EHsc"])
         super().build_extensions()
 

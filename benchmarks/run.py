@@ -31,6 +31,7 @@ import pinocchio as pin
 
 import mujoco
 import pinfivebar as pf
+from pinfivebar import _compiled
 from pinfivebar.analytic import TutorialModel
 
 HERE = Path(__file__).resolve().parent
@@ -44,7 +45,6 @@ from baselines import (  # noqa: E402
     reference_analytic,
     reference_reduced,
 )
-from fastpath import FastMotorDynamics, check  # noqa: E402
 from mjcf_bench import MujocoFiveBar  # noqa: E402
 
 #: Targets of the "Performance" issue.
@@ -56,6 +56,16 @@ TARGET_FORWARD_DYNAMICS = 10e-6  # [s] per call
 
 
 # ----------------------------------------------------------------------------- set-up
+def pure_python(robot: pf.Robot) -> pf.Robot:
+    """The same robot without the compiled engine (the package's Python implementation)."""
+    os.environ["PINFIVEBAR_PURE_PYTHON"] = "1"
+    try:
+        other = robot.with_modes()
+    finally:
+        del os.environ["PINFIVEBAR_PURE_PYTHON"]
+    return other
+
+
 @dataclass
 class Scenario:
     """One robot, one reach, one PD law, and everything precomputed for the baselines."""
@@ -133,6 +143,7 @@ class Engine:
 def engines_for(sc: Scenario) -> tuple[list[Engine], MujocoFiveBar]:
     """The engines of a scenario (pinfivebar.simulate first, MuJoCo second) and the MuJoCo model."""
     robot = sc.robot
+    robot_py = pure_python(robot)
     mj = MujocoFiveBar(sc.geometry, robot.model, sc.dt)
     tree = TreeRK4(sc.urdf, sc.geometry.gravity)
     args = (sc.q_des, sc.v_des, sc.kp, sc.kd)
@@ -147,6 +158,11 @@ def engines_for(sc: Scenario) -> tuple[list[Engine], MujocoFiveBar]:
                lambda r: (r[0][:, mj.motor_index], mj.closure_residuals(r[0])),
                "the step loop with the PD in Python; reference precomputed, closure "
                "residual evaluated afterwards"),
+        Engine("(a') pinfivebar.simulate, pure Python",
+               lambda: pf.simulate(robot_py, sc.make_controller()),
+               lambda r: (r.q, r.closure_residual),
+               "the same as (a), with the compiled engine switched off "
+               "(PINFIVEBAR_PURE_PYTHON=1)"),
         Engine("(d) pin.constraintDynamics, plain RK4",
                lambda: tree.run_pd(sc.q0_tree, sc.v0_tree, *args, sc.dt, sc.limit),
                lambda r: (r[:, tree.motor_index], tree.closure_residuals(r)),
@@ -204,38 +220,42 @@ def bench_scenario(sc: Scenario, repeats: int) -> dict:
 
 
 # ----------------------------------------------------------------------------- per call
-def _per_call(fn: Callable[[int], object], states: int, calls: int, repeats: int,
+def _per_call(fn: Callable[..., object], args: list[tuple], calls: int, repeats: int,
               vary: bool) -> float:
-    """Best-of-``repeats`` time per call [s] over ``calls`` calls."""
-    idx = [i % states for i in range(calls)] if vary else [0] * calls
-    best = min(timeit.repeat(lambda: [fn(i) for i in idx], number=1, repeat=repeats))
-    loop = min(timeit.repeat(lambda: [None for i in idx], number=1, repeat=repeats))
+    """Best-of-``repeats`` time per call ``fn(*args[i])`` [s] over ``calls`` calls.
+
+    The argument tuples are built beforehand; the cost of the loop itself is subtracted.
+    """
+    picks = [args[i % len(args)] for i in range(calls)] if vary else [args[0]] * calls
+    best = min(timeit.repeat(lambda: [fn(*a) for a in picks], number=1, repeat=repeats))
+    loop = min(timeit.repeat(lambda: [a for a in picks], number=1, repeat=repeats))
     return (best - loop) / calls
 
 
 def bench_calls(sc: Scenario, calls: int, repeats: int) -> dict:
-    """Per-call times of Robot's motor-coordinate dynamics and of the fast-path prototype."""
+    """Per-call times of Robot's motor-coordinate dynamics, compiled and pure Python."""
     robot = sc.robot
+    robot_py = pure_python(robot)
     result = pf.simulate(robot, sc.make_controller())
     step = max(1, len(result.t) // 400)
     q, v, tau = result.q[::step], result.v[::step], result.tau[::step]
-    fast = FastMotorDynamics(robot)
-    agreement = check(robot, q[::4], v[::4], tau[::4])
-    rows = []
+    rows, agreement = [], {}
     for name, target in (("mass_matrix", TARGET_MASS_MATRIX), ("bias_forces", None),
                          ("forward_dynamics", TARGET_FORWARD_DYNAMICS),
-                         ("full_configuration", None)):
-        def call(obj: object, i: int, name: str = name) -> object:
-            args = {"mass_matrix": (q[i],), "bias_forces": (q[i], v[i]),
-                    "forward_dynamics": (q[i], v[i], tau[i]),
-                    "full_configuration": (q[i],)}[name]
-            return getattr(obj, name)(*args)
-
+                         ("inverse_dynamics", None), ("full_configuration", None)):
+        args = [{"mass_matrix": (q[i],), "bias_forces": (q[i], v[i]),
+                 "forward_dynamics": (q[i], v[i], tau[i]),
+                 "inverse_dynamics": (q[i], v[i], tau[i]),
+                 "full_configuration": (q[i],)}[name] for i in range(len(q))]
+        fns = {label: getattr(obj, name) for label, obj in (("compiled", robot),
+                                                            ("python", robot_py))}
+        agreement[name] = max(
+            float(np.max(np.abs(fns["compiled"](*a) - fns["python"](*a))))
+            / max(1e-300, float(np.max(np.abs(fns["python"](*a))))) for a in args[::4])
         row = {"name": name, "target": target}
-        for label, obj in (("robot", robot), ("fast", fast)):
+        for label, fn in fns.items():
             for vary in (False, True):
-                row[label, vary] = _per_call(lambda i, obj=obj: call(obj, i), len(q), calls,
-                                             repeats, vary)
+                row[label, vary] = _per_call(fn, args, calls, repeats, vary)
         rows.append(row)
     return {"rows": rows, "agreement": agreement, "states": len(q)}
 
@@ -248,7 +268,7 @@ def bench_pieces(sc: Scenario, mj: MujocoFiveBar, calls: int, repeats: int) -> d
     cdatas = pin.StdVec_RigidConstraintData()
     cdatas.append(cmodels[0].createData())
     pin.initConstraintDynamics(model, data, cmodels, cdatas)
-    prox = pin.ProximalSettings(1e-14, 1e-14, 1e-9, 20)
+    prox = pin.ProximalSettings(1e-14, 1e-14, 1e-12, 20)
     q, v, tau = sc.q0_tree, np.zeros(model.nv), np.zeros(model.nv)
     y, tmp, out = np.zeros(2 * model.nq), np.zeros(2 * model.nq), np.zeros(2 * model.nq)
     controller = sc.make_controller()
@@ -256,9 +276,12 @@ def bench_pieces(sc: Scenario, mj: MujocoFiveBar, calls: int, repeats: int) -> d
     qm, vm = sc.q_des[0].copy(), sc.v_des[0].copy()
     mujoco.mj_resetData(mj.model, mj.data)
     mj.data.qpos[:] = mj.to_mujoco(sc.q0_tree)
+    engine = robot._engine
     pieces = {
-        "pin.constraintDynamics (one call)":
+        "pin.constraintDynamics (one call from Python)":
             lambda: pin.constraintDynamics(model, data, q, v, tau, cmodels, cdatas, prox),
+        "the engine's constraintDynamics (one call from Python, C++ inside)":
+            lambda: engine.constraint_dynamics(q, v, tau),
         "NumPy ufunc on the 8-vector state (np.add, out=)": lambda: np.add(y, tmp, out=out),
         "PDController.torque (one call)": lambda: controller.torque(0.0, qm, vm),
         "mujoco.mj_step (one RK4 step, 4 stages)": lambda: mujoco.mj_step(mj.model, mj.data),
@@ -396,6 +419,8 @@ def machine_info() -> dict[str, str]:
         "numpy": np.__version__,
         "pinfivebar": f"{pf.__version__}, git {commit}",
         "multiprocessing start method": multiprocessing.get_start_method(),
+        "compiled engine": "built (pinfivebar._engine)" if _compiled.available()
+        else "NOT available: every row runs the pure-Python path",
     }
 
 
@@ -438,7 +463,7 @@ def scenario_table(res: dict, lines: list[str]) -> dict:
                      f"| {_ms(statistics.median(e.cpu))} | {_us(med / n)} "
                      f"| {med / mujoco_time:.2f} | {_e(err)} | {_e(clo)} |")
     lines += ["", "Timed region: " + "; ".join(f"{e.name.split()[0]} {e.timed}"
-                                               for e in engines[:3]) + ".", ""]
+                                               for e in engines[:4]) + ".", ""]
     sim, mjc = scores[engines[0].name], scores[engines[1].name]
     return {"name": sc.name, "ratio": sim[0] / mujoco_time, "sim_err": sim[1],
             "mj_err": mjc[1], "sim_clo": sim[2], "mj_clo": mjc[2]}
@@ -458,36 +483,42 @@ def report(info: dict, scenarios: list[dict], calls: dict, pieces: dict, duratio
     judged = [scenario_table(res, lines) for res in scenarios]
 
     lines += ["## Per-call motor-coordinate dynamics (tutorial robot)", "",
-              f"Time per call [us], best of {args.call_repeats} x {args.calls} calls, loop "
-              f"overhead subtracted. *same state*: every call at one state (Robot caches the "
-              f"closed configuration, S and H of the last motor angles); *varying*: cycling "
-              f"through {calls['states']} states of the reach. *prototype*: "
-              "benchmarks/fastpath.py (a comparison, not package code).", "",
-              "| function | Robot, same state | Robot, varying | prototype, same state "
-              "| prototype, varying | target | prototype vs Robot (max rel. diff) |",
+              f"Time per call [us] from Python, best of {args.call_repeats} x {args.calls} "
+              "calls, loop overhead subtracted, input checks included. *same state*: every "
+              "call at one state (both implementations cache the closed configuration, S "
+              "and H of the last motor angles); *varying*: cycling through "
+              f"{calls['states']} states of the reach, a new state every call (closure "
+              "solve, crba, rnea each time). *compiled*: Robot with the compiled engine (the "
+              "default); *pure Python*: the same Robot with PINFIVEBAR_PURE_PYTHON=1.", "",
+              "| function | compiled, same state | compiled, varying | pure Python, same "
+              "state | pure Python, varying | target | compiled vs pure Python (max rel. "
+              "diff) |",
               "|---|---:|---:|---:|---:|---:|---:|"]
     for row in calls["rows"]:
         target = "" if row["target"] is None else f"<= {_us(row['target'])}"
-        lines.append(f"| Robot.{row['name']} | {_us(row['robot', False])} "
-                     f"| {_us(row['robot', True])} | {_us(row['fast', False])} "
-                     f"| {_us(row['fast', True])} | {target} "
+        lines.append(f"| Robot.{row['name']} | {_us(row['compiled', False])} "
+                     f"| {_us(row['compiled', True])} | {_us(row['python', False])} "
+                     f"| {_us(row['python', True])} | {target} "
                      f"| {calls['agreement'][row['name']]:.1e} |")
-    fd, uf, tq, step = pieces.values()
-    floor = 4 * fd + 12 * uf + tq
+    fd, fd_engine, uf, tq, step = pieces.values()
+    floor_py = 4 * fd + 12 * uf + tq
     tut = scenarios[0]
-    sim_step, mj_step = (statistics.median(tut["engines"][k].times) / tut["n_steps"]
-                         for k in (0, 1))
+    sim_step, mj_step, py_step = (statistics.median(tut["engines"][k].times)
+                                  / tut["n_steps"] for k in (0, 1, 2))
     lines += ["", "## What one step costs", "",
               "Per call [us], best of "
               f"{args.call_repeats} x {5 * args.calls} calls (tutorial robot):", "",
               "| piece | per call [us] |", "|---|---:|"]
     lines += [f"| {name} | {_us(c)} |" for name, c in pieces.items()]
-    lines += ["", f"A step of `simulate` needs at least 4 dynamics calls, 12 NumPy operations "
-              f"(the RK4 combinations on the stacked state) and one controller call: "
-              f"{_us(floor)} us, against {_us(step)} us for `mj_step`, which runs its four "
-              f"RK4 stages in one C call. Measured per step in this run: simulate "
-              f"{_us(sim_step)} us, MuJoCo (with its PD line in Python) {_us(mj_step)} us.",
-              ""]
+    lines += ["", "With the compiled engine a PD run is one call: the RK4 stages, the "
+              "sampled PD law, the closure watch and the recording run in C++ on "
+              "Pinocchio's templates, so a step costs four constraintDynamics evaluations "
+              f"and nothing of Python: {_us(sim_step)} us per step in this run, whole-run "
+              f"overhead (reference IK, result arrays) included, against {_us(mj_step)} us "
+              f"for MuJoCo (`mj_step` alone: {_us(step)} us, plus its PD line in Python). "
+              "Without the engine a step needs at least 4 dynamics calls from Python, 12 "
+              f"NumPy operations and one controller call: {_us(floor_py)} us; measured "
+              f"{_us(py_step)} us.", ""]
     lines += ["## How cost grows", "", "Against the simulated duration (tutorial robot; "
               "after 2 s the reference holds the goal):", "",
               "| duration [s] | steps | simulate [ms] | per step [us] | MuJoCo [ms] "
@@ -527,11 +558,11 @@ def report(info: dict, scenarios: list[dict], calls: dict, pieces: dict, duratio
         target = row["target"]
         if target is None:
             continue
-        same, vary = row["robot", False], row["robot", True]
-        lines.append(f"- Robot.{row['name']} <= {_us(target)} us: same state {_us(same)} us "
-                     f"{_verdict(same <= target)}, varying {_us(vary)} us "
-                     f"{_verdict(vary <= target)} (prototype: {_us(row['fast', False])} / "
-                     f"{_us(row['fast', True])} us).")
+        same, vary = row["compiled", False], row["compiled", True]
+        lines.append(f"- Robot.{row['name']} <= {_us(target)} us: varying states "
+                     f"{_us(vary)} us {_verdict(vary <= target)}, same state {_us(same)} us "
+                     f"{_verdict(same <= target)} (pure Python: {_us(row['python', True])} / "
+                     f"{_us(row['python', False])} us).")
     lines += ["", "Timings on a shared 2-core machine: other processes ran during the "
               "benchmark (see the load averages), so single numbers can move by tens of "
               "per cent between runs; the engines are timed interleaved so that a load "

@@ -109,6 +109,12 @@ def test_motor_terms_equal_the_python_implementation(geometry_robot, monkeypatch
                                        atol=1e-10 * (1.0 + float(np.max(np.abs(acc)))))
             np.testing.assert_allclose(robot._engine.full_configuration(*q),
                                        ref.full_configuration(q), rtol=0, atol=1e-12)
+            got, want = robot.motor_dynamics(q, v), ref.motor_dynamics(q, v)
+            for name in ("mass_matrix", "bias_forces", "jacobian", "jacobian_derivative"):
+                w = getattr(want, name)
+                np.testing.assert_allclose(getattr(got, name), w, rtol=0,
+                                           atol=1e-12 * (1.0 + float(np.max(np.abs(w)))),
+                                           err_msg=name)
 
 
 def test_forward_dynamics_equals_constraint_dynamics(geometry_robot, rng):

@@ -166,6 +166,13 @@ public:
     length_scale_ = length_scale;
     det_tolerance_ = det_tolerance;
     closure_tolerance_ = closure_tolerance;
+    // The two closure frames as model frames, for their Jacobians' time variation.
+    frame_a_ = model_.addFrame(pin::Frame("closure_a", joint_a_, place_a_, pin::OP_FRAME));
+    frame_b_ = model_.addFrame(pin::Frame("closure_b", joint_b_, place_b_, pin::OP_FRAME));
+    data_ = pin::Data(model_);
+    cdata_ = pin::Data(model_);
+    dja_.setZero(6, model_.nv);
+    djb_.setZero(6, model_.nv);
     cmodels_.clear();
     cdatas_.clear();
     cmodels_.push_back(pin::RigidConstraintModel(
@@ -209,10 +216,7 @@ public:
   {
     close(q0, q1);
     mass();
-    py::array_t<double> out({2, 2});
-    double * p = out.mutable_data();
-    p[0] = h_(0, 0), p[1] = h_(0, 1), p[2] = h_(1, 0), p[3] = h_(1, 1);
-    return out;
+    return matrix_out(h_);
   }
 
   py::array_t<double> bias_forces(double q0, double q1, double v0, double v1)
@@ -244,6 +248,37 @@ public:
     mass();
     const Eigen::Vector2d t = h_ * Eigen::Vector2d(a0, a1) + bias(Eigen::Vector2d(v0, v1));
     return vector_out(t.data(), 2);
+  }
+
+  // H, bias, endpoint Jacobian J = J_a S and its time derivative J_a_dot S + J_a S_dot
+  // (pinfivebar.robot.Robot.motor_dynamics).
+  py::tuple motor_dynamics(double q0, double q1, double v0, double v1)
+  {
+    close(q0, q1);
+    mass();
+    const Eigen::Vector2d b = bias(Eigen::Vector2d(v0, v1));  // leaves vtree_ = S v
+    pin::computeJointJacobiansTimeVariation(model_, data_, qfull_, vtree_);
+    dja_.setZero();
+    djb_.setZero();
+    pin::getFrameJacobianTimeVariation(model_, data_, frame_a_, LWA, dja_);
+    pin::getFrameJacobianTimeVariation(model_, data_, frame_b_, LWA, djb_);
+    const Eigen::Matrix<double, 2, Eigen::Dynamic> djc = dja_.topRows<2>() - djb_.topRows<2>();
+    const Eigen::Matrix2d sp_dot = -jp_inv_ * (djc * s_);
+    Eigen::MatrixXd s_dot = Eigen::MatrixXd::Zero(model_.nv, 2);
+    s_dot.row(passive_idx_[0]) = sp_dot.row(0);
+    s_dot.row(passive_idx_[1]) = sp_dot.row(1);
+    const Eigen::Matrix2d jac = j_.topRows<2>() * s_;
+    const Eigen::Matrix2d jac_dot = dja_.topRows<2>() * s_ + j_.topRows<2>() * s_dot;
+    return py::make_tuple(matrix_out(h_), vector_out(b.data(), 2), matrix_out(jac),
+                          matrix_out(jac_dot));
+  }
+
+  static py::array_t<double> matrix_out(const Eigen::Matrix2d & m)
+  {
+    py::array_t<double> out({2, 2});
+    double * p = out.mutable_data();
+    p[0] = m(0, 0), p[1] = m(0, 1), p[2] = m(1, 0), p[3] = m(1, 1);
+    return out;
   }
 
   static py::array_t<double> vector_out(const double * x, Eigen::Index n)
@@ -611,6 +646,8 @@ private:
   std::vector<int> motor_idx_, passive_idx_;
   bool closed_ = false;
   pin::JointIndex joint_a_ = 0, joint_b_ = 0;
+  pin::FrameIndex frame_a_ = 0, frame_b_ = 0;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> dja_, djb_;
   pin::SE3 place_a_ = pin::SE3::Identity(), place_b_ = pin::SE3::Identity();
   Leg legs_[2]{};
   double sigma_ = 1.0, length_scale_ = 1.0, det_tolerance_ = 0.0, closure_tolerance_ = 1e-13;
@@ -653,6 +690,7 @@ PYBIND11_MODULE(_engine, m)
     .def("bias_forces", &Engine::bias_forces)
     .def("forward_dynamics", &Engine::forward_dynamics)
     .def("inverse_dynamics", &Engine::inverse_dynamics)
+    .def("motor_dynamics", &Engine::motor_dynamics)
     .def("constraint_dynamics", &Engine::constraint_dynamics)
     .def("tree_mass_matrix", &Engine::tree_mass_matrix)
     .def("tree_rnea", &Engine::tree_rnea)

@@ -669,6 +669,11 @@ class Robot:
             h = pin.crba(model, data, q)
             bias = pin.nonLinearEffects(model, data, q, v).copy()
             return MotorDynamics(h.copy(), bias, None, None)
+        if self._engine is not None:
+            try:
+                return MotorDynamics(*self._engine.motor_dynamics(*q_items, *v_items))
+            except RuntimeError:  # the Python path below raises the package's error
+                pass
         q_full = self._closed(q, q_items)
         s = self._cached_null_space(q)
         h = self._cached_mass_matrix(q)
