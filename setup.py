@@ -1,4 +1,4 @@
-"""Build of the optional compiled engine ``pinfivebar._engine`` (everything else is in pyproject.toml).
+"""Build of the optional compiled engine ``pinfivebar._engine`` (the rest: pyproject.toml).
 
 The engine is one C++ file on Pinocchio's header-only templates (``crba``, ``rnea``,
 ``constraintDynamics``), bound with pybind11. Its headers come from the build
@@ -40,7 +40,7 @@ def _cmeel_include() -> list[str]:
 class BuildEngine(build_ext):
     """Find the headers at build time (inside pip's build environment) and set flags."""
 
-    def build_extensions(self) -> None:
+    def build_extensions(self) -> None:  # noqa: D102
         import pybind11
 
         unix = self.compiler.compiler_type == "unix"

@@ -26,10 +26,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
-import mujoco
 import pinfivebar as pf
 from pinfivebar import _compiled
 from pinfivebar.analytic import TutorialModel

@@ -23,10 +23,10 @@ from pinfivebar import (
     FiveBarGeometry,
     PDController,
     SingularityError,
+    _compiled,
     minimum_jerk,
     simulate,
 )
-from pinfivebar import _compiled
 
 pytestmark = pytest.mark.skipif(not _compiled.available(),
                                 reason="the compiled engine was not built here")
@@ -50,6 +50,7 @@ def pure_python(robot: pinfivebar.Robot, monkeypatch) -> pinfivebar.Robot:
 
 @pytest.fixture(scope="module", params=sorted(GEOMETRIES))
 def geometry_robot(request, tmp_path_factory):
+    """Each named geometry written to a URDF and loaded (with the engine)."""
     path = tmp_path_factory.mktemp(request.param) / "robot.urdf"
     GEOMETRIES[request.param]().write_urdf(path)
     robot = pinfivebar.load_robot(path)
@@ -161,6 +162,7 @@ def test_failures_fall_back_to_the_package_errors(tutorial_robot, general_robot,
 
 
 def reach(robot: pinfivebar.Robot, duration: float = 1.0):
+    """A short minimum-jerk reach from a point inside every geometry's workspace."""
     start = robot.endpoint(robot.inverse_kinematics(np.array([0.1, 0.2])))
     return minimum_jerk(start, start + np.array([-0.05, 0.04]), duration)
 
@@ -247,3 +249,28 @@ def test_compiled_projection_keeps_the_loop_closed(tutorial_robot):
     assert robot.closure_residual(states[0, :4]) <= 1e-14
     np.testing.assert_allclose(states[0, :4], robot.full_configuration(res.q[0]), atol=1e-12)
     assert max(robot.closure_residual(s[:4]) for s in states) <= 1e-12
+
+
+def test_compiled_simulation_of_a_serial_robot(tmp_path, monkeypatch):
+    """example-robot-data's double pendulum (no loop, gravity): the same swing, and the
+    engine's tree is the URDF's (its joints are Pinocchio RX joints)."""
+    import shutil
+    from pathlib import Path
+
+    from example_robot_data import getModelPath
+    from example_robot_data.robots_loader import DoublePendulumLoader as Loader
+
+    source = (Path(getModelPath(Loader.path)) / Loader.path / Loader.urdf_subpath
+              / Loader.urdf_filename)
+    robot = pinfivebar.load_robot(shutil.copy(source, tmp_path / Loader.urdf_filename))
+    assert robot._engine is not None and not robot.is_closed
+    python = pure_python(robot, monkeypatch)
+    q0 = np.array([0.5, -0.3])
+    hold = minimum_jerk(q0, q0 + 0.2, 1.0, space="joint")
+    for make in (lambda: PDController(hold, 2.0, 0.2),
+                 lambda: ComputedTorqueController(hold, 100.0, 20.0)):
+        got = simulate(robot, make(), v0=[1.0, 0.0], max_error=1e6)
+        want = simulate(python, make(), v0=[1.0, 0.0], max_error=1e6)
+        assert got.ok and want.ok
+        np.testing.assert_allclose(got.q, want.q, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(got.v, want.v, rtol=0, atol=1e-10)
