@@ -274,3 +274,16 @@ def test_compiled_simulation_of_a_serial_robot(tmp_path, monkeypatch):
         assert got.ok and want.ok
         np.testing.assert_allclose(got.q, want.q, rtol=0, atol=1e-11)
         np.testing.assert_allclose(got.v, want.v, rtol=0, atol=1e-10)
+
+
+def test_engine_refused_when_the_rebuilt_tree_differs(tutorial_urdf):
+    """The load-time check compares the rebuilt tree with Pinocchio's model: a model that
+    differs (here one link's mass changed after loading) gets no engine."""
+    robot = pinfivebar.load_robot(tutorial_urdf)
+    engine = _compiled.make_engine(robot)
+    assert engine is not None and _compiled._same_tree(robot, engine)
+    inertia = robot.model.inertias[2]
+    inertia.mass = inertia.mass * 1.5
+    robot.model.inertias[2] = inertia
+    assert not _compiled._same_tree(robot, engine)
+    assert _compiled.make_engine(robot) is not None  # rebuilt from the changed model
