@@ -373,3 +373,33 @@ def test_yourdfpy_forward_kinematics(robots, name, tutorial_model, tutorial_urdf
             np.testing.assert_allclose(tip_left[:2], tutorial_model.endpoint(q), rtol=0,
                                        atol=1e-12)
 
+
+
+def test_robot_pickles_for_a_spawned_process_pool(tutorial_robot, general_robot,
+                                                  general_reference, rng):
+    """A Robot pickles (model, motors, closure, modes) and its copy computes the same
+    terms, also in a process started with 'spawn' (nothing inherited from this one)."""
+    import concurrent.futures
+    import multiprocessing
+    import pickle
+
+    q, v = np.array([1.1, 0.3]), np.array([0.4, -0.2])
+    cases = [(tutorial_robot, q), (general_robot.with_modes(assembly_mode="-"),
+                                   general_reference.sample(rng, 1)[0])]
+    for robot, q_m in cases:
+        copy = pickle.loads(pickle.dumps(robot))
+        assert (copy.working_mode, copy.assembly_mode) == (robot.working_mode,
+                                                          robot.assembly_mode)
+        assert copy.source == robot.source
+        np.testing.assert_array_equal(copy.full_configuration(q_m),
+                                      robot.full_configuration(q_m))
+        np.testing.assert_array_equal(copy.mass_matrix(q_m), robot.mass_matrix(q_m))
+        np.testing.assert_array_equal(copy.bias_forces(q_m, v), robot.bias_forces(q_m, v))
+    ctx = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        h = pool.submit(_mass_matrix, tutorial_robot, q).result(timeout=120)
+    np.testing.assert_array_equal(h, tutorial_robot.mass_matrix(q))
+
+
+def _mass_matrix(robot, q):
+    return robot.mass_matrix(q)

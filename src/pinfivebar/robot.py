@@ -302,6 +302,13 @@ class Robot:
                      working_mode=working_mode or self.working_mode,
                      assembly_mode=assembly_mode or self.assembly_mode)
 
+    def __reduce__(self) -> tuple:
+        """Pickle as the constructor's arguments (the Pinocchio model pickles itself; the
+        constraint objects, caches and compiled engine are rebuilt), e.g. for a spawned
+        process pool."""
+        return (_rebuild_robot, (self.model, self.motor_joints, self.closure_frames,
+                                 self.source, self.working_mode, self.assembly_mode))
+
     def __repr__(self) -> str:
         kind = "five-bar" if self.is_closed else "tree"
         return (f"Robot({self.model.name!r}, {kind}, motors={list(self.motor_joints)}, "
@@ -929,3 +936,11 @@ class Robot:
         if not self.is_closed:
             raise InvalidInputError(
                 f"{what} needs a robot with a loop closure; {self.model.name!r} is a serial tree")
+
+
+def _rebuild_robot(model: pin.Model, motor_joints: tuple[str, ...],
+                   closure_frames: tuple[str, str] | None, source: Path | None,
+                   working_mode: str, assembly_mode: str) -> Robot:
+    """Unpickle a :class:`Robot` (see :meth:`Robot.__reduce__`)."""
+    return Robot(model, motor_joints, closure_frames, source=source, working_mode=working_mode,
+                 assembly_mode=assembly_mode)
