@@ -15,6 +15,11 @@ from Pinocchio:
 
 A robot without a loop (a serial URDF with no sidecar) is the plain tree: every joint is
 a motor and ``S = I``.
+
+When the compiled engine is available (:mod:`pinfivebar._compiled`), ``mass_matrix``,
+``bias_forces``, ``forward_dynamics``, ``inverse_dynamics`` and ``motor_dynamics`` run
+the same steps in C++ on Pinocchio's templates; the Python code here is the fallback,
+raises the package's errors where the engine fails, and is the engine's test reference.
 """
 
 from __future__ import annotations

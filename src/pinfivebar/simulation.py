@@ -11,6 +11,10 @@ the same call with no constraint (plain tree dynamics, equal to ``aba``).
 The controller runs as a sampled loop with zero-order hold: it is called every
 ``control_period`` (a multiple of ``dt``; by default every step) and its torque, clipped
 to the URDF's effort limits, is held until the next call.
+
+The loop runs in the compiled engine (:mod:`pinfivebar._compiled`) when the robot has
+one -- the whole run in one call for a PD law, one call per control period otherwise --
+and in Python (:func:`_integrate_python`) when not; both take the same steps.
 """
 
 from __future__ import annotations
