@@ -129,7 +129,6 @@ public:
     pin::initConstraintDynamics(model_, cdata_, cmodels_, cdatas_);
     zero_ = Eigen::VectorXd::Zero(model_.nv);
     vtree_ = zero_;
-    atree_ = zero_;
     for (int k = 0; k < 4; ++k)
       stage_[k].setZero(3 * model_.nv);
     j_.setZero(6, model_.nv);
@@ -654,7 +653,7 @@ private:
   // Cache of the last motor angles.
   bool have_q_ = false, have_jc_ = false, have_m_ = false, have_s_ = false, have_h_ = false;
   Eigen::Vector2d qkey_ = Eigen::Vector2d::Zero();
-  Eigen::VectorXd qfull_, zero_, vtree_, atree_, tau_, t_;
+  Eigen::VectorXd qfull_, zero_, vtree_, tau_, t_;
   Eigen::MatrixXd m_;
   Eigen::Matrix<double, 6, Eigen::Dynamic> j_, jb_;
   Eigen::Matrix<double, 2, Eigen::Dynamic> jc_;
