@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from . import _compiled
 from ._io import atomic_write
 from ._validation import as_positive_float, as_vector
 from .controllers import Controller
@@ -322,6 +323,20 @@ def _integrate(robot: Robot, controller: Controller, q: np.ndarray, v: np.ndarra
     return _integrate_python(robot, controller, q, v, times, every, lim, max_speed, delay)
 
 
+def _held_command(torque, t: float, q: np.ndarray, v: np.ndarray, log: list[np.ndarray],
+                  delay: int, zero: np.ndarray) -> np.ndarray:
+    """Call the controller at a control instant, log its command, return the one to apply.
+
+    With a delay of ``delay`` periods the command applied is the one computed ``delay``
+    instants earlier (zero torque before the first one arrives).
+    """
+    log.append(torque(t, q, v))
+    if delay:
+        k = len(log) - 1 - delay
+        return log[k] if k >= 0 else zero
+    return log[-1]
+
+
 def _tree_law(robot: Robot, controller: Controller, delay: int
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """A controller's affine law on the tree torques, if it has one and can use it here.
@@ -356,8 +371,6 @@ def _integrate_compiled(robot: Robot, controller: Controller, q: np.ndarray, v: 
     called from Python at each control instant and the engine integrates the steps
     until the next one (one call per control period).
     """
-    from . import _compiled
-
     engine = robot._engine
     model = robot.model
     closed = robot.is_closed
@@ -416,15 +429,11 @@ def _integrate_compiled(robot: Robot, controller: Controller, q: np.ndarray, v: 
             if uses_model:
                 robot._remember(qm, y[:nq].copy())
             try:
-                tau = torque(t_list[i], qm, vm)
+                tau = _held_command(torque, t_list[i], qm, vm, tau_log, delay, zero_tau)
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 if closed:
                     _place_tips(robot, y[:nq], tips[i])
                 return done(f"the controller failed: {exc}", i + 1)
-            tau_log.append(tau)
-            if delay:  # apply the command computed `delay` ticks ago
-                k = len(tau_log) - 1 - delay
-                tau = tau_log[k] if k >= 0 else zero_tau
             if lim is not None:
                 tau = np.minimum(np.maximum(tau, lo), lim)
             tau_full[midx] = tau
@@ -560,15 +569,11 @@ def _integrate_python(robot: Robot, controller: Controller, q: np.ndarray, v: np
             if uses_model:
                 remember(qm, y0[:nq].copy())
             try:
-                tau = torque(t_list[i], qm, vm)
+                tau = _held_command(torque, t_list[i], qm, vm, tau_log, delay, zero_tau)
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 if closed:  # sample i is valid but its first stage has not run
                     _place_tips(robot, q0, tips[i])
                 return done(f"the controller failed: {exc}", i + 1)
-            tau_log.append(tau)
-            if delay:  # apply the command computed `delay` ticks ago
-                k = len(tau_log) - 1 - delay
-                tau = tau_log[k] if k >= 0 else zero_tau
             # Clip to the effort limits only when needed (np.clip costs more than a test).
             if lim is not None:
                 tl = tau.tolist()
