@@ -287,3 +287,25 @@ def test_engine_refused_when_the_rebuilt_tree_differs(tutorial_urdf):
     robot.model.inertias[2] = inertia
     assert not _compiled._same_tree(robot, engine)
     assert _compiled.make_engine(robot) is not None  # rebuilt from the changed model
+
+
+def test_failed_projection_stops_before_the_bad_sample(general_robot, general_reference, rng):
+    """A tree state whose motor angles cannot close the loop (closed form: the distal
+    links do not meet) cannot be projected: the engine reports it at that sample, keeps
+    the samples before it and writes nothing after."""
+    apart = next(q for q in rng.uniform(-math.pi, math.pi, (1000, 2))
+                 if general_reference.endpoint(q) is None)
+    robot, engine = general_robot, general_robot._engine
+    good = robot.full_configuration(general_reference.sample(rng, 1)[0])
+    states = np.full((6, 8), -7.0)
+    tips = np.full((6, 6), -7.0)
+    states[0, :4] = good
+    states[0, 4:] = 0.0
+    status, index = engine.advance(states, tips, 0, 2, np.zeros(4), 1e-3, 1e6, 1e-12)
+    assert (status, index) == (_compiled.OK, 2)
+    states[2, :4] = 0.0
+    states[2, robot.motor_v_idx] = apart
+    status, index = engine.advance(states, tips, 2, 3, np.zeros(4), 1e-3, 1e6, 1e-12)
+    assert (status, index) == (_compiled.PROJECTION, 2)
+    np.testing.assert_array_equal(states[3:], -7.0)
+    np.testing.assert_array_equal(tips[2:], -7.0)

@@ -27,8 +27,9 @@ except ImportError:  # built without a compiler: everything runs in Python
 
 __all__ = ["available", "make_engine"]
 
-# Outcome codes of Engine.advance and Engine.run_affine (the C++ enum Status).
-OK, SPEED, NON_FINITE, PROJECTION = 0, 1, 2, 3
+if _engine is not None:  # outcome codes of Engine.advance and Engine.run_affine
+    OK, SPEED, NON_FINITE, PROJECTION = (_engine.OK, _engine.SPEED, _engine.NON_FINITE,
+                                         _engine.PROJECTION)
 
 _AXIS_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 #: Largest difference [relative] between the engine's and Python's mass matrix at the check.

@@ -181,14 +181,6 @@ public:
     forget();
   }
 
-  void set_proximal(double accuracy, double mu, int max_iter)
-  {
-    prox_ = pin::ProximalSettings(accuracy, accuracy, mu, max_iter);
-  }
-
-  int nv() const { return static_cast<int>(model_.nv); }
-  bool closed() const { return closed_; }
-
   // ----------------------------------------------------------------- per-call terms
   // Motor angles q0, q1 [rad], speeds v0, v1 [rad/s], torques t0, t1 [N m] as floats: the
   // Python side has them as floats already, and floats cross cheaper than arrays.
@@ -311,7 +303,8 @@ public:
   // ----------------------------------------------------------------- simulation
   // RK4 steps start .. start + n_steps - 1 with the tree torque `tau` held: row i of
   // `states` (N, 2 nv) is the state at step i, row i of `tips` (N, 6) the two closure
-  // frames' positions there. Returns (status, first bad sample or the last step + 1).
+  // frames' positions there. Returns (OK, start + n_steps) or (status, number of valid
+  // samples): a failed projection invalidates sample i, a bad speed sample i + 1.
   std::pair<int, int> advance(
     Eigen::Ref<RowMatrix> states,
     Eigen::Ref<RowMatrix> tips,
@@ -324,16 +317,12 @@ public:
   {
     check_rows(states, tips, start + n_steps);
     tau_ = tau;
-    Eigen::Matrix<double, Eigen::Dynamic, 1> y = states.row(start).transpose();
+    Eigen::VectorXd y = states.row(start).transpose();
     for (int i = start; i < start + n_steps; ++i)
     {
-      const int status = step(y, states, tips, i, h, projection_threshold);
-      states.row(i + 1) = y.transpose();
+      const int status = checked_step(y, states, tips, i, h, max_speed2, projection_threshold);
       if (status != OK)
-        return {status, i + 1};
-      const double vv = y.tail(model_.nv).squaredNorm();
-      if (!(vv < max_speed2))
-        return {std::isfinite(vv) ? SPEED : NON_FINITE, i + 1};
+        return {status, status == PROJECTION ? i : i + 1};
     }
     return {OK, start + n_steps};
   }
@@ -358,7 +347,7 @@ public:
     if (offsets.rows() < stop || offsets.cols() != nv || gain.rows() != nv
         || gain.cols() != 2 * nv || lim.size() != nv || every < 1)
       throw std::invalid_argument("run_affine: arrays of the wrong shape");
-    Eigen::Matrix<double, Eigen::Dynamic, 1> y = states.row(start).transpose();
+    Eigen::VectorXd y = states.row(start).transpose();
     for (int i = start; i < stop; ++i)
     {
       if ((i - start) % every == 0)
@@ -366,13 +355,9 @@ public:
         tau_.noalias() = offsets.row(i).transpose() - gain * y;
         tau_ = tau_.cwiseMax(-lim).cwiseMin(lim);
       }
-      const int status = step(y, states, tips, i, h, projection_threshold);
-      states.row(i + 1) = y.transpose();
+      const int status = checked_step(y, states, tips, i, h, max_speed2, projection_threshold);
       if (status != OK)
-        return {status, i + 1};
-      const double vv = y.tail(nv).squaredNorm();
-      if (!(vv < max_speed2))
-        return {std::isfinite(vv) ? SPEED : NON_FINITE, i + 1};
+        return {status, status == PROJECTION ? i : i + 1};
     }
     return {OK, stop};
   }
@@ -552,6 +537,25 @@ private:
       throw std::invalid_argument("tips has the wrong shape");
   }
 
+  // step() from sample i, then store sample i + 1 and check its speed.
+  int checked_step(
+    Eigen::VectorXd & y,
+    Eigen::Ref<RowMatrix> states,
+    Eigen::Ref<RowMatrix> tips,
+    int i,
+    double h,
+    double max_speed2,
+    double projection_threshold)
+  {
+    if (step(y, states, tips, i, h, projection_threshold) != OK)
+      return PROJECTION;
+    states.row(i + 1) = y.transpose();
+    const double vv = y.tail(model_.nv).squaredNorm();
+    if (!(vv < max_speed2))
+      return std::isfinite(vv) ? SPEED : NON_FINITE;
+    return OK;
+  }
+
   const Eigen::VectorXd & fd(const Eigen::VectorXd & qv_stage)
   {
     const int nv = static_cast<int>(model_.nv);
@@ -562,7 +566,7 @@ private:
   // One RK4 step of y = (q, v) in place. Records the closure frames at step i's state
   // (after a projection if the loop drifted past projection_threshold).
   int step(
-    Eigen::Matrix<double, Eigen::Dynamic, 1> & y,
+    Eigen::VectorXd & y,
     Eigen::Ref<RowMatrix> states,
     Eigen::Ref<RowMatrix> tips,
     int i,
@@ -603,7 +607,7 @@ private:
 
   // Newton steps on the passive angles from the current ones, then the passive speeds
   // (pinfivebar.simulation._projected_state).
-  bool project(Eigen::Matrix<double, Eigen::Dynamic, 1> & y)
+  bool project(Eigen::VectorXd & y)
   {
     const int nv = static_cast<int>(model_.nv);
     const int m0 = motor_idx_[0], m1 = motor_idx_[1], p0 = passive_idx_[0], p1 = passive_idx_[1];
@@ -666,7 +670,6 @@ private:
 PYBIND11_MODULE(_engine, m)
 {
   m.doc() = "Compiled hot paths of pinfivebar on Pinocchio's C++ algorithms (internal).";
-  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("OK") = static_cast<int>(OK);
   m.attr("SPEED") = static_cast<int>(SPEED);
   m.attr("NON_FINITE") = static_cast<int>(NON_FINITE);
@@ -679,12 +682,8 @@ PYBIND11_MODULE(_engine, m)
         const std::vector<Eigen::Matrix3d> &, const Eigen::VectorXd &, const Eigen::Vector3d &,
         const std::vector<int> &>())
     .def("set_closure", &Engine::set_closure)
-    .def("set_proximal", &Engine::set_proximal)
-    .def_property_readonly("nv", &Engine::nv)
-    .def_property_readonly("closed", &Engine::closed)
     .def("full_configuration", &Engine::full_configuration)
     .def("remember", &Engine::remember)
-    .def("forget", &Engine::forget)
     .def("mass_matrix", &Engine::mass_matrix)
     .def("bias_forces", &Engine::bias_forces)
     .def("forward_dynamics", &Engine::forward_dynamics)

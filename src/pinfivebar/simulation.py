@@ -402,6 +402,9 @@ def _integrate_compiled(robot: Robot, controller: Controller, q: np.ndarray, v: 
             return done(f"motor speed exceeded {max_speed:.6g} rad/s", max(index, 1))
         if status == _compiled.NON_FINITE:
             return done("the state became non-finite", max(index, 1))
+        # A failed projection leaves sample `index` invalid; keep at least the start.
+        if index == 0 and closed:
+            _place_tips(robot, states[0, :nq], tips[0])
         return done("the loop could not be closed: projection onto the loop did not "
                     "converge", max(index, 1))
 
