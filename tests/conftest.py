@@ -12,6 +12,7 @@ The references here are written for the tests, independently of pinfivebar's cod
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, Link
-from pinfivebar.analytic import TutorialModel
+from pinfivebar.oracles.analytic import TutorialModel
 
 REPO = Path(__file__).resolve().parents[1]
 TUTORIAL_URDF = REPO / "robots" / "fivebar.urdf"
@@ -159,6 +160,27 @@ def general_geometry_value() -> FiveBarGeometry:
     )
 
 
+BACKENDS = ("python", "compiled")
+
+
+@pytest.fixture(scope="session", params=BACKENDS, autouse=True)
+def backend(request) -> str:
+    """Every test runs once per backend: ``load_robot``'s default ``"auto"`` means this one.
+
+    The environment variable is what "auto" reads (:mod:`pinfivebar.backends`), so robots
+    loaded anywhere -- in tests, in the library, in subprocesses -- use the backend of
+    the test. If the compiled backend was not built, its half of the suite fails.
+    """
+    saved = os.environ.get("PINFIVEBAR_BACKEND")
+    os.environ["PINFIVEBAR_BACKEND"] = request.param
+    os.environ.pop("PINFIVEBAR_PURE_PYTHON", None)
+    yield request.param
+    if saved is None:
+        os.environ.pop("PINFIVEBAR_BACKEND", None)
+    else:
+        os.environ["PINFIVEBAR_BACKEND"] = saved
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     """A fresh seeded generator per test."""
@@ -172,9 +194,11 @@ def tutorial_urdf() -> Path:
 
 
 @pytest.fixture(scope="session")
-def tutorial_robot(tutorial_urdf) -> pinfivebar.Robot:
+def tutorial_robot(tutorial_urdf, backend) -> pinfivebar.Robot:
     """The tutorial's parallelogram, loaded from the committed robots/fivebar.urdf."""
-    return pinfivebar.load_robot(tutorial_urdf)
+    robot = pinfivebar.load_robot(tutorial_urdf)
+    assert robot.backend == backend
+    return robot
 
 
 @pytest.fixture(scope="session")
@@ -202,9 +226,11 @@ def general_urdf(tmp_path_factory, general_geometry) -> Path:
 
 
 @pytest.fixture(scope="session")
-def general_robot(general_urdf) -> pinfivebar.Robot:
+def general_robot(general_urdf, backend) -> pinfivebar.Robot:
     """The general five-bar loaded from its file."""
-    return pinfivebar.load_robot(general_urdf)
+    robot = pinfivebar.load_robot(general_urdf)
+    assert robot.backend == backend
+    return robot
 
 
 @pytest.fixture(scope="session")

@@ -8,6 +8,7 @@ numbers, and where it helps the valid choices, in their message.
 from __future__ import annotations
 
 __all__ = [
+    "BackendError",
     "ClosureError",
     "GeometryError",
     "InvalidInputError",
@@ -28,6 +29,10 @@ class InvalidInputError(PinFiveBarError, ValueError):
 
 class GeometryError(PinFiveBarError, ValueError):
     """A link or five-bar geometry is not physically valid or cannot assemble."""
+
+
+class BackendError(PinFiveBarError):
+    """The backend asked for cannot run this robot (see :func:`pinfivebar.available_backends`)."""
 
 
 class RobotFileError(PinFiveBarError):

@@ -98,7 +98,7 @@ def test_sidecar_follows_extended_urdf_convention(general_geometry):
 
 
 @pytest.mark.parametrize("path", [
-    Path(__file__).resolve().parents[1] / "robots" / "fivebar.urdf",
+    Path(__file__).resolve().parents[2] / "robots" / "fivebar.urdf",
     pinfivebar.default_robot_path(),
 ], ids=["robots", "package-data"])
 def test_committed_tutorial_files_are_up_to_date(path):

@@ -10,8 +10,8 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FeedforwardPDController, InvalidInputError, PDController, simulate
-from pinfivebar.sweep import SerialExecutor, SweepRow, gain_sweep
-from pinfivebar.tutorial import tutorial_reference
+from pinfivebar.simulation.sweep import SerialExecutor, SweepRow, gain_sweep
+from pinfivebar.apps.tutorial import tutorial_reference
 
 GAINS = (0.02, 0.05, 0.3)
 PERIODS = (None, 0.01)

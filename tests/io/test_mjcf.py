@@ -16,8 +16,8 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, RobotFileError
-from pinfivebar.mjcf import load_mjcf, mjcf_string, write_mjcf
-from pinfivebar.singularities import singularity_measures
+from pinfivebar.io.mjcf import load_mjcf, mjcf_string, write_mjcf
+from pinfivebar.model.singularities import singularity_measures
 
 GENERAL = FiveBarGeometry(0.1, Link(0.15, 0.5, 0.07, 0.002), Link(0.22, 0.3, -0.03, 0.003),
                           Link(0.17, 0.6, 0.08, 0.002), Link(0.2, 0.35, 0.09, 0.004),
@@ -41,7 +41,7 @@ def pair(request, tmp_path_factory):
 def configurations(robot, rng, n):
     """n motor configurations of the robot's default modes, from IK of random points."""
     out = []
-    scale = robot._length_scale
+    scale = robot.legs.length_scale
     while len(out) < n:
         x = rng.uniform(-2 * scale, 2 * scale, 2)
         try:
@@ -155,7 +155,7 @@ def test_body_anchor_connect_gets_closure_frames(tmp_path):
     np.testing.assert_allclose(frame.placement.translation, [expected, 0.0, 0.0], atol=1e-15)
     mj = mujoco.MjModel.from_xml_string(text)
     np.testing.assert_allclose(mj.eq_data[0, 3:6], frame.placement.translation, atol=1e-15)
-    assert robot._legs[1].distal == pytest.approx(expected, abs=1e-15)
+    assert robot.legs[1].distal == pytest.approx(expected, abs=1e-15)
 
 
 def test_bad_files(tmp_path):

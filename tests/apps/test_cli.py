@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pinfivebar import SimulationResult
-from pinfivebar.cli import main
+from pinfivebar.apps.cli import main
 
 SUBCOMMANDS = {
     "tutorial": ("--out", "--robot", "--no-scene", "--serial"),

@@ -38,8 +38,8 @@ from pinfivebar import (
     minimum_jerk,
     simulate,
 )
-from pinfivebar import simulation as simulation_module
-from pinfivebar.tutorial import tutorial_reference
+from pinfivebar.simulation import loop as simulation_module
+from pinfivebar.apps.tutorial import tutorial_reference
 from tutorial_formulas import analytic_ik, analytic_jacobian
 
 #: Computed-torque error dynamics at 20 Hz, critically damped: Kp [1/s^2], Kd [1/s].
@@ -100,7 +100,7 @@ def no_integration(monkeypatch):
     def trap(*args, **kwargs):
         raise AssertionError("the integrator ran although the input was bad")
 
-    monkeypatch.setattr(simulation_module, "_integrate", trap)
+    monkeypatch.setattr(simulation_module._Run, "integrate", trap)
 
 
 # ------------------------------------------------------------ against the analytic model
@@ -514,7 +514,14 @@ def test_projection_stays_on_the_branch_of_the_state(tutorial_robot):
     v_full = other.null_space(q_m) @ np.array([0.3, -0.2])
     drifted = q_full.copy()
     drifted[tutorial_robot.passive_v_idx] += 1e-7
-    q_new, v_new = simulation_module._projected_state(tutorial_robot, drifted, v_full)
+    # One step of the backend's stepper from the drifted state projects it first.
+    states = np.zeros((2, 8))
+    states[0] = np.concatenate([drifted, v_full])
+    tips = np.zeros((2, 6))
+    status, valid = tutorial_robot.implementation.hold(states, tips, 0, 1, np.zeros(4), 1e-9,
+                                                       np.inf)
+    assert (status, valid) == (pinfivebar.backends.Status.OK, 1)
+    q_new, v_new = states[0, :4], states[0, 4:]
     assert tutorial_robot.closure_residual(q_new) <= 1e-14
     np.testing.assert_allclose(q_new, q_full, atol=1e-12)
     np.testing.assert_allclose(tutorial_robot.closure_jacobian(q_new) @ v_new, 0.0, atol=1e-14)

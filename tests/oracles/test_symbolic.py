@@ -20,9 +20,9 @@ import sympy as sp
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, Link
-from pinfivebar.analytic import TutorialModel
+from pinfivebar.oracles.analytic import TutorialModel
 from pinfivebar.exceptions import InvalidInputError
-from pinfivebar.symbolic import coriolis_forces, lagrange_derivation, mass_matrix
+from pinfivebar.oracles.symbolic import coriolis_forces, lagrange_derivation, mass_matrix
 
 #: Four identical links other than the tutorial's, to check the parameters are not baked in.
 OTHER_LINK = Link(length=0.3, mass=2.5, com_distance=0.12, inertia=0.02)

@@ -27,8 +27,8 @@ from pinfivebar import (
     minimum_jerk,
     simulate,
 )
-from pinfivebar.kinematics import task_to_joint
-from pinfivebar.tutorial import tutorial_reference
+from pinfivebar.model.kinematics import task_to_joint
+from pinfivebar.apps.tutorial import tutorial_reference
 from tutorial_formulas import analytic_ik, analytic_jacobian
 
 L = 0.2  # tutorial link length [m]

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from pinfivebar import InvalidInputError
-from pinfivebar.stability import (
+from pinfivebar.control.stability import (
     critical_gain,
     is_sampled_loop_unstable,
     sampled_loop_stability,
@@ -151,7 +151,7 @@ def test_one_sample_delay_halves_the_threshold(tutorial_robot):
     """With the command applied one period late, the fast mode obeys
     v_{k+1} = v_k - (Kd T / lambda) v_{k-1}, unstable once Kd T / lambda > 1 (Kp's part is
     O(T) smaller), so K* ~ lambda_min / (k T): half the undelayed 2 lambda_min / (k T)."""
-    from pinfivebar.analytic import TutorialModel
+    from pinfivebar.oracles.analytic import TutorialModel
 
     q0 = TutorialModel().inverse_kinematics(np.array([0.273, 0.273]))
     h = TutorialModel().mass_matrix(q0)

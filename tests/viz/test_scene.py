@@ -28,9 +28,9 @@ import pytest
 import umsgpack
 
 import pinfivebar
-from pinfivebar.description import COLOURS
+from pinfivebar.model.description import COLOURS
 from pinfivebar.exceptions import InvalidInputError, RobotFileError
-from pinfivebar.visualization import MAX_FRAMES, export_scene
+from pinfivebar.viz.scene import MAX_FRAMES, export_scene
 
 START, END = np.array([0.273, 0.273]), np.array([0.073, 0.173])  # [m]
 LINKS = ("proximal_left", "distal_left", "proximal_right", "distal_right")
@@ -306,8 +306,8 @@ def test_result_robot_keyword(robot, tmp_path):
 
 def test_simulation_result(robot, tmp_path):
     """A real pinfivebar.SimulationResult; its robot is found from robot_source."""
-    from pinfivebar.controllers import FeedforwardPDController
-    from pinfivebar.planner import minimum_jerk
+    from pinfivebar.control.controllers import FeedforwardPDController
+    from pinfivebar.control.planner import minimum_jerk
 
     reference = minimum_jerk(START, END, 0.5)
     result = pinfivebar.simulate(robot, FeedforwardPDController.from_tutorial_gains(

@@ -1,0 +1,215 @@
+"""Command line: ``pinfivebar {tutorial,simulate,sweep,export-scene,workspace}``.
+
+Errors of the package's family are printed as one line on stderr with exit code 2;
+outputs are written where asked (folders are created).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import PinFiveBarError
+
+__all__ = ["main"]
+
+_CONTROLLERS = ("feedback", "feedforward", "computed-torque", "pd+gravity")
+
+
+def _robot_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", type=Path, default=None,
+                   help="URDF (sidecar beside it) or MJCF .xml; default: the embedded "
+                        "tutorial robot")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pinfivebar",
+        description="Model, simulate and control planar five-bar robots on Pinocchio.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("tutorial", help="run the tutorial's reach: figures, summary, scene",
+                       description="Simulate the tutorial's minimum-jerk reach with the "
+                                   "feedback and feedforward controllers, sweep K and write "
+                                   "figures, summary.json, results and scene.html.")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _robot_arg(p)
+    p.add_argument("--no-scene", action="store_true", help="skip the MeshCat scene")
+    p.add_argument("--serial", action="store_true", help="run the sweep in this process")
+
+    p = sub.add_parser("simulate", help="simulate one reach with one controller",
+                       description="Simulate a minimum-jerk reach and save result.npz, "
+                                   "summary.json and figures.")
+    _robot_arg(p)
+    p.add_argument("--controller", choices=_CONTROLLERS, default="feedback")
+    p.add_argument("--kp", type=float, default=0.02, help="proportional gain [N m/rad] "
+                   "(computed-torque: [1/s^2])")
+    p.add_argument("--kd", type=float, default=2.0, help="derivative gain [N m s/rad] "
+                   "(computed-torque: [1/s])")
+    p.add_argument("--start", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                   help="start endpoint [m] (default: the tutorial's 0.273 0.273)")
+    p.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                   help="goal endpoint [m] (default: start + (-0.2, -0.1))")
+    p.add_argument("--duration", type=float, default=2.0, help="reach duration [s]")
+    p.add_argument("--dt", type=float, default=1e-3, help="integration step [s]")
+    p.add_argument("--control-period", type=float, default=None,
+                   help="controller period [s] (a multiple of dt; default dt)")
+    p.add_argument("--control-delay", type=int, default=0,
+                   help="control periods between sampling and applying a torque")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+
+    p = sub.add_parser("sweep", help="gain sweep of the tutorial reach",
+                       description="Max endpoint error against K for the feedback and "
+                                   "feedforward controllers, continuous and sampled.")
+    _robot_arg(p)
+    p.add_argument("--gains", type=float, nargs="+", default=None, help="K values [N m/rad]")
+    p.add_argument("--k", type=float, default=100.0, help="Kd / Kp [s]")
+    p.add_argument("--control-period", type=float, default=0.01,
+                   help="sampled controller period [s]")
+    p.add_argument("--serial", action="store_true", help="run in this process")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+
+    p = sub.add_parser("export-scene", help="write a MeshCat HTML scene",
+                       description="Write a self-contained MeshCat HTML scene of a robot "
+                                   "or of a saved simulation result (.npz).")
+    _robot_arg(p)
+    p.add_argument("--result", type=Path, default=None, help="saved result .npz to animate")
+    p.add_argument("--out", type=Path, required=True, help="output HTML file")
+
+    p = sub.add_parser("workspace", help="plot the workspace and singularity curves",
+                       description="Plot the reachable workspace, singularity curves and "
+                                   "condition number of a five-bar.")
+    _robot_arg(p)
+    p.add_argument("--resolution", type=int, default=200, help="grid points per axis")
+    p.add_argument("--out", type=Path, required=True, help="output PNG file")
+    return parser
+
+
+def _tutorial(args: argparse.Namespace) -> None:
+    from ..simulation.sweep import SerialExecutor
+    from .tutorial import run_tutorial
+
+    res = run_tutorial(args.out, robot=args.robot, scene=not args.no_scene, progress=True,
+                       executor=SerialExecutor() if args.serial else None)
+    s = res.summary
+    print(f"start angles: {s['start_angles_deg'][0]:.2f} deg, {s['start_angles_deg'][1]:.2f} deg")
+    for name, c in s["controllers"].items():
+        print(f"{name:12s} RMS error {c['rms_endpoint_error_m'] * 1e3:.4f} mm, "
+              f"max {c['max_endpoint_error_m'] * 1e3:.4f} mm")
+    th = s["sampled_loop"]["thresholds"]["measured"]
+    print(f"100 Hz loop unstable above K = {th['predicted_threshold_K']:.4f} (eigenvalues), "
+          f"{th['simulated_threshold_K']:.4f} (simulation)")
+    th1 = s["sampled_loop"]["thresholds"]["measured_one_sample_delay"]
+    print(f"  with a one-sample control delay: K = {th1['predicted_threshold_K']:.4f} "
+          f"(eigenvalues), {th1['simulated_threshold_K']:.4f} (simulation)")
+    print(f"wrote {len(res.files)} files to {args.out}")
+
+
+def _simulate(args: argparse.Namespace) -> None:
+    import matplotlib.figure
+
+    from ..control import controllers as c
+    from .._io import atomic_write, atomic_write_text
+    from ..io.loading import load_robot
+    from ..control.planner import minimum_jerk
+    from ..viz.plotting import plot_endpoint_path, plot_joint_angles
+    from ..simulation.loop import simulate
+    from .tutorial import TUTORIAL_DISPLACEMENT, TUTORIAL_START
+
+    robot = load_robot(args.robot)
+    start = np.array(args.start if args.start is not None else TUTORIAL_START)
+    goal = (np.array(args.goal) if args.goal is not None
+            else start + np.array(TUTORIAL_DISPLACEMENT))
+    ref = minimum_jerk(start, goal, args.duration)
+    cls = {"feedback": c.PDController, "feedforward": c.FeedforwardPDController,
+           "computed-torque": c.ComputedTorqueController,
+           "pd+gravity": c.GravityCompensatedPDController}[args.controller]
+    res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
+                   control_period=args.control_period, control_delay=args.control_delay)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    res.save(out / "result.npz")
+    atomic_write_text(out / "summary.json", json.dumps(res.summary(), indent=2) + "\n")
+    for name, plot in (("joint_angles", plot_joint_angles), ("endpoint_path", plot_endpoint_path)):
+        fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
+        plot(fig.add_subplot(), {args.controller: res})
+        atomic_write(out / f"{name}.png", lambda tmp, f=fig: f.savefig(tmp, format="png"))
+    err = res.tracking_error()
+    print(f"{res.status}: RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} mm, "
+          f"max closure residual {np.max(res.closure_residual):.2e} m -> {out}")
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    import matplotlib.figure
+
+    from .._io import atomic_write, atomic_write_text
+    from ..io.loading import load_robot
+    from ..viz.plotting import plot_gain_sweep
+    from ..control.stability import critical_gain
+    from ..simulation.sweep import SerialExecutor, gain_sweep
+    from .tutorial import SWEEP_GAINS, tutorial_reference
+
+    robot = load_robot(args.robot)
+    ref = tutorial_reference()
+    gains = args.gains or SWEEP_GAINS
+    sweep = gain_sweep(robot, ref, gains, k=args.k, control_periods=(None, args.control_period),
+                       executor=SerialExecutor() if args.serial else None, progress=True)
+    q0 = robot.inverse_kinematics(ref.start)
+    threshold = critical_gain(robot, q0, args.control_period, args.k)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
+    plot_gain_sweep(fig.add_subplot(), sweep, predicted_threshold=threshold)
+    atomic_write(out / "gain_sweep.png", lambda tmp: fig.savefig(tmp, format="png"))
+    rows = [r._asdict() for r in sweep.rows]
+    atomic_write_text(out / "sweep.json", json.dumps(
+        {"k": args.k, "predicted_threshold_K": threshold, "rows": rows}, indent=2) + "\n")
+    print(f"{len(rows)} runs; sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
+
+
+def _export_scene(args: argparse.Namespace) -> None:
+    from ..io.loading import load_robot
+    from ..simulation.loop import SimulationResult
+    from ..viz.scene import export_scene
+
+    robot = load_robot(args.robot)
+    target = SimulationResult.load(args.result) if args.result is not None else robot
+    path = export_scene(target, args.out, robot=robot)
+    print(f"wrote {path}")
+
+
+def _workspace(args: argparse.Namespace) -> None:
+    from ..io.loading import load_robot
+    from ..viz.workspace_plot import save_workspace_figure
+
+    robot = load_robot(args.robot)
+    path = save_workspace_figure(robot, args.out, resolution=args.resolution)
+    print(f"wrote {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``pinfivebar`` command.
+
+    Returns:
+        0 on success, 2 on a pinfivebar error (message on stderr).
+    """
+    args = _parser().parse_args(argv)
+    handlers = {"tutorial": _tutorial, "simulate": _simulate, "sweep": _sweep,
+                "export-scene": _export_scene, "workspace": _workspace}
+    try:
+        handlers[args.command](args)
+    except PinFiveBarError as exc:
+        print(f"pinfivebar {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"pinfivebar {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""The tutorial's Question 2, reproduced: the reach, both controllers, figures, summary.
+
+:func:`run_tutorial` simulates the minimum-jerk reach from (0.273, 0.273) m by
+(-0.2, -0.1) m in 2 s with the feedback (PD) and the feedforward controllers at the
+tutorial's gains (K = 0.02, k = 100), sweeps K, finds where the 100 Hz sampled loop
+goes unstable (by simulation and from the eigenvalues of the linearised sampled loop at
+the start pose) and writes the figures, ``summary.json``, the results and the scene.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write, atomic_write_text
+from ..oracles.analytic import TutorialModel
+from ..control.controllers import FeedforwardPDController, PDController
+from ..io.loading import load_robot
+from ..control.planner import MinimumJerkPath, minimum_jerk
+from ..robot import Robot
+from ..simulation.loop import SimulationResult, simulate
+from ..control.stability import critical_gain, sampled_loop_stability, simulated_critical_gain
+from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
+
+__all__ = ["TutorialResult", "run_tutorial", "tutorial_reference"]
+
+TUTORIAL_START = (0.273, 0.273)
+TUTORIAL_DISPLACEMENT = (-0.2, -0.1)
+TUTORIAL_DURATION = 2.0
+TUTORIAL_K = 0.02
+TUTORIAL_k = 100.0
+SAMPLED_PERIOD = 0.01
+#: K values of the gain sweep [N m/rad]: the tutorial's 0.01..0.08 and on to 0.12, past
+#: the 100 Hz loop's threshold.
+SWEEP_GAINS = tuple(np.round(np.arange(0.01, 0.1201, 0.005), 4).tolist())
+
+
+def tutorial_reference() -> MinimumJerkPath:
+    """The tutorial's reach: minimum jerk from (0.273, 0.273) m by (-0.2, -0.1) m in 2 s."""
+    start = np.array(TUTORIAL_START)
+    return minimum_jerk(start, start + np.array(TUTORIAL_DISPLACEMENT), TUTORIAL_DURATION)
+
+
+@dataclass(frozen=True)
+class TutorialResult:
+    """What :func:`run_tutorial` computed and wrote.
+
+    Attributes:
+        feedback: The reach under the PD controller.
+        feedforward: The reach under the feedforward controller.
+        sweep: The gain sweep.
+        summary: The numbers written to ``summary.json``.
+        files: Name -> path of every file written.
+    """
+
+    feedback: SimulationResult
+    feedforward: SimulationResult
+    sweep: SweepResult
+    summary: dict
+    files: dict[str, Path]
+
+
+def _save_figure(fig, path: Path) -> Path:
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+
+
+def _validation_numbers(robot: Robot) -> dict:
+    """Max |H_pinocchio - H_analytic| and |V_pinocchio - V_analytic| at random poses."""
+    model = TutorialModel()
+    rng = np.random.default_rng(42)
+    dh = dv = 0.0
+    for _ in range(50):
+        q_l = rng.uniform(-np.pi, np.pi)
+        q = np.array([q_l, q_l - rng.uniform(0.2, np.pi - 0.2)])
+        v = rng.uniform(-2.0, 2.0, 2)
+        dh = max(dh, float(np.max(np.abs(robot.mass_matrix(q) - model.mass_matrix(q)))))
+        dv = max(dv, float(np.max(np.abs(robot.coriolis_forces(q, v)
+                                         - model.coriolis_forces(q, v)))))
+    return {"configurations": 50, "max_abs_H_difference_kg_m2": dh,
+            "max_abs_coriolis_difference_N_m": dv}
+
+
+def run_tutorial(
+    out_dir: str | os.PathLike,
+    *,
+    robot: Robot | str | os.PathLike | None = None,
+    gains: tuple[float, ...] = SWEEP_GAINS,
+    executor: Executor | None = None,
+    progress: bool = False,
+    scene: bool = True,
+) -> TutorialResult:
+    """Run the tutorial's reach and write its figures, summary, results and scene.
+
+    Args:
+        out_dir: Folder to write into (created if missing).
+        robot: The robot or its URDF; default the embedded tutorial robot.
+        gains: K values of the sweep [N m/rad].
+        executor: Executor of the sweep (default a local process pool).
+        progress: Show progress bars.
+        scene: Also export the MeshCat scene of the feedforward reach.
+
+    Returns:
+        The :class:`TutorialResult`.
+    """
+    import matplotlib.figure
+
+    from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_gain_sweep, plot_joint_angles
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = robot if isinstance(robot, Robot) else load_robot(robot)
+    ref = tutorial_reference()
+    feedback = simulate(robot, PDController.from_tutorial_gains(ref, TUTORIAL_K, TUTORIAL_k))
+    feedforward = simulate(robot, FeedforwardPDController.from_tutorial_gains(
+        ref, TUTORIAL_K, TUTORIAL_k))
+    sweep = gain_sweep(robot, ref, gains, k=TUTORIAL_k, control_periods=(None, SAMPLED_PERIOD),
+                       executor=executor, progress=progress)
+    q0 = feedback.q[0]
+    stab: dict[str, dict] = {}
+    for delay in (0, 1):
+        for estimate in ("measured", "backward_difference"):
+            predicted = critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k, estimate,
+                                      delay=delay)
+            simulated = simulated_critical_gain(robot, q0, SAMPLED_PERIOD, TUTORIAL_k,
+                                                estimate, low=0.005, high=0.5, delay=delay)
+            name = estimate if delay == 0 else f"{estimate}_one_sample_delay"
+            stab[name] = {"predicted_threshold_K": predicted,
+                          "simulated_threshold_K": simulated, "control_delay": delay}
+    lam = sampled_loop_stability(robot, q0, TUTORIAL_K, TUTORIAL_K * TUTORIAL_k,
+                                 SAMPLED_PERIOD).mass_matrix_eigenvalues
+    sampled_rows = sweep.select("feedback", SAMPLED_PERIOD)
+    results = {"feedback": feedback, "feedforward": feedforward}
+    summary = {
+        "robot": str(robot.source),
+        "start_endpoint_m": list(TUTORIAL_START),
+        "start_angles_deg": np.degrees(q0).tolist(),
+        "gains": {"K": TUTORIAL_K, "k": TUTORIAL_k, "kp_N_m_per_rad": TUTORIAL_K,
+                  "kd_N_m_s_per_rad": TUTORIAL_K * TUTORIAL_k},
+        "controllers": {name: res.summary() for name, res in results.items()},
+        "feedforward_improvement_factor": (feedback.tracking_error().max
+                                           / feedforward.tracking_error().max),
+        "sampled_loop": {
+            "control_period_s": SAMPLED_PERIOD,
+            "mass_matrix_eigenvalues_at_start_kg_m2": lam.tolist(),
+            "smallest_diverging_K_in_reach_sweep": first_unstable_gain(sampled_rows),
+            "thresholds": stab,
+            "explanation": (
+                "With zero-order hold the fast mode of inertia lambda_min is unstable when "
+                "Kd T / lambda_min > 2, i.e. K > 2 lambda_min / (k T); it is the start pose's "
+                "threshold, and the reach moves to poses of larger lambda_min. A one-sample "
+                "delay between sampling and applying the torque roughly halves it, bringing "
+                "it near the tutorial's observed K ~ 0.06."),
+        },
+        "validation": _validation_numbers(robot),
+    }
+    files: dict[str, Path] = {}
+    figures = {
+        "joint_angles": (plot_joint_angles, results),
+        "endpoint_xy": (plot_endpoint_xy, results),
+        "endpoint_path": (plot_endpoint_path, results),
+    }
+    for name, (plot, data) in figures.items():
+        fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
+        plot(fig.add_subplot(), data)
+        files[name] = _save_figure(fig, out / f"{name}.png")
+    fig = matplotlib.figure.Figure(figsize=(11, 5), layout="constrained")
+    plot_gain_sweep(fig.add_subplot(), sweep,
+                    predicted_threshold=stab["measured"]["predicted_threshold_K"],
+                    simulated_threshold=stab["measured"]["simulated_threshold_K"],
+                    delayed_threshold=stab["measured_one_sample_delay"]["predicted_threshold_K"])
+    files["gain_sweep"] = _save_figure(fig, out / "gain_sweep.png")
+    for name, res in results.items():
+        files[f"{name}_result"] = res.save(out / f"{name}.npz")
+    if scene:
+        from ..viz.scene import export_scene
+
+        files["scene"] = export_scene(feedforward, out / "scene.html", robot=robot)
+    summary["files"] = {k: v.name for k, v in files.items()}
+    files["summary"] = atomic_write_text(out / "summary.json",
+                                         json.dumps(summary, indent=2, default=float) + "\n")
+    return TutorialResult(feedback, feedforward, sweep, summary, files)

@@ -1,0 +1,136 @@
+"""What a backend is: the motor-term and stepping operations, outcomes and their errors.
+
+A backend holds one robot's Pinocchio tree and its loop closure (a :class:`Topology`)
+and implements, at a *current configuration*:
+
+- ``close(guess)``: solve the passive angles by Newton from a guess of the tree
+  configuration (the closed-form assembly of :mod:`pinfivebar.model.legs`);
+  ``set_configuration(q_full)`` takes a closed configuration as it is;
+- ``configuration()``, ``null_space()``, ``mass_matrix()``, ``bias_forces(v)``,
+  ``forward_dynamics(v, tau)``, ``inverse_dynamics(v, a)``, ``motor_dynamics(v)``;
+- ``hold(...)`` and ``run_law(...)``: fixed-step RK4 in tree coordinates on Pinocchio's
+  ``constraintDynamics``, with a held torque or an affine state-feedback law, checking
+  the closure drift and the speed at every step (see :data:`Status`).
+
+:mod:`pinfivebar.backends.python` is the reference; :mod:`pinfivebar.backends.compiled`
+runs the same steps in C++. A serial tree is the same code with no passive joints.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..exceptions import ClosureError, RobotFileError, SingularityError
+
+__all__ = ["Backend", "Status", "Topology", "closure_failure", "mass_matrix_error",
+           "type2_singularity"]
+
+
+class Status(enum.IntEnum):
+    """Why a simulation stopped (OK: it ran to the end).
+
+    The values of the first four are the compiled engine's codes.
+    """
+
+    OK = 0
+    SPEED = 1
+    NON_FINITE = 2
+    PROJECTION = 3
+    CONTROLLER = 4
+    TYPE2_FOLD = 5
+    TRACKING = 6
+
+    def reason(self, **values: object) -> str:
+        """The sentence that explains this outcome, with its numbers filled in."""
+        return _REASONS[self].format(**values)
+
+
+#: One table of reasons, filled with the run's numbers by :meth:`Status.reason`.
+_REASONS = {
+    Status.OK: "",
+    Status.SPEED: "the joint speed |v| exceeded {max_speed:.6g} rad/s",
+    Status.NON_FINITE: "the state became non-finite",
+    Status.PROJECTION: "the loop could not be closed: projection onto the loop did not "
+                       "converge",
+    Status.CONTROLLER: "the controller failed: {error}",
+    Status.TYPE2_FOLD: "the loop passed through a type 2 singularity into the other "
+                       "assembly mode at t = {time:.6g} s",
+    Status.TRACKING: "the motor tracking error exceeded {max_error:.6g} rad",
+}
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Where the motors, the passive joints and the loop closure sit in the tree.
+
+    Attributes:
+        motor_idx: Velocity indices of the motors, in motor-coordinate order.
+        passive_idx: Velocity indices of the passive joints, in leg order (empty for a
+            serial tree).
+        frame_ids: The two closure frames (None for a serial tree).
+        endpoint_id: The frame whose position is the endpoint.
+        det_tolerance: |det J_p| below which the loop is at a type 2 singularity [m^2].
+    """
+
+    motor_idx: tuple[int, ...]
+    passive_idx: tuple[int, ...]
+    frame_ids: tuple[int, int] | None
+    endpoint_id: int
+    det_tolerance: float
+
+    @property
+    def closed(self) -> bool:
+        """True if the tree has a loop closure."""
+        return self.frame_ids is not None
+
+
+class Backend(Protocol):
+    """The operations both backends implement (see the module docstring)."""
+
+    name: str
+
+    def close(self, guess: np.ndarray) -> None: ...  # noqa: D102
+    def set_configuration(self, q_full: np.ndarray) -> None: ...  # noqa: D102
+    def configuration(self) -> np.ndarray: ...  # noqa: D102
+    def null_space(self) -> np.ndarray: ...  # noqa: D102
+    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
+    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
+
+    def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,  # noqa: D102
+             tau: np.ndarray, h: float, max_speed2: float) -> tuple[Status, int]: ...
+
+    def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,  # noqa: D102
+                offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int, h: float,
+                max_speed2: float) -> tuple[Status, int]: ...
+
+
+def type2_singularity(q: np.ndarray, det: float) -> SingularityError:
+    """The error for a singular passive closure Jacobian (``det`` [m^2]) at motor angles q."""
+    q = np.asarray(q, dtype=float)
+    return SingularityError(
+        f"parallel (type 2) singularity at q = {q.tolist()} rad: det J_p = {det:.3e} m^2 "
+        "(the distal links are aligned and the loop gains an uncontrolled motion)",
+        q=q, kind="type 2", measure=float(det))
+
+
+def closure_failure(q: np.ndarray, residual: float) -> ClosureError:
+    """The error for a closure solve that did not converge (``residual`` [m])."""
+    q = np.asarray(q, dtype=float)
+    return ClosureError(
+        f"Newton iterations on the closure did not converge at q = {q.tolist()} rad "
+        f"(residual {residual:.3g} m)", q=q, residual=float(residual))
+
+
+def mass_matrix_error(q: np.ndarray) -> RobotFileError:
+    """The error for a motor-space mass matrix that is not positive definite at q."""
+    q = np.asarray(q, dtype=float)
+    return RobotFileError(
+        f"the mass matrix at q = {q.tolist()} rad is not positive definite: the robot's "
+        "inertial parameters are not physical")

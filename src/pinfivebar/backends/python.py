@@ -1,0 +1,321 @@
+"""The Python backend: the reference implementation of :class:`~.protocol.Backend`.
+
+Everything runs on Pinocchio's Python bindings. In motor coordinates, at the current
+closed tree configuration ``q_tree``:
+
+- ``S = d q_tree / d q_motor = [I; -J_p^-1 J_a]`` (the null space of the planar closure
+  Jacobian ``J_c = [J_a, J_p]``, rows placed by the motor and passive indices);
+- ``H = S^T M S`` with ``M`` from ``crba``;
+- ``bias = S^T rnea(q_tree, S v, a_0)`` with ``a_0 = S_dot v``: zero motor accelerations
+  and the passive ones that keep the loop closed, ``-J_p^-1 (J_c_dot S v)``, where
+  ``J_c_dot S v`` is the difference of the closure frames' classical accelerations;
+- ``tau = H a + bias``.
+
+A serial tree has no passive joints: ``S = I`` and ``a_0 = 0``, through the same code.
+
+The stepper integrates ``y = (q_tree, v_tree)`` with classical RK4 on
+``constraintDynamics``. The stages live in one buffer whose row ``j`` is ``(q_j, v_j,
+a_j)``, so the stage state and its derivative are two overlapping views and each stage
+is one dynamics call plus two in-place NumPy operations.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.settings import Settings
+from .protocol import Status, Topology, closure_failure, mass_matrix_error, type2_singularity
+
+__all__ = ["PythonBackend"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_TINY = sys.float_info.min
+# NumPy's C functions past the __array_function__ dispatcher (~0.2 us a call).
+_dot = getattr(np.dot, "__wrapped__", np.dot)
+_copy = getattr(np.copyto, "__wrapped__", np.copyto)
+
+
+def _positive_definite(h: np.ndarray) -> bool:
+    """True if the mass matrix ``h`` is positive definite."""
+    try:
+        np.linalg.cholesky(h)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+class PythonBackend:
+    """The reference backend on Pinocchio's Python bindings.
+
+    Args:
+        model: Pinocchio model of the tree (read, never changed).
+        topology: Motors, passive joints and closure frames.
+        settings: Tolerances and iteration counts.
+    """
+
+    name = "python"
+
+    def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
+        self._model = model
+        self._topology = topology
+        self._settings = settings
+        self._data = model.createData()
+        self._cdata = model.createData()
+        self._m = np.array(topology.motor_idx, dtype=int)
+        self._p = np.array(topology.passive_idx, dtype=int)
+        self._n = len(self._m)
+        self._cms = pin.StdVec_RigidConstraintModel()
+        self._cds = pin.StdVec_RigidConstraintData()
+        if topology.closed:
+            fa, fb = (model.frames[i] for i in topology.frame_ids)
+            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, fa.parentJoint,
+                                          fa.placement, fb.parentJoint, fb.placement, _LWA)
+            self._cms.append(cm)
+            self._cds.append(cm.createData())
+        pin.initConstraintDynamics(model, self._cdata, self._cms, self._cds)
+        self._prox = settings.proximal()
+        self.key: tuple[float, ...] | None = None
+        self._q: np.ndarray | None = None
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop the terms computed at the current configuration."""
+        self._jc = self._s = self._jp_inv = self._mass = self._h = None
+
+    # ----------------------------------------------------------------- closure
+    def _closure_terms(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual p_a - p_b (3,) [m] and planar closure Jacobian (2, nv) at q_full."""
+        model, data = self._model, self._data
+        fa, fb = self._topology.frame_ids
+        pin.computeJointJacobians(model, data, q_full)
+        pa = pin.updateFramePlacement(model, data, fa).translation
+        pb = pin.updateFramePlacement(model, data, fb).translation
+        jc = (pin.getFrameJacobian(model, data, fa, _LWA)[:2]
+              - pin.getFrameJacobian(model, data, fb, _LWA)[:2])
+        return pa - pb, jc
+
+    def close(self, guess: np.ndarray) -> None:
+        """Solve the passive angles by Newton from ``guess`` (tree configuration [rad]).
+
+        Raises:
+            SingularityError: If J_p is singular on the way (type 2).
+            ClosureError: If the iterations do not converge.
+        """
+        q = np.array(guess, dtype=float)
+        self.key = None
+        self._forget()
+        topo, s = self._topology, self._settings
+        if topo.closed:
+            p = self._p
+            for _ in range(s.closure_max_iterations):
+                residual, jc = self._closure_terms(q)
+                norm = float(np.linalg.norm(residual))
+                if norm <= s.closure_tolerance:
+                    break
+                jp = jc[:, p]
+                det = float(np.linalg.det(jp))
+                if abs(det) < topo.det_tolerance:
+                    raise type2_singularity(q[self._m], det)
+                q[p] -= np.linalg.solve(jp, residual[:2])
+            else:
+                raise closure_failure(q[self._m], norm)
+            self._jc = jc
+        self._q = q
+        self.key = tuple(q[self._m].tolist())
+
+    def set_configuration(self, q_full: np.ndarray) -> None:
+        """Take ``q_full`` [rad] as the closed configuration, as it is."""
+        self._forget()
+        self._q = np.array(q_full, dtype=float)
+        self.key = tuple(self._q[self._m].tolist())
+
+    def configuration(self) -> np.ndarray:
+        """The current tree configuration [rad], shape (nq,)."""
+        return self._q.copy()
+
+    def null_space(self) -> np.ndarray:
+        """S at the current configuration, shape (nv, n).
+
+        Raises:
+            SingularityError: If J_p is singular (type 2).
+        """
+        if self._s is None:
+            nv, m, p = self._model.nv, self._m, self._p
+            s = np.zeros((nv, self._n))
+            s[m, np.arange(self._n)] = 1.0
+            if self._topology.closed:
+                if self._jc is None:
+                    self._jc = self._closure_terms(self._q)[1]
+                jp = self._jc[:, p]
+                det = float(np.linalg.det(jp))
+                if abs(det) < self._topology.det_tolerance:
+                    raise type2_singularity(self._q[m], det)
+                self._jp_inv = np.linalg.inv(jp)
+                s[p] = -self._jp_inv @ self._jc[:, m]
+            self._s = s
+        return self._s
+
+    def _tree_mass(self) -> np.ndarray:
+        if self._mass is None:
+            mass = pin.crba(self._model, self._data, self._q)
+            self._mass = np.triu(mass) + np.triu(mass, 1).T
+        return self._mass
+
+    def mass_matrix(self) -> np.ndarray:
+        """H = S^T M S [kg m^2], shape (n, n)."""
+        if self._h is None:
+            s = self.null_space()
+            self._h = s.T @ self._tree_mass() @ s
+        return self._h.copy()
+
+    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bias torques (n,) [N m] and the tree velocity S v."""
+        model, data = self._model, self._data
+        s = self.null_space()
+        v_tree = s @ v
+        a_0 = np.zeros(model.nv)
+        if self._topology.closed:
+            fa, fb = self._topology.frame_ids
+            pin.forwardKinematics(model, data, self._q, v_tree, a_0)
+            d = (pin.getFrameClassicalAcceleration(model, data, fa, _LWA).linear
+                 - pin.getFrameClassicalAcceleration(model, data, fb, _LWA).linear)
+            a_0[self._p] = -self._jp_inv @ d[:2]
+        return s.T @ pin.rnea(model, data, self._q, v_tree, a_0), v_tree
+
+    def bias_forces(self, v: np.ndarray) -> np.ndarray:
+        """Coriolis, centrifugal and gravity torques [N m] at motor speeds v [rad/s]."""
+        return self._bias(v)[0]
+
+    def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """a = H^-1 (tau - bias) [rad/s^2]."""
+        h = self.mass_matrix()
+        if not _positive_definite(h):
+            raise mass_matrix_error(self._q[self._m])
+        return np.linalg.solve(h, tau - self.bias_forces(v))
+
+    def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """tau = H a + bias [N m]."""
+        return self.mass_matrix() @ a + self.bias_forces(v)
+
+    def motor_dynamics(self, v: np.ndarray) -> tuple:
+        """(H, bias, J, J_dot) with J and J_dot of the endpoint (None for a serial tree)."""
+        h = self.mass_matrix()
+        bias, v_tree = self._bias(v)
+        if not self._topology.closed:
+            return h, bias, None, None
+        model, data = self._model, self._data
+        fa, fb = self._topology.frame_ids
+        s = self._s
+        pin.computeJointJacobiansTimeVariation(model, data, self._q, v_tree)
+        ja = pin.getFrameJacobian(model, data, fa, _LWA)[:2]
+        dja = pin.getFrameJacobianTimeVariation(model, data, fa, _LWA)[:2]
+        djb = pin.getFrameJacobianTimeVariation(model, data, fb, _LWA)[:2]
+        s_dot = np.zeros_like(s)
+        s_dot[self._p] = -self._jp_inv @ ((dja - djb) @ s)
+        return h, bias, ja @ s, dja @ s + ja @ s_dot
+
+    # ----------------------------------------------------------------- stepping
+    def _project(self, y: np.ndarray) -> bool:
+        """Project a drifting state y = (q, v) back onto the loop in place.
+
+        Newton steps on the passive angles from the current ones (so the state stays on
+        its own branch of the loop), then the passive speeds that close the loop.
+        """
+        nv, m, p = self._model.nv, self._m, self._p
+        s = self._settings
+        q = y[:nv].copy()
+        for _ in range(s.projection_max_iterations):
+            residual, jc = self._closure_terms(q)
+            jp = jc[:, p]
+            det = float(np.linalg.det(jp))
+            norm = float(np.linalg.norm(residual))
+            if not math.isfinite(norm) or abs(det) < _TINY:
+                return False
+            if norm <= s.projection_tolerance:
+                break
+            q[p] -= np.linalg.solve(jp, residual[:2])
+        else:
+            return False
+        y[:nv] = q
+        y[nv + p] = -np.linalg.solve(jp, jc[:, m] @ y[nv + m])
+        return True
+
+    def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
+             tau: np.ndarray, h: float, max_speed2: float) -> tuple[Status, int]:
+        """Integrate ``n_steps`` steps from ``states[start]`` with tree torques ``tau`` held."""
+        return self._integrate(states, tips, start, start + n_steps, np.array(tau, float),
+                               None, None, None, 1, h, max_speed2)
+
+    def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,
+                offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int,
+                h: float, max_speed2: float) -> tuple[Status, int]:
+        """Integrate steps start..stop-1 under ``tau_i = clip(offsets[i] - gain y_i, lim)``
+        sampled every ``every`` steps (tree torques [N m], held in between)."""
+        return self._integrate(states, tips, start, stop, np.zeros(self._model.nv), offsets,
+                               gain, np.asarray(lim, float), every, h, max_speed2)
+
+    def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,
+                   max_speed2) -> tuple[Status, int]:
+        """The hot loop (see the module docstring); returns (status, valid samples)."""
+        self.key = None
+        self._forget()
+        model, cdata, cms, cds, prox = self._model, self._cdata, self._cms, self._cds, self._prox
+        fd = pin.constraintDynamics
+        nq = model.nq
+        closed = self._topology.closed
+        if closed:  # live views of the closure frames, placed by every dynamics call
+            tip_a, tip_b = cds[0].oMc1.translation, cds[0].oMc2.translation
+        threshold2 = self._settings.projection_threshold ** 2
+        stages = np.empty((4, 3 * nq))
+        y0, y1, y2, y3 = (stages[j, :2 * nq] for j in range(4))
+        q0, q1, q2, q3 = (stages[j, :nq] for j in range(4))
+        v0 = stages[0, nq:2 * nq]
+        v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(1, 4))
+        a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
+        k_rows = stages[:, nq:]
+        item = stages.itemsize
+        # (y0, k_j) as one 2-row strided view, so y0 + c k_j is one dot product.
+        yk0, yk1, yk2 = (np.lib.stride_tricks.as_strided(
+            stages[0], shape=(2, 2 * nq), strides=((j * 3 * nq + nq) * item, item))
+            for j in range(3))
+        h6 = h / 6.0
+        weights = np.array([h6, 2.0 * h6, 2.0 * h6, h6])
+        c_half, c_full = np.array([1.0, 0.5 * h]), np.array([1.0, h])
+        tmp = np.empty(2 * nq)
+        if lim is not None:
+            lo, lim_hi = -lim, float(np.min(lim))
+        y0[:] = states[start]
+        for i in range(start, stop):
+            if gain is not None and (i - start) % every == 0:
+                np.subtract(offsets[i], _dot(gain, y0), out=tau)
+                tl = tau.tolist()
+                if not (-lim_hi <= min(tl) and max(tl) <= lim_hi):
+                    np.minimum(np.maximum(tau, lo), lim, out=tau)
+            _copy(a0, fd(model, cdata, q0, v0, tau, cms, cds, prox))
+            if closed:
+                err = tip_a - tip_b
+                if err.dot(err) > threshold2:
+                    if not self._project(y0):
+                        return Status.PROJECTION, i
+                    states[i] = y0
+                    _copy(a0, fd(model, cdata, q0, v0, tau, cms, cds, prox))
+                tips[i, :3] = tip_a
+                tips[i, 3:] = tip_b
+            _dot(c_half, yk0, out=y1)
+            _copy(a1, fd(model, cdata, q1, v1, tau, cms, cds, prox))
+            _dot(c_half, yk1, out=y2)
+            _copy(a2, fd(model, cdata, q2, v2, tau, cms, cds, prox))
+            _dot(c_full, yk2, out=y3)
+            _copy(a3, fd(model, cdata, q3, v3, tau, cms, cds, prox))
+            _dot(weights, k_rows, out=tmp)
+            np.add(y0, tmp, out=y0)
+            states[i + 1] = y0
+            vv = v0.dot(v0)
+            if not vv < max_speed2:  # also catches NaN
+                return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
+        return Status.OK, stop
+

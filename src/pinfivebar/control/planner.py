@@ -1,0 +1,206 @@
+"""Minimum-jerk trajectories (Flash & Hogan 1985), single segments and via-point paths.
+
+A rest-to-rest minimum-jerk segment from ``x_0`` to ``x_0 + D`` of duration ``T``:
+
+.. math::
+
+    x(t) = x_0 + D s(w),\\quad s(w) = 10 w^3 - 15 w^4 + 6 w^5,\\quad w = t / T
+
+with analytic velocity ``D s'(w) / T`` and acceleration ``D s''(w) / T^2``. Before the
+start the trajectory holds the start, after the end it holds the goal, at rest.
+
+A trajectory lives in task space (endpoint positions [m], the default) or in joint space
+(motor angles [rad]); controllers turn a task-space trajectory into joint references
+through the robot's inverse kinematics and Jacobians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from .._validation import as_positive_float, as_vector
+from ..exceptions import InvalidInputError
+
+__all__ = ["MinimumJerkPath", "TrajectorySample", "minimum_jerk", "minimum_jerk_path"]
+
+_SPACES = ("task", "joint")
+
+
+class TrajectorySample(NamedTuple):
+    """Positions, velocities and accelerations of a trajectory at one or more times.
+
+    For a scalar time each array has shape (n,); for N times, shape (N, n).
+
+    Attributes:
+        position: Position [m] (task space) or [rad] (joint space).
+        velocity: Velocity [m/s] or [rad/s].
+        acceleration: Acceleration [m/s^2] or [rad/s^2].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def _profile(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(w), s'(w), s''(w) of the minimum-jerk profile, held constant outside [0, 1]."""
+    w = np.clip(w, 0.0, 1.0)
+    w2 = w * w
+    s = w2 * w * (10.0 - 15.0 * w + 6.0 * w2)
+    ds = 30.0 * w2 * (1.0 - 2.0 * w + w2)
+    dds = 60.0 * w * (1.0 - 3.0 * w + 2.0 * w2)
+    return s, ds, dds
+
+
+@dataclass(frozen=True)
+class MinimumJerkPath:
+    """A path through via points, each segment a rest-to-rest minimum-jerk motion.
+
+    Attributes:
+        points: Via points, shape (k + 1, n): start, intermediate points, goal.
+        durations: Duration of each of the k segments in [s].
+        space: ``"task"`` (endpoint positions [m]) or ``"joint"`` (motor angles [rad]).
+        start_time: Time at which the first segment starts in [s].
+    """
+
+    points: np.ndarray
+    durations: np.ndarray
+    space: str = "task"
+    start_time: float = 0.0
+    _knots: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        try:
+            points = np.array(self.points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"points must be numeric, got {self.points!r}") from exc
+        if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] < 1:
+            raise InvalidInputError(
+                f"points must have shape (k + 1, n) with k >= 1 segments, got {points.shape}")
+        if not np.all(np.isfinite(points)):
+            raise InvalidInputError(f"points must be finite, got {points.tolist()}")
+        durations = np.atleast_1d(np.array(self.durations, dtype=float))
+        if durations.shape != (points.shape[0] - 1,):
+            raise InvalidInputError(
+                f"durations must have one entry per segment ({points.shape[0] - 1}), "
+                f"got shape {durations.shape}")
+        for k, d in enumerate(durations):
+            as_positive_float(d, f"durations[{k}] [s]")
+        if self.space not in _SPACES:
+            raise InvalidInputError(f"unknown space {self.space!r}; valid spaces: {list(_SPACES)}")
+        start_time = float(self.start_time)
+        if not np.isfinite(start_time):
+            raise InvalidInputError(f"start_time must be finite, got {start_time}")
+        points.setflags(write=False)
+        durations.setflags(write=False)
+        knots = start_time + np.concatenate(([0.0], np.cumsum(durations)))
+        knots.setflags(write=False)
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "durations", durations)
+        object.__setattr__(self, "start_time", start_time)
+        object.__setattr__(self, "_knots", knots)
+
+    @property
+    def start(self) -> np.ndarray:
+        """First point of the path."""
+        return self.points[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Last point of the path."""
+        return self.points[-1]
+
+    @property
+    def duration(self) -> float:
+        """Total duration in [s]."""
+        return float(self._knots[-1] - self.start_time)
+
+    @property
+    def end_time(self) -> float:
+        """Time at which the goal is reached in [s]."""
+        return float(self._knots[-1])
+
+    @property
+    def dim(self) -> int:
+        """Dimension n of the points."""
+        return int(self.points.shape[1])
+
+    def sample(self, t: float | np.ndarray) -> TrajectorySample:
+        """Positions, velocities and accelerations at time(s) ``t`` [s].
+
+        Args:
+            t: A scalar time or an array of N times.
+
+        Returns:
+            A :class:`TrajectorySample` with arrays of shape (n,) or (N, n).
+
+        Raises:
+            InvalidInputError: If a time is not a finite number.
+        """
+        try:
+            times = np.asarray(t, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"sample times must be numbers [s], got {t!r}") from exc
+        scalar = times.ndim == 0
+        times = np.atleast_1d(times)
+        if not np.all(np.isfinite(times)):
+            raise InvalidInputError(
+                f"sample times must be finite, got {times[~np.isfinite(times)].tolist()}")
+        seg = np.clip(np.searchsorted(self._knots, times, side="right") - 1, 0,
+                      len(self.durations) - 1)
+        duration = self.durations[seg]
+        w = (times - self._knots[seg]) / duration
+        s, ds, dds = _profile(w)
+        delta = self.points[seg + 1] - self.points[seg]
+        pos = self.points[seg] + delta * s[:, None]
+        vel = delta * (ds / duration)[:, None]
+        acc = delta * (dds / duration**2)[:, None]
+        if scalar:
+            return TrajectorySample(pos[0], vel[0], acc[0])
+        return TrajectorySample(pos, vel, acc)
+
+
+def minimum_jerk(start, goal, duration: float, *, space: str = "task",
+                 start_time: float = 0.0) -> MinimumJerkPath:
+    """A rest-to-rest minimum-jerk trajectory from ``start`` to ``goal``.
+
+    Args:
+        start: Start point, shape (n,): endpoint [m] (task space) or motor angles [rad].
+        goal: Goal point, shape (n,).
+        duration: Duration T in [s].
+        space: ``"task"`` or ``"joint"``.
+        start_time: Time at which the motion starts in [s].
+
+    Returns:
+        A one-segment :class:`MinimumJerkPath`.
+
+    Example:
+        >>> traj = minimum_jerk([0.273, 0.273], [0.073, 0.173], 2.0)
+        >>> traj.sample(1.0).velocity  # peak speed 1.875 |D| / T at T / 2
+        array([-0.1875 , -0.09375])
+    """
+    try:
+        start = np.atleast_1d(np.asarray(start, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"start must be numeric, got {start!r}") from exc
+    if start.ndim != 1:
+        raise InvalidInputError(f"start must have shape (n,), got shape {start.shape}")
+    goal = as_vector(goal if np.ndim(goal) else [goal], start.shape[0], "goal")
+    return MinimumJerkPath(np.stack([start, goal]), [as_positive_float(duration, "duration [s]")],
+                           space=space, start_time=start_time)
+
+
+def minimum_jerk_path(points, durations, *, space: str = "task",
+                      start_time: float = 0.0) -> MinimumJerkPath:
+    """A via-point path: one rest-to-rest minimum-jerk segment between consecutive points.
+
+    Args:
+        points: Points, shape (k + 1, n).
+        durations: Segment durations [s], shape (k,).
+        space: ``"task"`` or ``"joint"``.
+        start_time: Time at which the motion starts in [s].
+    """
+    return MinimumJerkPath(points, durations, space=space, start_time=start_time)

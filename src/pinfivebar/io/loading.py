@@ -1,0 +1,160 @@
+"""Loading a robot: a URDF of the tree plus its loop-closure sidecar, into Pinocchio."""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from .._validation import as_vector
+from ..exceptions import InvalidInputError, RobotFileError
+from ..model.settings import Settings
+from ..robot import Robot
+
+__all__ = ["default_robot_path", "load_robot"]
+
+_SUPPORTED_TYPES = ("3d",)
+
+
+def default_robot_path() -> Path:
+    """Path of the embedded default robot (the tutorial's parallelogram URDF)."""
+    return Path(__file__).resolve().parents[1] / "data" / "fivebar.urdf"
+
+
+def _read_sidecar(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RobotFileError(f"cannot read sidecar {path}: {exc.strerror}") from exc
+    try:
+        content = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise RobotFileError(f"malformed sidecar YAML {path}: {exc}") from exc
+    if not isinstance(content, dict):
+        raise RobotFileError(
+            f"sidecar {path} must be a mapping with keys closed_loop, type, name_mot; got "
+            f"{type(content).__name__}")
+    return content
+
+
+def _parse_sidecar(content: dict, path: Path) -> tuple[tuple[str, str], list[str], np.ndarray | None]:
+    missing = [k for k in ("closed_loop", "type", "name_mot") if k not in content]
+    if missing:
+        raise RobotFileError(f"sidecar {path} lacks keys {missing} (needs closed_loop, type, name_mot)")
+    loops = content["closed_loop"]
+    if not isinstance(loops, list) or not all(isinstance(p, list) and len(p) == 2 for p in loops):
+        raise RobotFileError(
+            f"sidecar {path}: closed_loop must be a list of frame pairs, got {loops!r}")
+    if len(loops) != 1:
+        raise RobotFileError(
+            f"sidecar {path}: pinfivebar handles robots with exactly one loop, got {len(loops)}")
+    types = content["type"]
+    if not isinstance(types, list) or len(types) != len(loops):
+        raise RobotFileError(f"sidecar {path}: type must list one entry per loop, got {types!r}")
+    if str(types[0]).lower() not in _SUPPORTED_TYPES:
+        raise RobotFileError(
+            f"sidecar {path}: closure type {types[0]!r} is not supported for a planar loop; "
+            f"valid types: {list(_SUPPORTED_TYPES)}")
+    motors = content["name_mot"]
+    if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
+        raise RobotFileError(f"sidecar {path}: name_mot must be a list of joint names, got {motors!r}")
+    gravity = content.get("gravity")
+    if gravity is not None:
+        try:
+            gravity = np.asarray(gravity, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise RobotFileError(f"sidecar {path}: gravity must be 3 numbers, got {gravity!r}") from exc
+        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
+            raise RobotFileError(f"sidecar {path}: gravity must be 3 finite numbers, got {gravity!r}")
+    return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity
+
+
+def _build_model(path: Path) -> pin.Model:
+    if not path.is_file():
+        raise RobotFileError(f"URDF file not found: {path}")
+    try:
+        ET.parse(path)
+    except ET.ParseError as exc:
+        raise RobotFileError(f"malformed XML in {path}: {exc}") from exc
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise RobotFileError(f"Pinocchio cannot read the URDF {path}: {exc}") from exc
+
+
+def load_robot(
+    path: str | os.PathLike | None = None,
+    *,
+    sidecar: str | os.PathLike | None = None,
+    working_mode: str = "+-",
+    assembly_mode: str = "+",
+    gravity: tuple[float, float, float] | None = None,
+    backend: str = "auto",
+    settings: Settings | None = None,
+) -> Robot:
+    """Load a robot from a URDF and its loop-closure sidecar, or from an MJCF file.
+
+    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
+    loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
+    (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked for beside
+    the URDF with the same stem; a URDF without one loads as a serial tree whose joints
+    are all motors. Pass ``sidecar`` to name it explicitly (then it must exist).
+
+    Args:
+        path: URDF (or ``.xml`` MJCF) file; None loads the embedded default robot (the
+            tutorial's).
+        sidecar: Sidecar file; None looks for ``<stem>.yaml`` beside the URDF.
+        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
+        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
+        gravity: Gravity vector [m/s^2] overriding the sidecar's (default (0, 0, -9.81)).
+        backend: ``"auto"`` (the compiled engine if it can run the robot, else Python
+            with a ``RuntimeWarning``), ``"compiled"`` or ``"python"``; see
+            :func:`pinfivebar.available_backends`.
+        settings: Tolerances and iteration counts (default ``Settings()``).
+
+    Returns:
+        The robot.
+
+    Raises:
+        RobotFileError: On a missing or malformed file, unknown frames or joints, or a
+            closure inconsistent with the motors.
+        InvalidInputError: On a ``path`` that is not a path, an unknown working or
+            assembly mode, or a ``gravity`` that is not 3 finite numbers.
+    """
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise InvalidInputError(
+            f"path must be a file path (str or os.PathLike) or None, got {type(path).__name__}")
+    urdf = default_robot_path() if path is None else Path(path)
+    if urdf.suffix.lower() == ".xml":
+        if sidecar is not None:
+            raise RobotFileError(
+                f"a sidecar applies to a URDF only; the MJCF {urdf} declares its loop closure "
+                "with a <connect> equality and its motors with actuators")
+        from .mjcf import load_mjcf
+
+        return load_mjcf(urdf, working_mode=working_mode, assembly_mode=assembly_mode,
+                         gravity=gravity, backend=backend, settings=settings)
+    model = _build_model(urdf)
+    if sidecar is None:
+        candidate = urdf.with_suffix(".yaml")
+        sidecar_path = candidate if candidate.is_file() else None
+    else:
+        sidecar_path = Path(sidecar)
+        if not sidecar_path.is_file():
+            raise RobotFileError(f"sidecar file not found: {sidecar_path}")
+    if sidecar_path is None:
+        closure, motors, file_gravity = None, [model.names[j] for j in range(1, model.njoints)], None
+    else:
+        closure, motors, file_gravity = _parse_sidecar(_read_sidecar(sidecar_path), sidecar_path)
+    g = gravity if gravity is not None else file_gravity
+    if g is not None:
+        # The sidecar's gravity is checked already: a bad value here is the argument's.
+        g = as_vector(g, 3, "gravity [m/s^2]")
+        model.gravity = pin.Motion(g, np.zeros(3))
+    return Robot(model, motors, closure, source=urdf, working_mode=working_mode,
+                 backend=backend, settings=settings,
+                 assembly_mode=assembly_mode)

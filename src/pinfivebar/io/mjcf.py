@@ -1,0 +1,310 @@
+"""MJCF (MuJoCo XML) of a five-bar, readable by both MuJoCo and Pinocchio.
+
+The file holds one ``base`` body under ``<worldbody>`` that carries both legs
+(Pinocchio 4 builds its model from the first top-level body only). Each leg is a
+``motor_<side>`` hinge, the proximal body, a ``passive_<side>`` hinge, the distal body
+and a ``tip_<side>`` site at the distal tip; the loop is closed by
+``<equality><connect site1="tip_left" site2="tip_right"/></equality>`` (the site form:
+with ``body1``/``anchor`` MuJoCo would compute the second point from the unassembled
+zero configuration). The motors carry ``<motor>`` actuators; gravity is in
+``<option gravity=...>``; inertias match the URDF writer (diagonal
+``(1e-3 I, I, I)`` at the centre of mass on the link's x axis). A ``home`` keyframe
+holds an assembled configuration so that a MuJoCo simulation can start closed.
+
+Pinocchio's MJCF parser ignores ``<option gravity>`` and joint velocity limits, so
+:func:`load_mjcf` reads them from the file itself.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .._io import atomic_write_text
+from ..exceptions import InvalidInputError, RobotFileError
+from ..model.description import CLOSURE_FRAMES, COLOURS, MOTOR_JOINTS, PASSIVE_JOINTS, SIDES
+from ..model.geometry import FiveBarGeometry, Link
+from ..model.legs import Legs
+from ..model.settings import Settings
+from ..model.workspace import five_bar_solution
+from ..robot import Robot
+
+__all__ = ["load_mjcf", "mjcf_string", "write_mjcf"]
+
+#: Name of the MJCF <custom><numeric> holding the joints' speed limit [rad/s].
+VELOCITY_LIMIT_KEY = "pinfivebar_velocity_limit"
+_MUJOCO_DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _vec(values) -> str:
+    return " ".join(_f(v) for v in values)
+
+
+def _home_configuration(geometry: FiveBarGeometry) -> np.ndarray | None:
+    """An assembled tree configuration [rad] in modes ``"+-"``, ``"+"``, or None.
+
+    The endpoint is the best-conditioned point on the bisector of the motors (in front
+    of them if possible); None if that line is never reachable. The angles are the
+    MJCF's (motor = proximal angle from +x, passive = distal relative to proximal), in
+    the tree order (motor, passive) of each leg.
+    """
+    legs = Legs.from_geometry(geometry)
+    reach = max(leg.reach[1] for leg in legs)
+    py = np.linspace(-reach, reach, 2001)
+    px = np.zeros_like(py)
+    sol = five_bar_solution(legs, "+-", px, py)
+    ok = sol.reach & (sol.type2 > 0.0)
+    if np.any(ok & (py > 0.0)):
+        ok &= py > 0.0  # prefer a pose in front of the motors
+    if not np.any(ok):
+        return None
+    score = np.where(ok, 1.0 / sol.condition_number, -1.0)
+    i = int(np.argmax(score))
+    point = (float(px[i]), float(py[i]))
+    q = []
+    for leg, q_motor, (ex, ey) in zip(legs, sol.q, sol.elbows, strict=True):
+        motor = float(q_motor[i])
+        q += [motor, leg.passive_angle(motor, (float(ex[i]), float(ey[i])), point)]
+    return np.array(q)
+
+
+def _inertial(link: Link) -> str:
+    izz = link.inertia
+    return (f'<inertial pos="{_f(link.com_distance)} 0 0" mass="{_f(link.mass)}" '
+            f'diaginertia="{_vec((izz * 1e-3, izz, izz))}"/>')
+
+
+def _visual(name: str, link: Link, z: float, radius: float) -> str:
+    rgba = _vec(COLOURS[name])
+    return (f'<geom name="{name}_visual" type="capsule" fromto="0 0 {_f(z)} '
+            f'{_f(link.length)} 0 {_f(z)}" size="{_f(radius)}" rgba="{rgba}" '
+            'contype="0" conaffinity="0" group="1"/>')
+
+
+def mjcf_string(geometry: FiveBarGeometry) -> str:
+    """Return the MJCF of a five-bar as text.
+
+    Args:
+        geometry: The five-bar.
+
+    Returns:
+        MJCF text with joints ``motor_left``, ``passive_left``, ``motor_right``,
+        ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop closure as a
+        ``connect`` equality and one motor actuator per motor joint.
+
+    Raises:
+        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+    """
+    if not isinstance(geometry, FiveBarGeometry):
+        raise InvalidInputError(
+            f"geometry must be a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()), "
+            f"got {type(geometry).__name__}")
+    lengths = [geometry.proximal_left.length, geometry.distal_left.length,
+               geometry.proximal_right.length, geometry.distal_right.length]
+    radius = 0.02 * sum(lengths) / 4.0
+    effort = _f(geometry.motor_effort_limit)
+    legs = zip(SIDES, geometry.motor_positions, (geometry.proximal_left, geometry.proximal_right),
+               (geometry.distal_left, geometry.distal_right), MOTOR_JOINTS, PASSIVE_JOINTS,
+               CLOSURE_FRAMES, strict=True)
+    body_lines = []
+    for k, (side, (xm, ym), proximal, distal, motor, passive, tip) in enumerate(legs):
+        z_prox, z_dist = -2.5 * radius * k + 0.0, 2.5 * radius * (1 + k)
+        body_lines += [
+            f'      <body name="proximal_{side}" pos="{_f(xm)} {_f(ym)} 0">',
+            f'        <joint name="{motor}" type="hinge" axis="0 0 1" limited="false" '
+            f'actuatorfrclimited="true" actuatorfrcrange="-{effort} {effort}"/>',
+            f"        {_inertial(proximal)}",
+            f"        {_visual(f'proximal_{side}', proximal, z_prox, radius)}",
+            f'        <body name="distal_{side}" pos="{_f(proximal.length)} 0 0">',
+            f'          <joint name="{passive}" type="hinge" axis="0 0 1" limited="false"/>',
+            f"          {_inertial(distal)}",
+            f"          {_visual(f'distal_{side}', distal, z_dist, radius)}",
+            f'          <site name="{tip}" pos="{_f(distal.length)} 0 0" size="{_f(radius)}"/>',
+            "        </body>",
+            "      </body>",
+        ]
+    home = _home_configuration(geometry)
+    keyframe = ("" if home is None else
+                f'  <keyframe>\n    <key name="home" qpos="{_vec(home)}"/>\n  </keyframe>\n')
+    actuators = "\n".join(
+        f'    <motor name="{m}" joint="{m}" gear="1" ctrllimited="true" '
+        f'ctrlrange="-{effort} {effort}"/>' for m in MOTOR_JOINTS)
+    base_rgba = _vec(COLOURS["base"])
+    return (
+        f'<mujoco model="{geometry.name}">\n'
+        f"  <!-- Planar five-bar '{geometry.name}' written by pinfivebar: joint angles as in\n"
+        "       its URDF (motor = proximal angle from +x, passive = distal relative to\n"
+        "       proximal) [rad]; the tips are joined by the connect equality. -->\n"
+        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>\n'
+        f'  <option gravity="{_vec(geometry.gravity)}"/>\n'
+        "  <custom>\n"
+        f'    <numeric name="{VELOCITY_LIMIT_KEY}" data="{_f(geometry.motor_velocity_limit)}"/>\n'
+        "  </custom>\n"
+        "  <worldbody>\n"
+        '    <body name="base">\n'
+        "      <!-- placeholder inertia: the base is welded to the world; Pinocchio needs\n"
+        "           one when inertiafromgeom is false -->\n"
+        '      <inertial pos="0 0 0" mass="1.0" diaginertia="0.001 0.001 0.001"/>\n'
+        f'      <geom name="base_visual" type="box" size="'
+        f'{_vec((geometry.base_separation / 2.0 + 2.0 * radius, 2.0 * radius, radius / 2.0))}" '
+        f'pos="0 0 {_f(-5.0 * radius)}" rgba="{base_rgba}" contype="0" conaffinity="0" '
+        'group="1"/>\n'
+        + "\n".join(body_lines) + "\n"
+        "    </body>\n"
+        "  </worldbody>\n"
+        "  <equality>\n"
+        f'    <connect name="closure" site1="{CLOSURE_FRAMES[0]}" site2="{CLOSURE_FRAMES[1]}"/>\n'
+        "  </equality>\n"
+        "  <actuator>\n"
+        f"{actuators}\n"
+        "  </actuator>\n"
+        f"{keyframe}"
+        "</mujoco>\n"
+    )
+
+
+def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
+    """Write the MJCF of a five-bar to ``path`` atomically.
+
+    Args:
+        geometry: The five-bar.
+        path: Destination file (``.xml``).
+
+    Returns:
+        The path.
+
+    Raises:
+        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+    """
+    return atomic_write_text(path, mjcf_string(geometry))
+
+
+def _read_xml_extras(path: Path) -> tuple[list[str], np.ndarray, float | None]:
+    """Actuated joints, gravity [m/s^2] and the pinfivebar speed limit [rad/s] of an MJCF."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotFileError(f"malformed XML in {path}: {exc}") from exc
+    if root.tag != "mujoco":
+        raise RobotFileError(f"{path} is not an MJCF file: its root element is <{root.tag}>, "
+                             "expected <mujoco>")
+    actuated = [el.get("joint") for el in root.iterfind("actuator/*") if el.get("joint")]
+    gravity = np.array(_MUJOCO_DEFAULT_GRAVITY)
+    option = root.find("option")
+    if option is not None and option.get("gravity") is not None:
+        try:
+            gravity = np.array([float(g) for g in option.get("gravity").split()])
+        except ValueError as exc:
+            raise RobotFileError(
+                f"{path}: <option gravity> must be 3 numbers, got {option.get('gravity')!r}"
+            ) from exc
+        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
+            raise RobotFileError(
+                f"{path}: <option gravity> must be 3 finite numbers, got {option.get('gravity')!r}")
+    speed = None
+    for numeric in root.iterfind("custom/numeric"):
+        if numeric.get("name") == VELOCITY_LIMIT_KEY:
+            try:
+                speed = float(numeric.get("data", ""))
+            except ValueError as exc:
+                raise RobotFileError(
+                    f"{path}: custom numeric {VELOCITY_LIMIT_KEY!r} must be a number, got "
+                    f"{numeric.get('data')!r}") from exc
+    return actuated, gravity, speed
+
+
+def _closure_frame(model: pin.Model, joint: int, placement: pin.SE3, name: str) -> str:
+    """Name of a frame on ``joint`` at ``placement``, added to the model if there is none."""
+    for frame in model.frames:
+        if frame.parentJoint == joint and frame.placement.isApprox(placement, 1e-12) \
+                and frame.type == pin.FrameType.OP_FRAME:
+            return frame.name
+    if model.existFrame(name):
+        raise RobotFileError(
+            f"cannot add closure frame {name!r}: a frame of that name exists elsewhere")
+    parent_frame = model.getFrameId(model.names[joint], pin.FrameType.JOINT)
+    model.addFrame(pin.Frame(name, joint, parent_frame, placement, pin.FrameType.OP_FRAME),
+                   False)
+    return name
+
+
+def load_mjcf(
+    path: str | os.PathLike,
+    *,
+    working_mode: str = "+-",
+    assembly_mode: str = "+",
+    gravity: tuple[float, float, float] | None = None,
+    backend: str = "auto",
+    settings: Settings | None = None,
+) -> Robot:
+    """Load a robot from an MJCF file with Pinocchio's parser.
+
+    The loop closure is the file's single ``connect`` equality (``site1``/``site2`` or
+    ``body1``/``anchor`` form; in the latter, as in MuJoCo, the point on ``body2`` is
+    where the anchor lies at ``qpos = 0``); its two points become the closure frames
+    (the sites' frames, or frames ``closure_a`` / ``closure_b`` added to the model).
+    The motors are the joints driven by the file's actuators; a file without an
+    equality is a serial tree whose joints are all motors.
+
+    Args:
+        path: MJCF file.
+        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
+        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
+        gravity: Gravity vector [m/s^2] overriding the file's ``<option gravity>``.
+        backend: ``"auto"``, ``"compiled"`` or ``"python"`` (see :mod:`pinfivebar.backends`).
+        settings: Tolerances and iteration counts (default ``Settings()``).
+
+    Returns:
+        The robot.
+
+    Raises:
+        RobotFileError: On a missing or malformed file, more than one or an unsupported
+            equality, a closed loop without actuators, or a closure inconsistent with
+            the motors.
+    """
+    mjcf = Path(path)
+    if not mjcf.is_file():
+        raise RobotFileError(f"MJCF file not found: {mjcf}")
+    actuated, file_gravity, speed = _read_xml_extras(mjcf)
+    try:
+        model, points, frames = pin.buildModelAndConstraintsFromMJCF(str(mjcf))
+    except (RuntimeError, ValueError) as exc:
+        raise RobotFileError(f"Pinocchio cannot read the MJCF {mjcf}: {exc}") from exc
+    if len(frames):
+        raise RobotFileError(
+            f"{mjcf}: weld equalities are not supported ({len(frames)} found); pinfivebar "
+            "closes a planar loop with one connect equality")
+    if len(points) > 1:
+        raise RobotFileError(
+            f"{mjcf}: pinfivebar handles robots with exactly one loop, got {len(points)} "
+            "connect equalities")
+    g = np.asarray(gravity if gravity is not None else file_gravity, dtype=float)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise RobotFileError(f"gravity must be 3 finite numbers [m/s^2], got {gravity!r}")
+    model.gravity = pin.Motion(g, np.zeros(3))
+    if speed is not None:
+        model.velocityLimit = np.full(model.nv, speed)
+    joints = [model.names[j] for j in range(1, model.njoints)]
+    if not points:
+        closure = None
+        motors = joints
+    else:
+        c = points[0]
+        closure = (_closure_frame(model, c.joint1_id, c.joint1_placement, "closure_a"),
+                   _closure_frame(model, c.joint2_id, c.joint2_placement, "closure_b"))
+        if not actuated:
+            raise RobotFileError(
+                f"{mjcf}: a closed loop needs actuated joints, but the file has no actuator "
+                f"on a joint; joints: {joints}")
+        motors = actuated
+    return Robot(model, motors, closure, source=mjcf, working_mode=working_mode,
+                 backend=backend, settings=settings,
+                 assembly_mode=assembly_mode)

@@ -1,0 +1,290 @@
+"""Closed-loop simulation: ``simulate(urdf, controller)``, one loop for every backend.
+
+The plant is integrated in the robot's *tree* coordinates with a classical fixed-step
+RK4 by the robot's backend (:mod:`pinfivebar.backends`): each stage calls Pinocchio's
+``constraintDynamics`` (the loop closure as a bilateral point constraint solved by the
+proximal method), so the loop is exact at the acceleration level; at every step the
+closure residual is checked and the passive joints are projected back onto the loop
+(Newton on the closure Jacobian) if it exceeds ``settings.projection_threshold``, and
+the speed is checked against its bound.
+
+This module is the one skeleton around the backend's stepper: the control schedule
+(the controller is called every ``control_period``, a multiple of ``dt``), the
+zero-order hold, the delay, the saturation to the effort limits, the checks after the
+run (tracking error, a fold through a type 2 singularity) and the outcome with its
+reason (:class:`~pinfivebar.backends.Status`). A PD law with measured speeds is affine in
+the state: the backend then runs the whole simulation in one call (``run_law``);
+any other controller is called here at each control instant and the backend
+integrates the steps in between (``hold``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .._validation import as_positive_float, as_vector
+from ..backends import Status
+from ..control.controllers import Controller
+from ..exceptions import InvalidInputError, PinFiveBarError
+from ..io.loading import load_robot
+from ..model.legs import ARRAYS, side
+from ..robot import Robot
+from .result import SimulationResult, TrackingError
+
+__all__ = ["SimulationResult", "TrackingError", "simulate"]
+
+
+def _schedule(controller: Controller, duration: float | None, dt: float,
+              control_period: float | None, control_delay: int, max_error: float
+              ) -> tuple[np.ndarray, float, int, int, float]:
+    """Checked time grid, dt [s], steps per control period, delay and error bound."""
+    dt = as_positive_float(dt, "dt [s]")
+    t0 = float(controller.reference.start_time)
+    if duration is None:
+        duration = controller.reference.end_time - t0
+    duration = as_positive_float(duration, "duration [s]")
+    if dt > duration:
+        raise InvalidInputError(f"dt = {dt} s is longer than the run ({duration} s)")
+    n_steps = int(math.ceil(duration / dt - 1e-9))
+    period = dt if control_period is None else as_positive_float(control_period,
+                                                                  "control_period [s]")
+    ratio = period / dt
+    every = int(round(ratio))
+    if every < 1 or abs(ratio - every) > 1e-9 * max(1.0, ratio):
+        raise InvalidInputError(
+            f"control_period = {period} s must be a positive multiple of dt = {dt} s "
+            f"(ratio {ratio:.6g})")
+    max_error = as_positive_float(max_error, "max_error [rad]")
+    if isinstance(control_delay, bool) or not isinstance(control_delay, (int, np.integer)) \
+            or control_delay < 0:
+        raise InvalidInputError(
+            f"control_delay must be a whole number of control periods >= 0, got {control_delay!r}")
+    try:
+        times = t0 + dt * np.arange(n_steps + 1)
+    except (ValueError, MemoryError) as exc:
+        raise InvalidInputError(
+            f"duration = {duration} s at dt = {dt} s needs {n_steps} steps, too many to "
+            f"store") from exc
+    return times, dt, every, int(control_delay), max_error
+
+
+def simulate(
+    urdf: str | os.PathLike | Robot,
+    controller: Controller,
+    *,
+    duration: float | None = None,
+    dt: float = 1e-3,
+    control_period: float | None = None,
+    control_delay: int = 0,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    saturate: bool = True,
+    max_speed: float | None = None,
+    max_error: float = 0.5 * math.pi,
+) -> SimulationResult:
+    """Simulate a robot under a controller.
+
+    Args:
+        urdf: URDF path (with its sidecar beside it) or a loaded :class:`Robot`.
+        controller: The controller; it is bound to the robot here.
+        duration: Length of the run [s]; default: until the reference ends.
+        dt: Integration step [s].
+        control_period: Controller period [s], a positive multiple of dt; default dt.
+        control_delay: Control periods between sampling the state and applying the
+            torque computed from it (0: applied at once; 1: a digital controller that
+            outputs its command at the next tick). Before the first delayed command
+            arrives the motors give zero torque.
+        q0: Initial motor angles [rad]; default: the reference's first point.
+        v0: Initial motor speeds [rad/s]; default: the reference's first speed.
+        saturate: Clip torques to the URDF effort limits (a limit of 0 means none).
+        max_speed: Joint speed norm |v| [rad/s] beyond which the run counts as diverged;
+            default 10 times the largest URDF velocity limit (1000 rad/s if it has none).
+        max_error: Motor tracking error [rad] beyond which the run counts as diverged.
+
+    Returns:
+        The :class:`SimulationResult`; an unstable run stops early with status
+        ``"diverged"`` and finite arrays up to that time.
+
+    Raises:
+        InvalidInputError: On bad dt, duration, control period, shapes or values, or a
+            controller that returns something other than n finite-or-not numbers.
+        WorkspaceError: If the reference leaves the workspace (before simulating).
+        SingularityError: If the reference passes near a singularity (before simulating).
+    """
+    robot = urdf if isinstance(urdf, Robot) else load_robot(urdf)
+    if not isinstance(controller, Controller):
+        raise InvalidInputError(
+            f"controller must be a pinfivebar Controller (PDController, FeedforwardPDController, "
+            f"ComputedTorqueController, ...), got {type(controller).__name__}")
+    times, dt, every, delay, max_error = _schedule(controller, duration, dt, control_period,
+                                                   control_delay, max_error)
+    controller.bind(robot, times)
+    controller.reset()
+    ref = controller.samples
+    n = robot.n_motors
+    q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
+    v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
+    if max_speed is None:
+        vlim = robot.velocity_limit
+        max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
+    max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
+    lim = np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf) if saturate else None
+    run = _Run(robot, controller, times, every, delay, lim, max_speed)
+    run.states[0] = np.concatenate([robot.full_configuration(q0), robot.full_velocity(q0, v0)])
+    status, valid, error = run.integrate()
+    return _assemble(run, status, valid, error, dt, max_error)
+
+
+class _Run:
+    """The arrays of one run and the control schedule that fills them."""
+
+    def __init__(self, robot: Robot, controller: Controller, times: np.ndarray, every: int,
+                 delay: int, lim: np.ndarray | None, max_speed: float) -> None:
+        self.robot, self.controller, self.times = robot, controller, times
+        self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
+        self.impl = robot.implementation
+        nv = robot.model.nv
+        n_samples = len(times)
+        self.states = np.empty((n_samples, 2 * nv))
+        self.tips = np.empty((n_samples if robot.is_closed else 0, 6))
+        self.tau_cmd = np.zeros((n_samples, robot.n_motors))
+        self.h = float(times[1] - times[0]) if n_samples > 1 else 0.0
+
+    def integrate(self) -> tuple[Status, int, str]:
+        """Run the backend's stepper; returns (status, valid samples, controller error)."""
+        robot, controller, every = self.robot, self.controller, self.every
+        n_steps = len(self.times) - 1
+        nq, iq = robot.model.nq, robot.motor_v_idx
+        max2 = self.max_speed**2
+        lim_tree = np.full(robot.model.nv, np.inf)
+        if self.lim is not None:
+            lim_tree[iq] = self.lim
+        affine = controller.affine_law() if self.delay == 0 else None
+        if affine is not None:
+            offsets, gain = affine
+            offsets_tree = np.zeros((len(offsets), robot.model.nv))
+            offsets_tree[:, iq] = offsets
+            iqv = np.concatenate([iq, nq + iq])
+            gain_tree = np.zeros((robot.model.nv, 2 * nq))
+            gain_tree[np.ix_(iq, iqv)] = gain
+            status, valid = self.impl.run_law(self.states, self.tips, 0, n_steps, offsets_tree,
+                                              gain_tree, lim_tree, every, self.h, max2)
+            valid = n_steps + 1 if status == Status.OK else valid
+            ticks = np.arange(0, valid, every)
+            self.tau_cmd[ticks] = offsets[ticks] - self.states[ticks][:, iqv] @ gain.T
+            return status, valid, ""
+        uses_model = robot.is_closed and getattr(controller, "uses_model", True)
+        log: list[np.ndarray] = []
+        zero = np.zeros(robot.n_motors)
+        tau_tree = np.zeros(robot.model.nv)
+        t_list = self.times.tolist()
+        status, valid = Status.OK, 0
+        for i in range(0, n_steps, every):
+            y = self.states[i]
+            if uses_model:
+                robot.use_configuration(y[:nq])
+            try:
+                out = controller.torque(t_list[i], y[iq], y[nq + iq])
+            except PinFiveBarError as exc:  # e.g. the state reached a singularity
+                self._log(log)
+                return Status.CONTROLLER, i + 1, str(exc)
+            log.append(_as_torque(out, controller, t_list[i], robot.n_motors))
+            k = len(log) - 1 - self.delay
+            tau_tree[iq] = log[k] if k >= 0 else zero
+            np.minimum(np.maximum(tau_tree, -lim_tree), lim_tree, out=tau_tree)
+            status, valid = self.impl.hold(self.states, self.tips, i, min(every, n_steps - i),
+                                           tau_tree, self.h, max2)
+            if status != Status.OK:
+                break
+        self._log(log)
+        return status, n_steps + 1 if status == Status.OK else valid, ""
+
+    def _log(self, log: list[np.ndarray]) -> None:
+        """Store the commands of the control instants reached."""
+        if log:
+            self.tau_cmd[: len(log) * self.every: self.every] = log
+
+
+def _as_torque(out: object, controller: Controller, t: float, n: int) -> np.ndarray:
+    """A controller's output as motor torques [N m], a float array of shape (n,)."""
+    try:
+        tau = np.array(out, dtype=float)
+    except (TypeError, ValueError):
+        tau = None
+    if tau is None or tau.shape != (n,):
+        raise InvalidInputError(
+            f"controller {controller.name!r} returned {out!r} at t = {t:.6g} s; a controller "
+            f"must return {n} motor torques [N m] (an array or a sequence of {n} numbers)")
+    return tau
+
+
+def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
+              max_error: float) -> SimulationResult:
+    """Turn the run's raw arrays into a :class:`SimulationResult` (vectorised)."""
+    robot, controller, times = run.robot, run.controller, run.times
+    stop = max(valid, 1)
+    if robot.is_closed:
+        # The samples no step started from (the last one, or the one where the
+        # controller failed) get their closure frames from the kinematics.
+        written = {Status.OK: len(times) - 1, Status.CONTROLLER: valid - 1}.get(status, valid)
+        for i in range(written, stop):
+            run.tips[i] = robot.closure_frame_positions(run.states[i, :robot.model.nq]).ravel()
+    nq, midx = robot.model.nq, robot.motor_v_idx
+    every, delay = run.every, run.delay
+    ref = controller.samples
+    q_full, v_full = run.states[:stop, :nq], run.states[:stop, nq:]
+    q = q_full[:, midx]
+    # The held torque: the command of the tick `delay` periods before the last tick at or
+    # before each sample (zero before the first delayed command).
+    held = (np.arange(stop) // every - delay) * every
+    tau_c = run.tau_cmd[np.clip(held, 0, len(run.tau_cmd) - 1)]
+    tau_c[held < 0] = 0.0
+    if stop == len(times) and stop > 1:
+        tau_c[-1] = tau_c[-2]
+    tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
+    reason = status.reason(max_speed=run.max_speed, error=error)
+    bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
+    if np.any(bad):
+        if status == Status.OK:
+            reason = Status.TRACKING.reason(max_error=max_error)
+        stop = int(np.argmax(bad)) + 1
+    if robot.is_closed:
+        tips = run.tips[:stop].reshape(-1, 2, 3)
+        x = tips[:, 0, :2].copy()
+        d = tips[:, 0] - tips[:, 1]
+        residual = np.sqrt(np.einsum("ij,ij->i", d, d))
+        flip = _assembly_flip(robot, q[:stop], x)
+        if flip is not None:
+            reason = Status.TYPE2_FOLD.reason(time=times[flip])
+            stop = flip
+    else:
+        x, residual = np.full((stop, 2), np.nan), np.zeros(stop)
+    diverged = bool(reason)
+    return SimulationResult(
+        t=times[:stop].copy(), q=q[:stop].copy(), v=v_full[:stop, midx].copy(),
+        tau=tau[:stop].copy(), tau_commanded=tau_c[:stop].copy(),
+        saturated=tau[:stop] != tau_c[:stop], x=x[:stop], q_desired=ref.q[:stop].copy(),
+        v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(),
+        q_full=q_full[:stop].copy(), closure_residual=residual[:stop],
+        status="diverged" if diverged else "ok",
+        diverged_at=float(times[stop - 1]) if diverged else float("nan"), reason=reason,
+        controller=controller.name, dt=dt, control_period=every * dt,
+        robot_source="" if robot.source is None else str(robot.source))
+
+
+def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:
+    """First sample whose distal links meet on the other side than the robot's assembly mode.
+
+    Passing through a type 2 singularity lets a five-bar fold into its other assembly
+    mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L) tells.
+    """
+    if len(q) == 0:
+        return None
+    sigma = 1.0 if robot.assembly_mode == "+" else -1.0
+    wrong = side(*robot.legs.elbows(q, ARRAYS), (x[:, 0], x[:, 1])) * sigma < 0.0
+    if not np.any(wrong):
+        return None
+    return max(1, int(np.argmax(wrong)))

@@ -1,0 +1,206 @@
+"""Batches of simulations: gain sweeps that scale out through any ``Executor``.
+
+A sweep is a list of independent jobs (controller, gain, controller period). Each job is
+a small picklable description; a worker loads the robot from its URDF once per process
+and runs :func:`~pinfivebar.simulate`. The jobs go through a standard
+:class:`concurrent.futures.Executor`: a local process pool by default, the
+:class:`SerialExecutor` for a single process, or an existing engine's executor to run
+on a cluster — Dask's ``distributed.Client.get_executor()`` or Ray's
+``ray.util.multiprocessing``-style pools — since only ``submit`` is used.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from collections.abc import Iterable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import NamedTuple
+
+import numpy as np
+
+from .._validation import as_finite_float, as_positive_float
+from ..control.controllers import FeedforwardPDController, PDController
+from ..exceptions import InvalidInputError
+from ..io.loading import load_robot
+from ..control.planner import MinimumJerkPath
+from ..robot import Robot
+
+__all__ = ["SerialExecutor", "SweepResult", "SweepRow", "gain_sweep"]
+
+CONTROLLERS = {"feedback": PDController, "feedforward": FeedforwardPDController}
+
+
+class SerialExecutor(Executor):
+    """An executor that runs each job at once in the calling process."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # noqa: D102
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller via the future
+            future.set_exception(exc)
+        return future
+
+
+class SweepRow(NamedTuple):
+    """One simulation of a sweep.
+
+    Attributes:
+        controller: ``"feedback"`` or ``"feedforward"``.
+        gain: K [N m/rad] (Kp = K, Kd = k K).
+        control_period: Controller period [s]; 0 for control at every integration step.
+        status: ``"ok"`` or ``"diverged"``.
+        rms_error: RMS endpoint error [m] (up to divergence).
+        max_error: Maximum endpoint error [m] (up to divergence).
+        diverged_at: Time of divergence [s] (NaN if none).
+    """
+
+    controller: str
+    gain: float
+    control_period: float
+    status: str
+    rms_error: float
+    max_error: float
+    diverged_at: float
+
+
+class SweepResult(NamedTuple):
+    """All rows of a sweep, in job order.
+
+    Attributes:
+        rows: The rows.
+        k: Ratio Kd / Kp [s] used.
+    """
+
+    rows: tuple[SweepRow, ...]
+    k: float
+
+    def select(self, controller: str, control_period: float) -> list[SweepRow]:
+        """Rows of one controller and period, sorted by gain."""
+        rows = [r for r in self.rows if r.controller == controller
+                and math.isclose(r.control_period, control_period, abs_tol=1e-12)]
+        return sorted(rows, key=lambda r: r.gain)
+
+
+class _Job(NamedTuple):
+    urdf: str
+    working_mode: str
+    assembly_mode: str
+    reference: MinimumJerkPath
+    controller: str
+    gain: float
+    k: float
+    control_period: float
+    dt: float
+    duration: float | None
+    saturate: bool
+
+
+@functools.lru_cache(maxsize=8)
+def _robot(urdf: str, working_mode: str, assembly_mode: str) -> Robot:
+    return load_robot(urdf, working_mode=working_mode, assembly_mode=assembly_mode)
+
+
+def _run(job: _Job) -> SweepRow:
+    from .loop import simulate
+
+    robot = _robot(job.urdf, job.working_mode, job.assembly_mode)
+    controller = CONTROLLERS[job.controller](job.reference, job.gain, job.k * job.gain)
+    res = simulate(robot, controller, dt=job.dt, duration=job.duration,
+                   control_period=job.control_period or None, saturate=job.saturate)
+    err = res.tracking_error()
+    return SweepRow(job.controller, job.gain, job.control_period, res.status, err.rms,
+                    err.max, res.diverged_at)
+
+
+def gain_sweep(
+    robot: Robot | str | os.PathLike,
+    reference: MinimumJerkPath,
+    gains: Iterable[float],
+    *,
+    k: float = 100.0,
+    controllers: Iterable[str] = ("feedback", "feedforward"),
+    control_periods: Iterable[float | None] = (None, 0.01),
+    dt: float = 1e-3,
+    duration: float | None = None,
+    saturate: bool = False,
+    executor: Executor | None = None,
+    progress: bool = False,
+) -> SweepResult:
+    """Simulate every (controller, gain, period) combination.
+
+    Args:
+        robot: A robot loaded from a file, or the URDF path.
+        reference: The path every controller follows.
+        gains: Values of K [N m/rad]; Kp = K and Kd = k K (the tutorial's form).
+        k: Ratio Kd / Kp [s].
+        controllers: Names among ``"feedback"`` and ``"feedforward"``.
+        control_periods: Controller periods [s]; None for every integration step.
+        dt: Integration step [s].
+        duration: Length of each run [s]; default the reference's.
+        saturate: Clip torques to the URDF effort limits (off by default, as in the
+            tutorial, so that an unstable loop shows as growth, not a saturated cycle).
+        executor: Where the jobs run; default a local process pool (one worker per
+            core), shut down afterwards. Pass :class:`SerialExecutor` for one process.
+        progress: Show a progress bar (tqdm) on stderr.
+
+    Returns:
+        The :class:`SweepResult`, rows in job order (identical whatever the executor).
+
+    Raises:
+        InvalidInputError: On unknown controllers, negative gains, a bad k, dt or
+            duration, or a robot without file.
+    """
+    if isinstance(robot, Robot):
+        if robot.source is None:
+            raise InvalidInputError("gain_sweep needs a robot loaded from a file (robot.source)")
+        urdf, wmode, amode = str(robot.source), robot.working_mode, robot.assembly_mode
+    else:
+        loaded = load_robot(robot)
+        urdf, wmode, amode = str(loaded.source), loaded.working_mode, loaded.assembly_mode
+    try:
+        gains = [float(g) for g in gains]
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"gains must be numbers [N m/rad], got {gains!r}") from exc
+    bad = [g for g in gains if not (math.isfinite(g) and g >= 0.0)]
+    if bad:
+        raise InvalidInputError(f"gains must be finite and >= 0, got {bad}")
+    k = as_finite_float(k, "k [s]")
+    if k < 0.0:
+        raise InvalidInputError(f"k [s] must be >= 0, got {k}")
+    dt = as_positive_float(dt, "dt [s]")
+    if duration is not None:
+        duration = as_positive_float(duration, "duration [s]")
+    controllers = list(controllers)
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown:
+        raise InvalidInputError(f"unknown controllers {unknown}; valid: {sorted(CONTROLLERS)}")
+    periods = [0.0 if p is None else as_positive_float(p, "control_period [s]")
+               for p in control_periods]
+    jobs = [_Job(urdf, wmode, amode, reference, c, g, float(k), p, float(dt), duration,
+                 bool(saturate)) for c in controllers for p in periods for g in gains]
+    own = executor is None
+    pool = ProcessPoolExecutor(max_workers=os.cpu_count() or 1) if own else executor
+    try:
+        futures = [pool.submit(_run, job) for job in jobs]
+        if progress:
+            from concurrent.futures import as_completed
+
+            from tqdm import tqdm
+
+            for _ in tqdm(as_completed(futures), total=len(futures), desc="gain sweep",
+                          unit="run"):
+                pass
+        rows = tuple(f.result() for f in futures)
+    finally:
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return SweepResult(rows, float(k))
+
+
+def first_unstable_gain(rows: list[SweepRow]) -> float:
+    """Smallest gain whose run diverged, or NaN if none did."""
+    diverged = [r.gain for r in rows if r.status != "ok"]
+    return float(min(diverged)) if diverged else float(np.nan)

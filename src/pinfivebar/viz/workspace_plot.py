@@ -1,0 +1,148 @@
+"""Plots of a five-bar's workspace: dexterity map, singularity curves and a path.
+
+The workspace itself is computed by :func:`pinfivebar.model.workspace.compute_workspace`;
+this module only draws it. Matplotlib is imported lazily: :func:`plot_workspace` takes an
+``Axes`` and returns it and never calls ``pyplot.show()``, and
+:func:`save_workspace_figure` draws on a bare :class:`matplotlib.figure.Figure` (Agg
+canvas) so it works headless.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._io import atomic_write
+from ..exceptions import InvalidInputError
+from ..model.geometry import FiveBarGeometry
+from ..model.workspace import Workspace, compute_workspace
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from ..robot import Robot
+
+__all__ = ["plot_workspace", "save_example_figures", "save_workspace_figure"]
+
+
+def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = None,
+                   colorbar: bool = True, title: str | None = None) -> Axes:
+    """Draw a workspace: dexterity map, singularity curves, motors and an optional path.
+
+    The reachable region is coloured by the inverse condition number ``1/kappa(J)``
+    (1 = isotropic, 0 = singular); the part of the working mode's region reached only
+    in the other assembly mode is grey. Type 1 curves (a leg stretched or folded) are
+    solid red, type 2 curves (distal links aligned) dashed purple.
+
+    Args:
+        ax: Matplotlib axes to draw on.
+        workspace: From :func:`compute_workspace`.
+        path: Optional endpoint path [m], shape (N, 2), drawn on top.
+        colorbar: Add a colour bar for the dexterity map.
+        title: Axes title; None writes the modes.
+
+    Returns:
+        The same axes.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    ws = workspace
+    extent = (ws.x[0], ws.x[-1], ws.y[0], ws.y[-1])
+    other = ws.working_reachable & ~ws.reachable
+    ax.imshow(np.where(other, 1.0, np.nan), origin="lower", extent=extent, cmap="Greys",
+              vmin=0.0, vmax=4.0, interpolation="nearest")
+    with np.errstate(divide="ignore"):
+        dexterity = 1.0 / ws.condition_number
+    image = ax.imshow(dexterity, origin="lower", extent=extent, cmap="viridis", vmin=0.0,
+                      vmax=1.0, interpolation="nearest")
+    if colorbar:
+        ax.figure.colorbar(image, ax=ax, label=r"inverse condition number $1/\kappa(J)$")
+    px, py = np.meshgrid(ws.x, ws.y)
+    margin = ws.serial_margin
+    if np.nanmin(margin) < 0.0 < np.nanmax(margin):
+        ax.contour(px, py, margin, levels=[0.0], colors="tab:red", linewidths=1.5)
+    type2 = np.ma.masked_invalid(ws.type2)
+    if type2.count() and type2.min() < 0.0 < type2.max():
+        ax.contour(px, py, type2, levels=[0.0], colors="tab:purple", linewidths=1.5,
+                   linestyles="--")
+    motors = np.array(ws.motors)
+    ax.plot(motors[:, 0], motors[:, 1], "ks", markersize=5)
+    handles = [Patch(color=image.cmap(0.75), label=f"reachable ({ws.working_mode}, "
+                                                      f"{ws.assembly_mode})"),
+               Patch(color="0.85", label="other assembly mode only"),
+               Line2D([], [], color="tab:red", label="type 1 singularity"),
+               Line2D([], [], color="tab:purple", ls="--", label="type 2 singularity"),
+               Line2D([], [], color="k", marker="s", ls="", label="motors")]
+    if path is not None:
+        path = np.asarray(path, dtype=float)
+        if path.ndim != 2 or path.shape[1] != 2:
+            raise InvalidInputError(f"path must have shape (N, 2), got {path.shape}")
+        ax.plot(path[:, 0], path[:, 1], color="tab:orange", linewidth=2.0)
+        ax.plot(*path[0], "o", color="tab:orange")
+        ax.plot(*path[-1], "*", color="tab:orange", markersize=10)
+        handles.append(Line2D([], [], color="tab:orange", marker="o", label="reach path"))
+    ax.legend(handles=handles, loc="lower left", fontsize="small", framealpha=0.9)
+    ax.set_xlim(ws.x[0], ws.x[-1])
+    ax.set_ylim(ws.y[0], ws.y[-1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title if title is not None else
+                 f"workspace, working mode {ws.working_mode!r}, assembly mode "
+                 f"{ws.assembly_mode!r}")
+    return ax
+
+
+def save_workspace_figure(source: Robot | FiveBarGeometry, path: str | os.PathLike, *,
+                          reach: np.ndarray | None = None, title: str | None = None,
+                          resolution: int = 401, dpi: int = 120) -> Path:
+    """Compute a workspace and save its plot as an image (headless, written atomically).
+
+    Args:
+        source: A five-bar robot or geometry (in its modes; ``"+-"``, ``"+"`` for a
+            geometry).
+        path: Image file (``.png``, ``.svg``, ...).
+        reach: Optional endpoint path [m], shape (N, 2), drawn on top.
+        title: Figure title.
+        resolution: Grid points along the longer side.
+        dpi: Resolution of a raster image [dots per inch].
+
+    Returns:
+        The image path.
+    """
+    from matplotlib.figure import Figure
+
+    workspace = compute_workspace(source, resolution=resolution)
+    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    plot_workspace(fig.add_subplot(), workspace, path=reach, title=title)
+    dest = Path(path)
+    fmt = dest.suffix.lstrip(".") or "png"
+    return atomic_write(dest, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+
+
+def save_example_figures(directory: str | os.PathLike) -> tuple[Path, Path]:
+    """Save the workspace figures of the tutorial robot and of the DexTAR-style five-bar.
+
+    The tutorial figure carries the tutorial's reach, (0.273, 0.273) m to
+    (0.073, 0.173) m.
+
+    Args:
+        directory: Destination folder; files ``workspace_tutorial.png`` and
+            ``workspace_dextar.png``.
+
+    Returns:
+        The two image paths.
+    """
+    out = Path(directory)
+    reach = np.array([0.273, 0.273]) + np.linspace(0.0, 1.0, 50)[:, None] * np.array([-0.2, -0.1])
+    tutorial = save_workspace_figure(
+        FiveBarGeometry.tutorial(), out / "workspace_tutorial.png", reach=reach,
+        title="tutorial parallelogram (l = 0.2 m) and its reach")
+    dextar = save_workspace_figure(
+        FiveBarGeometry.dextar(), out / "workspace_dextar.png",
+        title="DexTAR-style five-bar (motors 0.118 m apart, 0.2 m links)")
+    return tutorial, dextar

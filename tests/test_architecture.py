@@ -1,0 +1,270 @@
+"""The package's architecture, checked on its source with :mod:`ast` (nothing is imported).
+
+- No module reads a private name of another module's object: an attribute ``x._name``
+  is private access unless ``x`` is ``self``, ``cls``, ``super()`` or a name defined at
+  module level in the same file; ``from pinfivebar.m import _name`` is private access
+  (importing a private *module*, such as ``from .. import _engine``, is not).
+- The import graph between pinfivebar modules (module level and inside functions, not
+  under ``if TYPE_CHECKING:``) has no cycle, and every import goes down the layers of
+  :data:`RANKS` or stays in its layer.
+- No module is longer than :data:`MAX_MODULE_LINES` and no class longer than
+  :data:`MAX_CLASS_LINES`.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PACKAGE = SRC / "pinfivebar"
+
+#: Layer of each subpackage or top-level module: a module may import from its own layer
+#: or below. Oracles (independent reference models) may use the model, but nothing in the
+#: model, the backends or the Robot may use them (see FORBIDDEN). Any other module
+#: directly under pinfivebar/ (the package ``__init__`` and re-export modules) is 9.
+RANKS = {
+    "exceptions": 0, "_validation": 0, "_io": 0, "_engine": 0,
+    "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "io": 4, "control": 5,
+    "simulation": 6, "viz": 7, "apps": 8,
+}
+TOP_LEVEL_RANK = 9
+#: Layers that must not import another layer, whatever their ranks.
+FORBIDDEN = {("backends", "oracles"), ("robot", "oracles"), ("model", "oracles")}
+#: Private modules that may be imported by name (``from .. import _engine``).
+PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._engine"}
+#: Underscored names that are public API of the standard library (namedtuple methods).
+PUBLIC_UNDERSCORED = {"_replace", "_asdict", "_fields", "_field_defaults", "_make"}
+
+MAX_MODULE_LINES = 500
+MAX_CLASS_LINES = 350
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+#: Every module of the package: dotted name -> (path, syntax tree).
+MODULES = {_module_name(p): (p, ast.parse(p.read_text(encoding="utf-8"), filename=str(p)))
+           for p in sorted(PACKAGE.rglob("*.py"))}
+KNOWN_MODULES = set(MODULES) | PRIVATE_MODULES
+
+
+def _where(path: Path, node: ast.AST) -> str:
+    return f"{path.relative_to(SRC.parent)}:{node.lineno}"
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _package_of(module: str) -> str:
+    """The package that relative imports in ``module`` start from."""
+    path, _ = MODULES[module]
+    return module if path.name == "__init__.py" else module.rpartition(".")[0]
+
+
+def _from_base(module: str, node: ast.ImportFrom) -> str:
+    """The absolute name of the X in ``from X import ...`` written in ``module``."""
+    if node.level == 0:
+        return node.module or ""
+    base = _package_of(module).split(".")
+    base = base[:len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _module_level_names(tree: ast.Module) -> set[str]:
+    """Classes, functions and objects defined at module level (imports are not)."""
+    names: set[str] = set()
+    pending = list(tree.body)
+    while pending:
+        node = pending.pop()
+        if isinstance(node, ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            names.add(node.name)
+        elif isinstance(node, ast.Assign | ast.AnnAssign | ast.AugAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for target in targets:
+                names |= {n.id for n in ast.walk(target) if isinstance(n, ast.Name)}
+        elif isinstance(node, ast.If | ast.Try | ast.With | ast.For | ast.While):
+            for field in ("body", "orelse", "finalbody", "handlers"):
+                pending += getattr(node, field, [])
+        elif isinstance(node, ast.ExceptHandler):
+            pending += node.body
+    return names
+
+
+def _own_receiver(receiver: ast.expr, own: set[str]) -> bool:
+    if isinstance(receiver, ast.Name):
+        return receiver.id in {"self", "cls"} or receiver.id in own
+    return (isinstance(receiver, ast.Call) and isinstance(receiver.func, ast.Name)
+            and receiver.func.id == "super")
+
+
+def _private_access(module: str) -> list[str]:
+    path, tree = MODULES[module]
+    own = _module_level_names(tree)
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr) \
+                and node.attr not in PUBLIC_UNDERSCORED and not _own_receiver(node.value, own):
+            found.append(f"{_where(path, node)} {ast.unparse(node)}")
+        elif isinstance(node, ast.ImportFrom):
+            base = _from_base(module, node)
+            if base.split(".")[0] != "pinfivebar":
+                continue
+            for alias in node.names:
+                if _is_private(alias.name) and f"{base}.{alias.name}" not in KNOWN_MODULES:
+                    found.append(f"{_where(path, node)} from {base} import {alias.name}")
+    return found
+
+
+def test_no_private_access_across_modules():
+    """No module reads another module's private names (``obj._x``, ``from m import _x``)."""
+    violations = [v for module in MODULES for v in _private_access(module)]
+    assert not violations, ("private names used outside their module:\n"
+                            + "\n".join(violations))
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
+        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _imports(module: str) -> list[tuple[str, int]]:
+    """(imported pinfivebar module, line) of every import in ``module``, at run time."""
+    path, tree = MODULES[module]
+    found = []
+    pending: list[ast.AST] = [tree]
+    while pending:
+        node = pending.pop()
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            pending += node.orelse
+            continue
+        if isinstance(node, ast.Import):
+            found += [(alias.name, node.lineno) for alias in node.names
+                      if alias.name.split(".")[0] == "pinfivebar"]
+        elif isinstance(node, ast.ImportFrom):
+            base = _from_base(module, node)
+            if base.split(".")[0] == "pinfivebar":
+                for alias in node.names:
+                    sub = f"{base}.{alias.name}"
+                    found.append((sub if sub in KNOWN_MODULES else base, node.lineno))
+        pending += ast.iter_child_nodes(node)
+    return [(target, line) for target, line in found if target != module]
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "pinfivebar"
+    return parts[1]
+
+
+def _rank(module: str) -> float:
+    parts = module.split(".")
+    if len(parts) > 2 or (len(parts) == 2 and (PACKAGE / parts[1]).is_dir()):
+        if parts[1] not in RANKS:
+            raise AssertionError(f"subpackage pinfivebar.{parts[1]} has no layer in RANKS")
+        return RANKS[parts[1]]
+    return RANKS.get(parts[1], TOP_LEVEL_RANK) if len(parts) == 2 else TOP_LEVEL_RANK
+
+
+GRAPH = {module: _imports(module) for module in MODULES}
+
+
+def _cycle() -> list[str] | None:
+    """One import cycle (its modules, the first repeated at the end), or None."""
+    state: dict[str, int] = {}  # 1 on the DFS stack, 2 done
+    stack: list[str] = []
+
+    def visit(module: str) -> list[str] | None:
+        state[module] = 1
+        stack.append(module)
+        for target, _ in GRAPH.get(module, []):
+            if state.get(target) == 1:
+                return stack[stack.index(target):] + [target]
+            if target not in state:
+                cycle = visit(target)
+                if cycle:
+                    return cycle
+        stack.pop()
+        state[module] = 2
+        return None
+
+    for module in sorted(GRAPH):
+        if module not in state:
+            cycle = visit(module)
+            if cycle:
+                return cycle
+    return None
+
+
+def test_import_graph_has_no_cycle():
+    """Modules import one another without a cycle (lazy imports in functions included)."""
+    cycle = _cycle()
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_imports_go_down_the_layers():
+    """Every import stays in its layer or goes to a lower one (see RANKS)."""
+    violations = []
+    for module, imports in GRAPH.items():
+        path, _ = MODULES[module]
+        for target, line in imports:
+            upward = _rank(target) > _rank(module)
+            forbidden = (_layer(module), _layer(target)) in FORBIDDEN
+            if upward or forbidden:
+                why = "forbidden" if forbidden else "upward"
+                violations.append(
+                    f"{path.relative_to(SRC.parent)}:{line} {module} (rank {_rank(module):g}) "
+                    f"imports {target} (rank {_rank(target):g}): {why}")
+    assert not violations, "imports against the layers:\n" + "\n".join(violations)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_modules_and_classes_are_small(module):
+    """No module over MAX_MODULE_LINES lines, no class over MAX_CLASS_LINES."""
+    path, tree = MODULES[module]
+    problems = []
+    lines = len(path.read_text(encoding="utf-8").splitlines())
+    if lines > MAX_MODULE_LINES:
+        problems.append(f"{path.relative_to(SRC.parent)} has {lines} lines "
+                        f"(at most {MAX_MODULE_LINES})")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef):
+            size = node.end_lineno - node.lineno + 1
+            if size > MAX_CLASS_LINES:
+                problems.append(f"{_where(path, node)} class {node.name} has {size} lines "
+                                f"(at most {MAX_CLASS_LINES})")
+    assert not problems, "\n".join(problems)
+
+
+def test_the_rules_catch_what_they_should():
+    """The checks flag a known violation of each kind (so that a pass means something)."""
+    code = ("from .workspace import _five_bar_solution\nfrom .. import _engine\n"
+            "from .._validation import as_vector\n"
+            "def f(robot, leg):\n    from ..viz import scene\n"
+            "    return robot._legs, self._x, leg._replace(), _CACHE._y\n"
+            "_CACHE = {}\n"
+            "if TYPE_CHECKING:\n    from ..robot import Robot\n")
+    fake = PACKAGE / "model" / "fake_for_test.py"
+    MODULES["pinfivebar.model.fake_for_test"] = (fake, ast.parse(code))
+    try:
+        found = [v.split(" ", 1)[1] for v in _private_access("pinfivebar.model.fake_for_test")]
+        imports = _imports("pinfivebar.model.fake_for_test")
+    finally:
+        del MODULES["pinfivebar.model.fake_for_test"]
+    assert sorted(found) == ["from pinfivebar.model.workspace import _five_bar_solution",
+                             "robot._legs"]
+    assert sorted(t for t, _ in imports) == ["pinfivebar._engine", "pinfivebar._validation",
+                                            "pinfivebar.model.workspace",
+                                            "pinfivebar.viz.scene"]
+    assert _rank("pinfivebar.viz.scene") > _rank("pinfivebar.model.fake_for_test")
+    assert _rank("pinfivebar") == _rank("pinfivebar.cli") == TOP_LEVEL_RANK
+    assert _rank("pinfivebar.model") == _rank("pinfivebar.model.legs") == RANKS["model"]
