@@ -2,7 +2,7 @@
 
 The MJCF is written here from a :class:`pinfivebar.FiveBarGeometry`, on purpose
 independently of any MJCF writer inside the package, so that the comparison does not
-depend on code under test. It mirrors the URDF writer (``pinfivebar.description``):
+depend on code under test. It mirrors the URDF writer (``pinfivebar.model.description``):
 
 - one ``base`` body under ``<worldbody>`` (welded, no joint) carrying both legs;
 - per leg a ``motor_<side>`` hinge about z at the motor axis, the proximal body, a
@@ -22,12 +22,12 @@ instead of producing a flattering benchmark.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
-import mujoco
 from pinfivebar import FiveBarGeometry, Link
-from pinfivebar.description import CLOSURE_FRAMES, MOTOR_JOINTS, PASSIVE_JOINTS
+from pinfivebar.model.description import CLOSURE_FRAMES, MOTOR_JOINTS, PASSIVE_JOINTS
 
 #: Stiff connect-constraint settings: (time constant [s], damping ratio).
 SOLREF = (0.002, 1.0)

@@ -19,7 +19,8 @@ def as_vector(value: Any, size: int, name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric with shape ({size},), got {value!r}") from exc
+        raise InvalidInputError(
+            f"{name} must be numeric with shape ({size},), got {value!r}") from exc
     if arr.shape != (size,):
         raise InvalidInputError(f"{name} must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -60,7 +61,8 @@ def as_gain(value: Any, size: int, name: str) -> np.ndarray:
     Raises:
         InvalidInputError: On a wrong shape, a non-finite or a negative gain.
     """
-    arr = np.asarray(value, dtype=float) if np.ndim(value) else np.full(size, as_finite_float(value, name))
+    arr = (np.asarray(value, dtype=float) if np.ndim(value)
+           else np.full(size, as_finite_float(value, name)))
     arr = as_vector(arr, size, name)
     if np.any(arr < 0.0):
         raise InvalidInputError(f"{name} must be >= 0, got {arr.tolist()}")

@@ -6,10 +6,14 @@ subpackages; new code imports from the module named above.
 
 from .model.kinematics import (
     JointPath,
+    inverse_kinematics,
+    solve_jacobian,
     task_to_joint,
 )
 
 __all__ = [
     "JointPath",
+    "inverse_kinematics",
+    "solve_jacobian",
     "task_to_joint",
 ]

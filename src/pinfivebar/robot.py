@@ -32,13 +32,11 @@ import pinocchio as pin
 from ._validation import as_vector
 from .backends import Topology, make_backend
 from .exceptions import (
-    ClosureError,
     InvalidInputError,
     RobotFileError,
-    SingularityError,
-    WorkspaceError,
 )
-from .model.legs import Legs, read_legs, side
+from .model.kinematics import inverse_kinematics, solve_jacobian
+from .model.legs import Legs, read_legs
 from .model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
 from .model.settings import Settings
 
@@ -219,12 +217,14 @@ class Robot:
 
     def _guess(self, items: list[float]) -> np.ndarray:
         """Tree configuration at motor angles ``items`` from the closed-form assembly."""
-        guess = np.zeros(self.model.nq)
-        guess[self.motor_v_idx] = items
+        guess = [0.0] * self.model.nq
+        for i, value in zip(self._topology.motor_idx, items, strict=True):
+            guess[i] = value
         if self._legs is not None:
-            guess[self.passive_v_idx] = self._legs.passive_angles(*items, self._sigma,
-                                                                  self._coincidence)
-        return guess
+            p_left, p_right = self._topology.passive_idx
+            guess[p_left], guess[p_right] = self._legs.passive_angles(
+                *items, self._sigma, self._coincidence)
+        return np.array(guess)
 
     def use_configuration(self, q_full: np.ndarray) -> None:
         """Take a closed tree configuration [rad] as the state at its motor angles.
@@ -319,67 +319,24 @@ class Robot:
 
     def solve_jacobian(self, q: np.ndarray, rhs: np.ndarray, jacobian: np.ndarray | None = None
                        ) -> np.ndarray:
-        """Solve J(q) z = rhs, raising a clear error at a serial (type 1) singularity.
-
-        Args:
-            q: Motor angles [rad], shape (n,).
-            rhs: Right-hand side, shape (2,) or (2, k).
-            jacobian: J(q) if already known.
-
-        Raises:
-            SingularityError: If |det J| is below the tolerance.
-        """
-        q = as_vector(q, self.n_motors, "q")
-        rhs = np.asarray(rhs, dtype=float) if np.ndim(rhs) == 2 else as_vector(rhs, 2, "rhs")
-        if rhs.shape[0] != 2 or not np.all(np.isfinite(rhs)):
-            raise InvalidInputError(
-                f"rhs must be finite with shape (2,) or (2, k), got {rhs.tolist()}")
-        j = self.jacobian(q) if jacobian is None else jacobian
-        det = float(np.linalg.det(j))
-        if abs(det) < self._topology.det_tolerance:
-            raise SingularityError(
-                f"serial (type 1) singularity at q = {q.tolist()} rad: det J = "
-                f"{det:.3e} m^2 (a leg is stretched or folded)", q=q, kind="type 1", measure=det)
-        return np.linalg.solve(j, rhs)
+        """Solve J(q) z = rhs (see :func:`pinfivebar.model.kinematics.solve_jacobian`)."""
+        return solve_jacobian(self, q, rhs, jacobian)
 
     def inverse_kinematics(self, x: np.ndarray) -> np.ndarray:
         """Motor angles [rad] that put the endpoint at x [m], in this robot's working mode.
 
-        The closed-form legs give the start, Newton iterations on Pinocchio's endpoint
-        and Jacobian refine it to ``settings.ik_tolerance``.
+        See :func:`pinfivebar.model.kinematics.inverse_kinematics`.
 
         Raises:
             WorkspaceError: If x is outside the workspace of this working and assembly mode.
         """
         self._require_closed("inverse_kinematics")
-        x = as_vector(x, 2, "x")
-        legs = self.legs
-        (q_left, q_right), _ = legs.inverse(x, self._signs)
-        q = np.array([q_left, q_right])
-        elbows = legs.elbows(q)
-        if side(*elbows, x) * self._sigma < 0.0:
-            other = "-" if self.assembly_mode == "+" else "+"
-            raise WorkspaceError(
-                f"endpoint {x.tolist()} m is outside the workspace of working mode "
-                f"{self.working_mode!r} and assembly mode {self.assembly_mode!r}: in this "
-                f"working mode it is reached only in assembly mode {other!r} "
-                f"(use robot.with_modes(assembly_mode={other!r}))", point=x)
-        s = self._settings
-        for _ in range(s.ik_max_iterations):
-            try:
-                err = x - self.endpoint(q)
-            except ClosureError as exc:
-                raise WorkspaceError(
-                    f"endpoint {x.tolist()} m is outside the workspace of working mode "
-                    f"{self.working_mode!r} and assembly mode {self.assembly_mode!r}: {exc}",
-                    point=x) from exc
-            if float(np.linalg.norm(err)) <= s.ik_tolerance:
-                return q
-            q = q + self.solve_jacobian(q, err)
-        raise WorkspaceError(
-            f"inverse kinematics did not converge for endpoint {x.tolist()} m in working mode "
-            f"{self.working_mode!r} and assembly mode {self.assembly_mode!r} (error "
-            f"{float(np.linalg.norm(err)):.3g} m)", point=x)
+        return inverse_kinematics(self, as_vector(x, 2, "x"))
+
+    @property
+    def singular_tolerance(self) -> float:
+        """|det| [m^2] below which J or J_p counts as singular (type 1 or type 2)."""
+        return self._topology.det_tolerance
 
     # ----------------------------------------------------------------- closure
     def closure_jacobian(self, q_full: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
-"""Compatibility path: the names of :mod:`pinfivebar.model.workspace`, :mod:`pinfivebar.viz.workspace_plot`.
+"""Compatibility path: the names of the workspace and its plots.
 
 ``pinfivebar.workspace`` keeps working for code written before the package had
-subpackages; new code imports from the module named above.
+subpackages; new code imports from :mod:`pinfivebar.model.workspace` and
+:mod:`pinfivebar.viz.workspace_plot`.
 """
 
 from .model.workspace import (

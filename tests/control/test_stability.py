@@ -19,37 +19,15 @@ form, written here), whose roots give the threshold by bisection.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
+from tutorial_formulas import smallest_inertia, start_angles
 
 from pinfivebar import InvalidInputError
-from pinfivebar.control.stability import (
-    critical_gain,
-    is_sampled_loop_unstable,
-    sampled_loop_stability,
-    simulated_critical_gain,
-)
+from pinfivebar.control.stability import critical_gain, sampled_loop_stability
 
 PERIOD = 0.01  # the tutorial's 100 Hz loop [s]
 K_RATIO = 100.0  # the tutorial's k = Kd / Kp [s]
-L = 0.2
-
-
-def start_angles():
-    """The tutorial's IK of (0.273, 0.273) m: A +- B."""
-    x, y = 0.273, 0.273
-    a = math.atan2(y, x)
-    b = math.acos(math.hypot(x, y) / (2 * L))
-    return np.array([a + b, a - b])
-
-
-def smallest_inertia(q):
-    """lambda_min of H = [[alpha, beta], [beta, alpha]]: alpha - |beta| [kg m^2]."""
-    alpha = 2 * 1.0 * 0.1**2 + 1.0 * 0.2**2 + 2 * 0.01
-    beta = 2 * 1.0 * 0.2 * 0.1 * math.cos(q[1] - q[0])
-    return alpha - abs(beta)
 
 
 def bisect(unstable, lo, hi, iterations=60):
@@ -116,24 +94,8 @@ def test_backward_difference_threshold_matches_cubic(tutorial_robot, q_start):
     assert got == pytest.approx(want, rel=1e-3)
 
 
-def test_simulated_threshold_matches_prediction(tutorial_robot, q_start):
-    """Bisection on simulated runs finds the eigenvalue threshold within 2 %."""
-    predicted = critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO)
-    simulated = simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO,
-                                        low=0.05, high=0.2, rtol=1e-3)
-    assert simulated == pytest.approx(predicted, rel=0.02)
-
-
-def test_sampled_loop_stable_at_tutorial_gain_unstable_at_large(tutorial_robot, q_start):
-    """At 100 Hz, K = 0.02 decays and K = 0.15 grows, by simulation."""
-    assert not is_sampled_loop_unstable(tutorial_robot, q_start, 0.02, PERIOD, K_RATIO)
-    assert is_sampled_loop_unstable(tutorial_robot, q_start, 0.15, PERIOD, K_RATIO)
-    # Controlled at 1 kHz the same large gain is stable (the threshold is 10 times higher).
-    assert not is_sampled_loop_unstable(tutorial_robot, q_start, 0.15, 0.001, K_RATIO)
-
-
 def test_bad_stability_arguments(tutorial_robot, q_start):
-    """Bad estimates, periods, poses and brackets raise InvalidInputError."""
+    """Bad estimates, periods and poses raise InvalidInputError."""
     with pytest.raises(InvalidInputError, match=r"^unknown velocity_estimate 'kalman'; valid: "
                                                 r"\['measured', 'backward_difference'\]$"):
         sampled_loop_stability(tutorial_robot, q_start, 0.02, 2.0, PERIOD, "kalman")
@@ -141,16 +103,15 @@ def test_bad_stability_arguments(tutorial_robot, q_start):
         sampled_loop_stability(tutorial_robot, q_start, 0.02, 2.0, 0.0)
     with pytest.raises(InvalidInputError, match=r"^q must have shape \(2,\), got shape \(3,\)$"):
         sampled_loop_stability(tutorial_robot, [1.0, 0.5, 0.0], 0.02, 2.0, PERIOD)
-    with pytest.raises(InvalidInputError,
-                       match=r"^the bracket \[0.15, 0.2\] N m/rad does not contain the "
-                             r"stability threshold$"):
-        simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO, low=0.15, high=0.2)
 
 
 def test_one_sample_delay_halves_the_threshold(tutorial_robot):
-    """With the command applied one period late, the fast mode obeys
-    v_{k+1} = v_k - (Kd T / lambda) v_{k-1}, unstable once Kd T / lambda > 1 (Kp's part is
-    O(T) smaller), so K* ~ lambda_min / (k T): half the undelayed 2 lambda_min / (k T)."""
+    """A command applied one period late halves the eigenvalue threshold.
+
+    The fast mode obeys v_{k+1} = v_k - (Kd T / lambda) v_{k-1}, unstable once
+    Kd T / lambda > 1 (Kp's part is O(T) smaller), so K* ~ lambda_min / (k T): half the
+    undelayed 2 lambda_min / (k T).
+    """
     from pinfivebar.oracles.analytic import TutorialModel
 
     q0 = TutorialModel().inverse_kinematics(np.array([0.273, 0.273]))
@@ -159,15 +120,15 @@ def test_one_sample_delay_halves_the_threshold(tutorial_robot):
     k, period = 100.0, 0.01
     delayed = critical_gain(tutorial_robot, q0, period, k, delay=1)
     assert delayed == pytest.approx(lam / (k * period), rel=1e-2)
-    simulated = simulated_critical_gain(tutorial_robot, q0, period, k, low=0.005, high=0.5,
-                                        delay=1)
-    assert simulated == pytest.approx(delayed, rel=0.02)
     assert delayed < 0.6 * critical_gain(tutorial_robot, q0, period, k)
 
 
 def test_critical_gain_refuses_a_pose_no_gain_stabilises(tmp_path):
-    """A vertical five-bar with Kd = 100 Kp: gravity needs Kp ~ m g l, whose Kd breaks the
-    100 Hz loop, so no K is stable and there is no threshold to report."""
+    """A pose that no gain stabilises has no threshold to report.
+
+    A vertical five-bar with Kd = 100 Kp: gravity needs Kp ~ m g l, whose Kd breaks the
+    100 Hz loop, so no K is stable.
+    """
     from pinfivebar import FiveBarGeometry, load_robot
 
     robot = load_robot(FiveBarGeometry.vertical().write_urdf(tmp_path / "v.urdf"))

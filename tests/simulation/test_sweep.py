@@ -79,7 +79,7 @@ def test_robot_object_or_path(tutorial_robot):
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"controllers": ["feedback", "pid"]},
-     "unknown controllers ['pid']; valid: ['feedback', 'feedforward']"),
+     "unknown controllers ['pid']; valid: ['computed-torque', 'feedback', 'feedforward', 'pd+gravity']"),
     ({"gains": [0.02, -0.01]}, "gains must be finite and >= 0, got [-0.01]"),
     ({"gains": [float("nan")]}, "gains must be finite and >= 0, got [nan]"),
     ({"control_periods": [0.0]}, "control_period [s] must be > 0, got 0.0"),

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.controllers import CONTROLLERS
 from ..exceptions import PinFiveBarError
 
 __all__ = ["main"]
 
-_CONTROLLERS = ("feedback", "feedforward", "computed-torque", "pd+gravity")
 
 
 def _robot_arg(p: argparse.ArgumentParser) -> None:
@@ -45,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
                        description="Simulate a minimum-jerk reach and save result.npz, "
                                    "summary.json and figures.")
     _robot_arg(p)
-    p.add_argument("--controller", choices=_CONTROLLERS, default="feedback")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="feedback")
     p.add_argument("--kp", type=float, default=0.02, help="proportional gain [N m/rad] "
                    "(computed-torque: [1/s^2])")
     p.add_argument("--kd", type=float, default=2.0, help="derivative gain [N m s/rad] "
@@ -112,12 +112,12 @@ def _tutorial(args: argparse.Namespace) -> None:
 def _simulate(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
-    from ..control import controllers as c
     from .._io import atomic_write, atomic_write_text
-    from ..io.loading import load_robot
+    from ..control import controllers as c
     from ..control.planner import minimum_jerk
-    from ..viz.plotting import plot_endpoint_path, plot_joint_angles
+    from ..io.loading import load_robot
     from ..simulation.loop import simulate
+    from ..viz.plotting import plot_endpoint_path, plot_joint_angles
     from .tutorial import TUTORIAL_DISPLACEMENT, TUTORIAL_START
 
     robot = load_robot(args.robot)
@@ -125,9 +125,7 @@ def _simulate(args: argparse.Namespace) -> None:
     goal = (np.array(args.goal) if args.goal is not None
             else start + np.array(TUTORIAL_DISPLACEMENT))
     ref = minimum_jerk(start, goal, args.duration)
-    cls = {"feedback": c.PDController, "feedforward": c.FeedforwardPDController,
-           "computed-torque": c.ComputedTorqueController,
-           "pd+gravity": c.GravityCompensatedPDController}[args.controller]
+    cls = c.controller_class(args.controller)
     res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
                    control_period=args.control_period, control_delay=args.control_delay)
     out = args.out
@@ -147,10 +145,10 @@ def _sweep(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
     from .._io import atomic_write, atomic_write_text
-    from ..io.loading import load_robot
-    from ..viz.plotting import plot_gain_sweep
     from ..control.stability import critical_gain
+    from ..io.loading import load_robot
     from ..simulation.sweep import SerialExecutor, gain_sweep
+    from ..viz.plotting import plot_gain_sweep
     from .tutorial import SWEEP_GAINS, tutorial_reference
 
     robot = load_robot(args.robot)

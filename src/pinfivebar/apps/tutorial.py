@@ -18,14 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write, atomic_write_text
-from ..oracles.analytic import TutorialModel
 from ..control.controllers import FeedforwardPDController, PDController
-from ..io.loading import load_robot
 from ..control.planner import MinimumJerkPath, minimum_jerk
+from ..control.stability import critical_gain, sampled_loop_stability
+from ..io.loading import load_robot
+from ..oracles.analytic import TutorialModel
 from ..robot import Robot
 from ..simulation.loop import SimulationResult, simulate
-from ..control.stability import critical_gain, sampled_loop_stability, simulated_critical_gain
 from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
+from ..simulation.thresholds import simulated_critical_gain
 
 __all__ = ["TutorialResult", "run_tutorial", "tutorial_reference"]
 
@@ -109,7 +110,12 @@ def run_tutorial(
     """
     import matplotlib.figure
 
-    from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_gain_sweep, plot_joint_angles
+    from ..viz.plotting import (
+        plot_endpoint_path,
+        plot_endpoint_xy,
+        plot_gain_sweep,
+        plot_joint_angles,
+    )
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -94,8 +94,8 @@ class CompiledBackend:
             raise BackendError(unavailable_reason())
         self._topology = topology
         self._m = np.array(topology.motor_idx, dtype=int)
-        engine_settings = _engine.Settings(**settings.engine_values())
         try:
+            engine_settings = _engine.Settings(**settings.engine_values())
             self._engine = _engine.Engine(*_tree_arrays(model), list(topology.motor_idx),
                                           engine_settings)
             if topology.closed:
@@ -105,6 +105,9 @@ class CompiledBackend:
                                          list(topology.passive_idx), topology.det_tolerance)
         except (ValueError, IndexError) as exc:
             raise BackendError(f"the compiled engine refused the model: {exc}") from exc
+        except (AttributeError, TypeError) as exc:  # an extension of another version
+            raise BackendError(f"the extension pinfivebar._engine does not match this "
+                               f"pinfivebar (rebuild it: pip install .): {exc}") from exc
         _check_tree(model, self._engine, settings.engine_check_tolerance)
         self.key: tuple[float, ...] | None = None
 

@@ -39,6 +39,12 @@ _dot = getattr(np.dot, "__wrapped__", np.dot)
 _copy = getattr(np.copyto, "__wrapped__", np.copyto)
 
 
+def _det2(jp: np.ndarray) -> float:
+    """Determinant of the 2 x 2 passive closure Jacobian (a closed loop has 2 passive joints)."""
+    (a, b), (c, d) = jp.tolist()
+    return a * d - b * c
+
+
 def _positive_definite(h: np.ndarray) -> bool:
     """True if the mass matrix ``h`` is positive definite."""
     try:
@@ -78,6 +84,7 @@ class PythonBackend:
             self._cds.append(cm.createData())
         pin.initConstraintDynamics(model, self._cdata, self._cms, self._cds)
         self._prox = settings.proximal()
+        self._buffers = _stage_buffers(model.nq)
         self.key: tuple[float, ...] | None = None
         self._q: np.ndarray | None = None
         self._forget()
@@ -117,7 +124,7 @@ class PythonBackend:
                 if norm <= s.closure_tolerance:
                     break
                 jp = jc[:, p]
-                det = float(np.linalg.det(jp))
+                det = _det2(jp)
                 if abs(det) < topo.det_tolerance:
                     raise type2_singularity(q[self._m], det)
                 q[p] -= np.linalg.solve(jp, residual[:2])
@@ -151,18 +158,17 @@ class PythonBackend:
                 if self._jc is None:
                     self._jc = self._closure_terms(self._q)[1]
                 jp = self._jc[:, p]
-                det = float(np.linalg.det(jp))
+                det = _det2(jp)
                 if abs(det) < self._topology.det_tolerance:
                     raise type2_singularity(self._q[m], det)
-                self._jp_inv = np.linalg.inv(jp)
+                self._jp_inv = np.array([[jp[1, 1], -jp[0, 1]], [-jp[1, 0], jp[0, 0]]]) / det
                 s[p] = -self._jp_inv @ self._jc[:, m]
             self._s = s
         return self._s
 
     def _tree_mass(self) -> np.ndarray:
-        if self._mass is None:
-            mass = pin.crba(self._model, self._data, self._q)
-            self._mass = np.triu(mass) + np.triu(mass, 1).T
+        if self._mass is None:  # the binding returns the full symmetric matrix
+            self._mass = pin.crba(self._model, self._data, self._q)
         return self._mass
 
     def mass_matrix(self) -> np.ndarray:
@@ -191,14 +197,14 @@ class PythonBackend:
         return self._bias(v)[0]
 
     def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """a = H^-1 (tau - bias) [rad/s^2]."""
+        """Motor accelerations a = H^-1 (tau - bias) [rad/s^2]."""
         h = self.mass_matrix()
         if not _positive_definite(h):
             raise mass_matrix_error(self._q[self._m])
         return np.linalg.solve(h, tau - self.bias_forces(v))
 
     def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """tau = H a + bias [N m]."""
+        """Motor torques tau = H a + bias [N m]."""
         return self.mass_matrix() @ a + self.bias_forces(v)
 
     def motor_dynamics(self, v: np.ndarray) -> tuple:
@@ -231,7 +237,7 @@ class PythonBackend:
         for _ in range(s.projection_max_iterations):
             residual, jc = self._closure_terms(q)
             jp = jc[:, p]
-            det = float(np.linalg.det(jp))
+            det = _det2(jp)
             norm = float(np.linalg.norm(residual))
             if not math.isfinite(norm) or abs(det) < _TINY:
                 return False
@@ -253,8 +259,11 @@ class PythonBackend:
     def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,
                 offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int,
                 h: float, max_speed2: float) -> tuple[Status, int]:
-        """Integrate steps start..stop-1 under ``tau_i = clip(offsets[i] - gain y_i, lim)``
-        sampled every ``every`` steps (tree torques [N m], held in between)."""
+        """Integrate steps start..stop-1 under an affine law of the tree state.
+
+        ``tau_i = clip(offsets[i] - gain y_i, -lim, lim)`` (tree torques [N m]) is sampled
+        every ``every`` steps from ``start`` and held in between.
+        """
         return self._integrate(states, tips, start, stop, np.zeros(self._model.nv), offsets,
                                gain, np.asarray(lim, float), every, h, max_speed2)
 
@@ -265,27 +274,15 @@ class PythonBackend:
         self._forget()
         model, cdata, cms, cds, prox = self._model, self._cdata, self._cms, self._cds, self._prox
         fd = pin.constraintDynamics
-        nq = model.nq
         closed = self._topology.closed
         if closed:  # live views of the closure frames, placed by every dynamics call
             tip_a, tip_b = cds[0].oMc1.translation, cds[0].oMc2.translation
         threshold2 = self._settings.projection_threshold ** 2
-        stages = np.empty((4, 3 * nq))
-        y0, y1, y2, y3 = (stages[j, :2 * nq] for j in range(4))
-        q0, q1, q2, q3 = (stages[j, :nq] for j in range(4))
-        v0 = stages[0, nq:2 * nq]
-        v1, v2, v3 = (stages[j, nq:2 * nq] for j in range(1, 4))
-        a0, a1, a2, a3 = (stages[j, 2 * nq:] for j in range(4))
-        k_rows = stages[:, nq:]
-        item = stages.itemsize
-        # (y0, k_j) as one 2-row strided view, so y0 + c k_j is one dot product.
-        yk0, yk1, yk2 = (np.lib.stride_tricks.as_strided(
-            stages[0], shape=(2, 2 * nq), strides=((j * 3 * nq + nq) * item, item))
-            for j in range(3))
+        (stages, y0, y1, y2, y3, q0, q1, q2, q3, v0, v1, v2, v3, a0, a1, a2, a3, k_rows,
+         yk0, yk1, yk2, tmp) = self._buffers
         h6 = h / 6.0
         weights = np.array([h6, 2.0 * h6, 2.0 * h6, h6])
         c_half, c_full = np.array([1.0, 0.5 * h]), np.array([1.0, h])
-        tmp = np.empty(2 * nq)
         if lim is not None:
             lo, lim_hi = -lim, float(np.min(lim))
         y0[:] = states[start]
@@ -319,3 +316,20 @@ class PythonBackend:
                 return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
         return Status.OK, stop
 
+
+def _stage_buffers(nq: int) -> tuple:
+    """The RK4 stage buffer and its views, made once per backend.
+
+    Row ``j`` of ``stages`` is ``(q_j, v_j, a_j)`` of stage ``j``; ``(y0, k_j)`` is also
+    viewed as one 2-row strided array so that ``y0 + c k_j`` is one dot product.
+    """
+    stages = np.empty((4, 3 * nq))
+    ys = [stages[j, :2 * nq] for j in range(4)]
+    qs = [stages[j, :nq] for j in range(4)]
+    vs = [stages[j, nq:2 * nq] for j in range(4)]
+    accs = [stages[j, 2 * nq:] for j in range(4)]
+    item = stages.itemsize
+    yks = [np.lib.stride_tricks.as_strided(stages[0], shape=(2, 2 * nq),
+                                           strides=((j * 3 * nq + nq) * item, item))
+           for j in range(3)]
+    return (stages, *ys, *qs, *vs, *accs, stages[:, nq:], *yks, np.empty(2 * nq))

@@ -24,12 +24,14 @@ if TYPE_CHECKING:
     from ..robot import Robot
 
 __all__ = [
+    "CONTROLLERS",
     "ComputedTorqueController",
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
     "PDController",
     "ReferenceSamples",
+    "controller_class",
 ]
 
 _VELOCITY_ESTIMATES = ("measured", "backward_difference")
@@ -120,14 +122,16 @@ class Controller:
                 f"{type(reference).__name__}")
         if velocity_estimate not in _VELOCITY_ESTIMATES:
             raise InvalidInputError(
-                f"unknown velocity_estimate {velocity_estimate!r}; valid: {list(_VELOCITY_ESTIMATES)}")
+                f"unknown velocity_estimate {velocity_estimate!r}; valid: "
+                f"{list(_VELOCITY_ESTIMATES)}")
         for name, gain in (("kp", kp), ("kd", kd)):
             try:
                 arr = np.atleast_1d(np.asarray(gain, dtype=float))
             except (TypeError, ValueError) as exc:
                 raise InvalidInputError(f"{name} must be numeric, got {gain!r}") from exc
             if arr.ndim != 1:
-                raise InvalidInputError(f"{name} must be a scalar or a vector, got shape {arr.shape}")
+                raise InvalidInputError(
+                    f"{name} must be a scalar or a vector, got shape {arr.shape}")
             if not np.all(np.isfinite(arr)):
                 raise InvalidInputError(f"{name} must be finite, got {arr.tolist()}")
             if np.any(arr < 0.0):
@@ -147,6 +151,7 @@ class Controller:
             reference: The path to follow.
             K: Overall gain [N m/rad] (the tutorial's K = 0.02).
             k: Derivative time constant [s] (the tutorial's k = 100).
+            **kwargs: Other arguments of the controller's constructor.
         """
         return cls(reference, K, K * k, **kwargs)
 
@@ -285,12 +290,12 @@ class GravityCompensatedPDController(Controller):
 
 
 class FeedforwardPDController(Controller):
-    """The tutorial's feedforward controller plus the same PD terms.
+    r"""The tutorial's feedforward controller plus the same PD terms.
 
     .. math::
 
-        \\tau = H(q) a_{ff} + b(q, \\dot q) + K_p e + K_d \\dot e,\\quad
-        a_{ff} = J^{-1} (\\ddot x_d - \\dot J \\dot q)
+        \tau = H(q) a_{ff} + b(q, \dot q) + K_p e + K_d \dot e,\quad
+        a_{ff} = J^{-1} (\ddot x_d - \dot J \dot q)
 
     with H, the bias b (Coriolis, centrifugal and gravity), J and J_dot from the
     Pinocchio model at the actual state. For a serial robot a_ff is the joint reference's
@@ -326,3 +331,23 @@ class ComputedTorqueController(Controller):
         terms = self.robot.motor_dynamics(q, v)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
         return terms.mass_matrix @ a + terms.bias_forces
+
+
+#: Every built-in controller by its name: the one registry (the command line, sweeps and
+#: the tutorial look controllers up here).
+CONTROLLERS: dict[str, type[Controller]] = {
+    cls.name: cls for cls in (PDController, FeedforwardPDController, ComputedTorqueController,
+                              GravityCompensatedPDController)}
+
+
+def controller_class(name: str) -> type[Controller]:
+    """The built-in controller class called ``name`` (see :data:`CONTROLLERS`).
+
+    Raises:
+        InvalidInputError: If no built-in controller has that name (the valid ones listed).
+    """
+    try:
+        return CONTROLLERS[name]
+    except (KeyError, TypeError):
+        raise InvalidInputError(
+            f"unknown controller {name!r}; valid: {sorted(CONTROLLERS)}") from None

@@ -1,10 +1,10 @@
-"""Minimum-jerk trajectories (Flash & Hogan 1985), single segments and via-point paths.
+r"""Minimum-jerk trajectories (Flash & Hogan 1985), single segments and via-point paths.
 
 A rest-to-rest minimum-jerk segment from ``x_0`` to ``x_0 + D`` of duration ``T``:
 
 .. math::
 
-    x(t) = x_0 + D s(w),\\quad s(w) = 10 w^3 - 15 w^4 + 6 w^5,\\quad w = t / T
+    x(t) = x_0 + D s(w),\quad s(w) = 10 w^3 - 15 w^4 + 6 w^5,\quad w = t / T
 
 with analytic velocity ``D s'(w) / T`` and acceleration ``D s''(w) / T^2``. Before the
 start the trajectory holds the start, after the end it holds the goal, at rest.

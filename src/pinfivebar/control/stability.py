@@ -1,4 +1,4 @@
-"""Stability of a PD loop run as a sampled (digital) controller with zero-order hold.
+r"""Stability of a PD loop run as a sampled (digital) controller with zero-order hold.
 
 In continuous time a PD controller on a passive mechanism cannot go unstable. Sampled
 at period T with the torque held in between, it can: the plant linearised at a rest
@@ -6,15 +6,18 @@ pose ``q*`` (equilibrium torque ``g(q*)``),
 
 .. math::
 
-    \\dot x = A x + B u,\\quad x = (\\delta q, \\delta v),\\quad
-    A = \\begin{bmatrix} 0 & I \\\\ \\partial a/\\partial q & \\partial a/\\partial v
-    \\end{bmatrix},\\quad B = \\begin{bmatrix} 0 \\\\ H^{-1} \\end{bmatrix},
+    \dot x = A x + B u,\quad x = (\delta q, \delta v),\quad
+    A = \begin{bmatrix} 0 & I \\ \partial a/\partial q & \partial a/\partial v
+    \end{bmatrix},\quad B = \begin{bmatrix} 0 \\ H^{-1} \end{bmatrix},
 
 is discretised exactly, ``Phi = e^{A T}``, ``Gamma = int_0^T e^{A s} ds B``, and closed
 with ``u_k = -K_p dq_k - K_d dv_k`` (measured speed) or with the backward difference
 ``(dq_k - dq_{k-1}) / T``. The loop is stable while every eigenvalue of the closed-loop
 matrix lies inside the unit circle; with the tutorial's gains ``K_p = K``,
 ``K_d = k K`` the smallest K that breaks this is the predicted threshold.
+
+The same threshold found by simulating the nonlinear loop is in
+:mod:`pinfivebar.simulation.thresholds`.
 """
 
 from __future__ import annotations
@@ -33,9 +36,7 @@ if TYPE_CHECKING:
 __all__ = [
     "SampledLoopStability",
     "critical_gain",
-    "is_sampled_loop_unstable",
     "sampled_loop_stability",
-    "simulated_critical_gain",
 ]
 
 _ESTIMATES = ("measured", "backward_difference")
@@ -189,68 +190,3 @@ def critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
             f"N m/rad (k = {k:g} s, T = {period:g} s) at q = {np.asarray(q).tolist()} rad: "
             "no threshold to report")
     return float("inf")
-
-
-def is_sampled_loop_unstable(robot: Robot, q: np.ndarray, gain: float, period: float,
-                             k: float = 100.0, velocity_estimate: str = "measured",
-                             perturbation: float = 1e-6, hold: float = 2.0,
-                             dt: float = 1e-3, delay: int = 0) -> bool:
-    """Decide by simulation whether the sampled PD loop holding pose q is unstable.
-
-    The robot starts on q with a tiny speed ``perturbation`` [rad/s] (both modes
-    excited), the controller holds q at period T without torque saturation, and the loop
-    counts as unstable if the speed over the last 10 % of ``hold`` [s] exceeds the initial
-    one (it grew instead of decaying, possibly into a nonlinear limit cycle) or the run
-    diverged. ``delay`` is simulate's ``control_delay``. Speeds, not angles, are compared: the slow PD mode (rate Kp / Kd) barely moves them, so the
-    fast, sampling-limited mode is what they show.
-    """
-    from .controllers import PDController
-    from .planner import minimum_jerk
-    from ..simulation.loop import simulate
-
-    q = as_vector(q, robot.n_motors, "q")
-    hold_ref = minimum_jerk(q, q, hold, space="joint")
-    controller = PDController(hold_ref, gain, k * gain, velocity_estimate=velocity_estimate)
-    v0 = perturbation * np.linspace(1.0, -0.5, robot.n_motors)
-    res = simulate(robot, controller, duration=hold, dt=dt, control_period=period,
-                   v0=v0, saturate=False, control_delay=delay)
-    if not res.ok:
-        return True
-    speed = np.max(np.abs(res.v), axis=1)
-    late = speed[res.t >= 0.9 * hold]
-    return bool(np.max(late) > np.max(np.abs(v0)))
-
-
-def simulated_critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
-                            velocity_estimate: str = "measured", low: float = 1e-3,
-                            high: float = 1.0, rtol: float = 1e-3, delay: int = 0) -> float:
-    """Smallest K at which the sampled loop goes unstable, found by simulation (bisection).
-
-    Args:
-        robot: The robot.
-        q: Pose held [rad].
-        period: Controller period T [s].
-        k: Ratio Kd / Kp [s].
-        velocity_estimate: ``"measured"`` or ``"backward_difference"``.
-        low: A gain known to be stable [N m/rad].
-        high: A gain known to be unstable [N m/rad].
-        rtol: Relative tolerance of the bisection.
-        delay: Periods between sampling and applying a command.
-
-    Returns:
-        The threshold K [N m/rad].
-
-    Raises:
-        InvalidInputError: If ``low`` is unstable or ``high`` is stable.
-    """
-    def unstable(gain: float) -> bool:
-        return is_sampled_loop_unstable(robot, q, gain, period, k, velocity_estimate,
-                                        delay=delay)
-
-    if unstable(low) or not unstable(high):
-        raise InvalidInputError(
-            f"the bracket [{low}, {high}] N m/rad does not contain the stability threshold")
-    while high - low > rtol * high:
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if unstable(mid) else (mid, high)
-    return float(high)

@@ -1,0 +1,8 @@
+"""I/O: robots in and out of files -- a URDF with its loop-closure sidecar, and MJCF.
+
+:func:`~pinfivebar.load_robot` reads a URDF of the tree and its sidecar into a
+:class:`~pinfivebar.Robot`; :mod:`~pinfivebar.io.mjcf` writes and reads the MuJoCo XML
+of a five-bar. I/O may import model, backends and robot, and nothing above them (layers
+import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
+-> apps).
+"""

@@ -41,10 +41,12 @@ def _read_sidecar(path: Path) -> dict:
     return content
 
 
-def _parse_sidecar(content: dict, path: Path) -> tuple[tuple[str, str], list[str], np.ndarray | None]:
+def _parse_sidecar(content: dict, path: Path
+                   ) -> tuple[tuple[str, str], list[str], np.ndarray | None]:
     missing = [k for k in ("closed_loop", "type", "name_mot") if k not in content]
     if missing:
-        raise RobotFileError(f"sidecar {path} lacks keys {missing} (needs closed_loop, type, name_mot)")
+        raise RobotFileError(
+            f"sidecar {path} lacks keys {missing} (needs closed_loop, type, name_mot)")
     loops = content["closed_loop"]
     if not isinstance(loops, list) or not all(isinstance(p, list) and len(p) == 2 for p in loops):
         raise RobotFileError(
@@ -61,15 +63,18 @@ def _parse_sidecar(content: dict, path: Path) -> tuple[tuple[str, str], list[str
             f"valid types: {list(_SUPPORTED_TYPES)}")
     motors = content["name_mot"]
     if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
-        raise RobotFileError(f"sidecar {path}: name_mot must be a list of joint names, got {motors!r}")
+        raise RobotFileError(
+            f"sidecar {path}: name_mot must be a list of joint names, got {motors!r}")
     gravity = content.get("gravity")
     if gravity is not None:
         try:
             gravity = np.asarray(gravity, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise RobotFileError(f"sidecar {path}: gravity must be 3 numbers, got {gravity!r}") from exc
+            raise RobotFileError(
+                f"sidecar {path}: gravity must be 3 numbers, got {gravity!r}") from exc
         if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
-            raise RobotFileError(f"sidecar {path}: gravity must be 3 finite numbers, got {gravity!r}")
+            raise RobotFileError(
+                f"sidecar {path}: gravity must be 3 finite numbers, got {gravity!r}")
     return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity
 
 
@@ -147,7 +152,8 @@ def load_robot(
         if not sidecar_path.is_file():
             raise RobotFileError(f"sidecar file not found: {sidecar_path}")
     if sidecar_path is None:
-        closure, motors, file_gravity = None, [model.names[j] for j in range(1, model.njoints)], None
+        closure, file_gravity = None, None
+        motors = [model.names[j] for j in range(1, model.njoints)]
     else:
         closure, motors, file_gravity = _parse_sidecar(_read_sidecar(sidecar_path), sidecar_path)
     g = gravity if gravity is not None else file_gravity

@@ -58,7 +58,8 @@ class Link:
     def __post_init__(self) -> None:
         object.__setattr__(self, "length", _positive(self.length, "Link length [m]"))
         object.__setattr__(self, "mass", _positive(self.mass, "Link mass [kg]"))
-        object.__setattr__(self, "com_distance", _finite(self.com_distance, "Link com_distance [m]"))
+        object.__setattr__(self, "com_distance",
+                           _finite(self.com_distance, "Link com_distance [m]"))
         object.__setattr__(self, "inertia", _positive(self.inertia, "Link inertia [kg m^2]"))
 
     @classmethod
@@ -107,7 +108,8 @@ class FiveBarGeometry:
         object.__setattr__(self, "base_separation", sep)
         for attr in ("proximal_left", "distal_left", "proximal_right", "distal_right"):
             if not isinstance(getattr(self, attr), Link):
-                raise GeometryError(f"{attr} must be a pinfivebar.Link, got {getattr(self, attr)!r}")
+                raise GeometryError(
+                    f"{attr} must be a pinfivebar.Link, got {getattr(self, attr)!r}")
         try:
             gravity = tuple(_finite(g, "gravity [m/s^2]") for g in self.gravity)
         except TypeError as exc:

@@ -1,4 +1,4 @@
-"""Batch five-bar kinematics: a whole endpoint path to motor references at once.
+r"""Batch five-bar kinematics: a whole endpoint path to motor references at once.
 
 :meth:`Robot.inverse_kinematics` solves one point with Newton iterations on Pinocchio's
 kinematics. A reference path has thousands of points, so this module solves them all at
@@ -9,11 +9,11 @@ leg ``i`` and ``E_i`` its elbow, the closure ``|r_i| = l_2`` gives
 
 .. math::
 
-    \\dot q_i = \\frac{r_i \\cdot \\dot P}{l_1 s_i (r_i \\cdot e_i^\\perp)},\\qquad
-    \\ddot q_i = \\frac{r_i \\cdot \\ddot P + l_1 \\dot q_i^2 (r_i \\cdot e_i)
-    + |\\dot P - \\dot E_i|^2}{l_1 s_i (r_i \\cdot e_i^\\perp)}
+    \dot q_i = \frac{r_i \cdot \dot P}{l_1 s_i (r_i \cdot e_i^\perp)},\qquad
+    \ddot q_i = \frac{r_i \cdot \ddot P + l_1 \dot q_i^2 (r_i \cdot e_i)
+    + |\dot P - \dot E_i|^2}{l_1 s_i (r_i \cdot e_i^\perp)}
 
-which are ``J^{-1} \\dot x`` and ``J^{-1} (\\ddot x - \\dot J \\dot q)`` written per leg.
+which are ``J^{-1} \dot x`` and ``J^{-1} (\ddot x - \dot J \dot q)`` written per leg.
 Tests check every output against the Pinocchio per-point methods.
 """
 
@@ -23,14 +23,15 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..exceptions import InvalidInputError, SingularityError, WorkspaceError
+from .._validation import as_vector
+from ..exceptions import ClosureError, InvalidInputError, SingularityError, WorkspaceError
 from .legs import ARRAYS, side
 from .modes import check_assembly_mode, check_working_mode
 
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["JointPath", "task_to_joint"]
+__all__ = ["JointPath", "inverse_kinematics", "solve_jacobian", "task_to_joint"]
 
 #: Default tolerance on the singularity measures (sines of link angles) along a path.
 PATH_SINGULARITY_TOLERANCE = 1e-2
@@ -146,3 +147,72 @@ def task_to_joint(
                 q=q[i], kind=kind, measure=float(measure[i]), time=float(times[i]),
                 point=x[i].copy())
     return JointPath(q, v, a, type1, type2)
+
+
+def solve_jacobian(robot: Robot, q: np.ndarray, rhs: np.ndarray,
+               jacobian: np.ndarray | None = None) -> np.ndarray:
+    """Solve J(q) z = rhs, raising a clear error at a serial (type 1) singularity.
+
+    Args:
+        robot: The robot.
+        q: Motor angles [rad], shape (n,).
+        rhs: Right-hand side, shape (2,) or (2, k).
+        jacobian: J(q) if already known.
+
+    Raises:
+        SingularityError: If |det J| is below the tolerance.
+    """
+    q = as_vector(q, robot.n_motors, "q")
+    rhs = np.asarray(rhs, dtype=float) if np.ndim(rhs) == 2 else as_vector(rhs, 2, "rhs")
+    if rhs.shape[0] != 2 or not np.all(np.isfinite(rhs)):
+        raise InvalidInputError(
+            f"rhs must be finite with shape (2,) or (2, k), got {rhs.tolist()}")
+    j = robot.jacobian(q) if jacobian is None else jacobian
+    det = float(np.linalg.det(j))
+    if abs(det) < robot.singular_tolerance:
+        raise SingularityError(
+            f"serial (type 1) singularity at q = {q.tolist()} rad: det J = "
+            f"{det:.3e} m^2 (a leg is stretched or folded)", q=q, kind="type 1", measure=det)
+    return np.linalg.solve(j, rhs)
+
+
+def inverse_kinematics(robot: Robot, x: np.ndarray) -> np.ndarray:
+    """Motor angles [rad] that put the endpoint at x [m], in this robot's working mode.
+
+    The closed-form legs give the start, Newton iterations on Pinocchio's endpoint
+    and Jacobian refine it to ``settings.ik_tolerance``.
+
+    Args:
+        robot: A five-bar.
+        x: Endpoint position (x, y) [m], checked.
+
+    Raises:
+        WorkspaceError: If x is outside the workspace of this working and assembly mode.
+    """
+    legs = robot.legs
+    (q_left, q_right), _ = legs.inverse(x, check_working_mode(robot.working_mode))
+    q = np.array([q_left, q_right])
+    elbows = legs.elbows(q)
+    if side(*elbows, x) * check_assembly_mode(robot.assembly_mode) < 0.0:
+        other = "-" if robot.assembly_mode == "+" else "+"
+        raise WorkspaceError(
+            f"endpoint {x.tolist()} m is outside the workspace of working mode "
+            f"{robot.working_mode!r} and assembly mode {robot.assembly_mode!r}: in this "
+            f"working mode it is reached only in assembly mode {other!r} "
+            f"(use robot.with_modes(assembly_mode={other!r}))", point=x)
+    s = robot.settings
+    for _ in range(s.ik_max_iterations):
+        try:
+            err = x - robot.endpoint(q)
+        except ClosureError as exc:
+            raise WorkspaceError(
+                f"endpoint {x.tolist()} m is outside the workspace of working mode "
+                f"{robot.working_mode!r} and assembly mode {robot.assembly_mode!r}: {exc}",
+                point=x) from exc
+        if float(np.linalg.norm(err)) <= s.ik_tolerance:
+            return q
+        q = q + robot.solve_jacobian(q, err)
+    raise WorkspaceError(
+        f"inverse kinematics did not converge for endpoint {x.tolist()} m in working mode "
+        f"{robot.working_mode!r} and assembly mode {robot.assembly_mode!r} (error "
+        f"{float(np.linalg.norm(err)):.3g} m)", point=x)

@@ -29,7 +29,8 @@ def check_working_mode(mode: str) -> tuple[float, float]:
         InvalidInputError: If ``mode`` is not one of :data:`WORKING_MODES`.
     """
     if mode not in WORKING_MODES:
-        raise InvalidInputError(f"unknown working mode {mode!r}; valid modes: {list(WORKING_MODES)}")
+        raise InvalidInputError(
+            f"unknown working mode {mode!r}; valid modes: {list(WORKING_MODES)}")
     return (1.0 if mode[0] == "+" else -1.0, 1.0 if mode[1] == "+" else -1.0)
 
 

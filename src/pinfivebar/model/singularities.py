@@ -1,4 +1,4 @@
-"""Serial (type 1) and parallel (type 2) singularities of a five-bar.
+r"""Serial (type 1) and parallel (type 2) singularities of a five-bar.
 
 Write ``A_k`` for a motor axis, ``E_k`` for the elbow (passive joint) of leg ``k`` and
 ``P`` for the endpoint. Differentiating the two leg constraints ``|P - E_k| = l_{2k}``
@@ -6,8 +6,8 @@ gives ``A_x xdot = B theta_dot`` with
 
 .. math::
 
-    A_x = \\begin{bmatrix} (P - E_L)^T \\\\ (P - E_R)^T \\end{bmatrix}, \\qquad
-    B = \\operatorname{diag}\\big((E_k - A_k) \\times (P - E_k)\\big),
+    A_x = \begin{bmatrix} (P - E_L)^T \\ (P - E_R)^T \end{bmatrix}, \qquad
+    B = \operatorname{diag}\big((E_k - A_k) \times (P - E_k)\big),
 
 so that the endpoint Jacobian is ``J = A_x^{-1} B`` (up to the signs of the motor axes).
 
@@ -21,9 +21,9 @@ The measures below are these determinants made dimensionless by the link lengths
 
 .. math::
 
-    s_k = \\frac{(P - A_k) \\times (E_k - A_k)}{l_{1k} l_{2k}}, \\qquad
-    \\text{type1} = \\min_k |s_k|, \\qquad
-    \\text{type2} = \\frac{(P - E_L) \\times (P - E_R)}{l_{2L} l_{2R}},
+    s_k = \frac{(P - A_k) \times (E_k - A_k)}{l_{1k} l_{2k}}, \qquad
+    \text{type1} = \min_k |s_k|, \qquad
+    \text{type2} = \frac{(P - E_L) \times (P - E_R)}{l_{2L} l_{2R}},
 
 so that ``det B = l_{1L} l_{2L} l_{1R} l_{2R} s_L s_R`` and
 ``det A_x = l_{2L} l_{2R} type2``. ``s_k`` is the sine of leg ``k``'s elbow angle (the

@@ -33,8 +33,8 @@ class TutorialModel:
     @property
     def alpha(self) -> float:
         """Alpha = 2 m l_m^2 + m l^2 + 2 I [kg m^2]."""
-        m, l, lm, i = self.mass, self.length, self.com_distance, self.inertia
-        return 2 * m * lm**2 + m * l**2 + 2 * i
+        m, length, lm, i = self.mass, self.length, self.com_distance, self.inertia
+        return 2 * m * lm**2 + m * length**2 + 2 * i
 
     def beta(self, q: np.ndarray) -> float:
         """Beta = 2 m l l_m cos(q_R - q_L) [kg m^2]."""

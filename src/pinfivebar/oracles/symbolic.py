@@ -48,8 +48,8 @@ from .._validation import as_vector
 from ..exceptions import InvalidInputError
 
 if TYPE_CHECKING:
-    from .analytic import TutorialModel
     from ..model.geometry import Link
+    from .analytic import TutorialModel
 
 __all__ = ["LagrangeDerivation", "coriolis_forces", "lagrange_derivation", "mass_matrix"]
 

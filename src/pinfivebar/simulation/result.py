@@ -141,5 +141,6 @@ class SimulationResult:
                         value = float(value)
                     values[f.name] = value
         except (KeyError, ValueError, OSError) as exc:
-            raise RobotFileError(f"{path} is not a saved pinfivebar SimulationResult: {exc}") from exc
+            raise RobotFileError(
+                f"{path} is not a saved pinfivebar SimulationResult: {exc}") from exc
         return cls(**values)

@@ -21,15 +21,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validation import as_finite_float, as_positive_float
-from ..control.controllers import FeedforwardPDController, PDController
+from ..control.controllers import CONTROLLERS, controller_class
+from ..control.planner import MinimumJerkPath
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
-from ..control.planner import MinimumJerkPath
 from ..robot import Robot
 
 __all__ = ["SerialExecutor", "SweepResult", "SweepRow", "gain_sweep"]
 
-CONTROLLERS = {"feedback": PDController, "feedforward": FeedforwardPDController}
 
 
 class SerialExecutor(Executor):
@@ -107,7 +106,7 @@ def _run(job: _Job) -> SweepRow:
     from .loop import simulate
 
     robot = _robot(job.urdf, job.working_mode, job.assembly_mode)
-    controller = CONTROLLERS[job.controller](job.reference, job.gain, job.k * job.gain)
+    controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate)
     err = res.tracking_error()

@@ -7,9 +7,9 @@ scene, so it opens offline in any browser with WebGL; nothing else is needed.
 
 The scene is written without MeshCat's server: each command (``set_object``,
 ``set_transform``, ``set_property``, ``set_animation``) is built with MeshCat's own
-command classes and encoded with msgpack exactly as the server would send it, then
-embedded in base64 and fed to the viewer's ``handle_command_bytearray`` when the page
-loads, in order.
+command classes (:mod:`pinfivebar.viz.scene_commands`) and encoded with msgpack exactly
+as the server would send it, then embedded in base64 and fed to the viewer's
+``handle_command_bytearray`` when the page loads, in order.
 """
 
 from __future__ import annotations
@@ -19,19 +19,17 @@ import html
 import json
 import math
 import os
-import warnings
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from .._io import atomic_write_text
 from .._validation import as_positive_float, as_vector
 from ..exceptions import InvalidInputError, PinFiveBarError, RobotFileError, WorkspaceError
 from ..robot import Robot
+from .scene_commands import PATH_COLOURS, scene_commands
 
 __all__ = ["export_scene"]
 
@@ -39,6 +37,7 @@ __all__ = ["export_scene"]
 DEFAULT_FPS = 60.0
 #: Most keyframes in an animation; longer motions get a lower keyframe rate.
 MAX_FRAMES = 600
+#: Attributes a simulation result must have to be drawn.
 _RESULT_FIELDS = ("t", "q_full", "x", "x_desired")
 
 
