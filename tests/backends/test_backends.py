@@ -224,9 +224,12 @@ CASES = {
     "ok: feedforward": (lambda ref: FeedforwardPDController(ref, 0.02, 2.0), {}, Status.OK),
     "ok: computed torque, 5 ms": (lambda ref: ComputedTorqueController(ref, 400.0, 40.0),
                                   {"control_period": 0.005}, Status.OK),
-    "saturation": (lambda ref: PDController.from_tutorial_gains(ref, 3.0, 100), {}, Status.OK),
-    "tracking: pd, unstable": (lambda ref: PDController.from_tutorial_gains(ref, 0.3, 100),
-                               {"control_period": 0.01, "saturate": False}, Status.TRACKING),
+    "saturation": (lambda ref: FeedforwardPDController(ref, 0.02, 2.0), {}, Status.OK),
+    "speed: pd, unstable": (lambda ref: PDController.from_tutorial_gains(ref, 0.3, 100),
+                            {"control_period": 0.01, "saturate": False}, Status.SPEED),
+    "tracking bound": (lambda ref: PDController.from_tutorial_gains(ref, 0.3, 100),
+                       {"control_period": 0.01, "saturate": False, "max_speed": 1e6,
+                        "max_error": 0.05}, Status.TRACKING),
     "speed bound": (lambda ref: PDController.from_tutorial_gains(ref, 0.3, 100),
                     {"control_period": 0.01, "saturate": False, "max_speed": 5.0,
                      "max_error": 100.0}, Status.SPEED),
@@ -236,21 +239,30 @@ CASES = {
 }
 
 
+@pytest.fixture(scope="module")
+def weak_urdf(tmp_path_factory) -> Path:
+    """The tutorial robot with 0.01 N m motors: the reach saturates them."""
+    tut = FiveBarGeometry.tutorial()
+    weak = FiveBarGeometry(tut.base_separation, tut.proximal_left, tut.distal_left,
+                           tut.proximal_right, tut.distal_right, motor_effort_limit=0.01)
+    return weak.write_urdf(tmp_path_factory.mktemp("weak") / "weak.urdf")
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_simulation_is_the_same_on_both_backends(tutorial_urdf, case):
+def test_simulation_is_the_same_on_both_backends(tutorial_urdf, weak_urdf, case):
     """The same samples (<= 1e-12 rad), status, reason and stop index on every path."""
     make, kwargs, expected = CASES[case]
     results = []
-    for robot in both(tutorial_urdf):
+    for robot in both(weak_urdf if case == "saturation" else tutorial_urdf):
         results.append(simulate(robot, make(reach(robot)), **kwargs))
     want, got = results
     assert (got.status, got.reason, len(got.t)) == (want.status, want.reason, len(want.t))
     assert want.status == ("ok" if expected == Status.OK else "diverged")
     if expected != Status.OK:
-        assert want.reason.startswith(expected.reason(max_speed=5.0, max_error=100.0,
-                                                      error="")[:20])
+        assert want.reason.startswith(expected.reason(max_speed=1.0, max_error=1.0,
+                                                      error="")[:16])
     if case == "saturation":
-        assert np.any(want.saturated) and np.max(np.abs(want.tau)) <= 5.0
+        assert np.any(want.saturated) and np.max(np.abs(want.tau)) <= 0.01
     np.testing.assert_allclose(got.q_full, want.q_full, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got.tau, want.tau, rtol=0, atol=1e-10)
     np.testing.assert_array_equal(got.saturated, want.saturated)

@@ -247,10 +247,11 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
     reason = status.reason(max_speed=run.max_speed, error=error)
     bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
-    if np.any(bad):
-        if status == Status.OK:
+    if np.any(bad):  # the first event ends the run: here the tracking error bound
+        first = int(np.argmax(bad)) + 1
+        if first < stop or status == Status.OK:
             reason = Status.TRACKING.reason(max_error=max_error)
-        stop = int(np.argmax(bad)) + 1
+        stop = first
     if robot.is_closed:
         tips = run.tips[:stop].reshape(-1, 2, 3)
         x = tips[:, 0, :2].copy()
