@@ -5,11 +5,19 @@ The engine is one C++ file on Pinocchio's header-only templates (``crba``, ``rne
 requirements: Pinocchio and Boost from the ``pin`` wheel's cmeel prefix, Eigen from
 ``cmeel-eigen``. Without a C++ compiler the build skips the engine with a warning and the
 package runs its Python implementation of the same steps.
+
+With a Unix compiler the file is compiled in parts (``-DPINFIVEBAR_PART=1..5``, see the
+head of the file), in parallel, and the objects are linked into one extension: each part
+needs at most ~1.5 GB of compiler memory where the whole file needs ~2.7 GB.
+``PINFIVEBAR_BUILD_JOBS`` sets the number of parallel compilations (default: the CPU
+count; 1 for the least memory).
 """
 
 from __future__ import annotations
 
+import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from setuptools import Extension, setup
@@ -23,6 +31,10 @@ PINOCCHIO_DEFINES = [
     ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
     ("NDEBUG", None),
 ]
+# Parts of _engine.cpp, the longest to compile first (2 workers finish together).
+ENGINE_PARTS = (5, 2, 4, 3, 1)
+# -O2: as fast a run as -O3 (measured on the RK4 loop), a little cheaper to build.
+UNIX_FLAGS = ["-std=c++17", "-O2", "-g0", "-fvisibility=hidden", "-w"]
 
 
 def _cmeel_include() -> list[str]:
@@ -38,7 +50,8 @@ def _cmeel_include() -> list[str]:
 
 
 class BuildEngine(build_ext):
-    """Find the headers at build time (inside pip's build environment) and set flags."""
+    """Find the headers at build time (inside pip's build environment), set flags, and
+    compile the engine's parts in parallel."""
 
     def build_extensions(self) -> None:  # noqa: D102
         import pybind11
@@ -46,9 +59,30 @@ class BuildEngine(build_ext):
         unix = self.compiler.compiler_type == "unix"
         for ext in self.extensions:
             ext.include_dirs += [pybind11.get_include(), *_cmeel_include()]
-            ext.extra_compile_args += (["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]
-                                       if unix else ["/std:c++17", "/O2", "/bigobj", "/EHsc"])
+            ext.extra_compile_args += (UNIX_FLAGS if unix
+                                       else ["/std:c++17", "/O2", "/bigobj", "/EHsc"])
         super().build_extensions()
+
+    def build_extension(self, ext: Extension) -> None:  # noqa: D102
+        if self.compiler.compiler_type != "unix":  # one translation unit
+            super().build_extension(ext)
+            return
+        jobs = int(os.environ.get("PINFIVEBAR_BUILD_JOBS", os.cpu_count() or 1))
+
+        def compile_part(part: int) -> list[str]:
+            return self.compiler.compile(
+                ext.sources, output_dir=os.path.join(self.build_temp, f"part{part}"),
+                macros=[*ext.define_macros, ("PINFIVEBAR_PART", str(part))],
+                include_dirs=ext.include_dirs, extra_postargs=ext.extra_compile_args,
+                depends=ext.depends)
+
+        with ThreadPoolExecutor(max(1, min(jobs, len(ENGINE_PARTS)))) as pool:
+            objects = [obj for objs in pool.map(compile_part, ENGINE_PARTS) for obj in objs]
+        self.compiler.link_shared_object(
+            objects, self.get_ext_fullpath(ext.name), libraries=self.get_libraries(ext),
+            library_dirs=ext.library_dirs, runtime_library_dirs=ext.runtime_library_dirs,
+            extra_postargs=ext.extra_link_args, export_symbols=self.get_export_symbols(ext),
+            build_temp=self.build_temp, target_lang="c++")
 
 
 setup(

@@ -87,7 +87,7 @@ class PlanarLeg(NamedTuple):
 
     def elbow(self, q, xp=FLOATS):
         """Elbow position (x, y) [m] at motor angle(s) q [rad]."""
-        theta = self.proximal_angle(q)
+        theta = self.motor_sign * q + self.proximal_offset  # proximal_angle, inlined
         return (self.motor[0] + self.proximal * xp.cos(theta),
                 self.motor[1] + self.proximal * xp.sin(theta))
 
@@ -98,7 +98,8 @@ class PlanarLeg(NamedTuple):
         distal_offset``.
         """
         phi = xp.atan2(point[1] - elbow[1], point[0] - elbow[0])
-        return wrap(self.passive_sign * (phi - self.motor_sign * q - self.distal_offset), xp)
+        angle = self.passive_sign * (phi - self.motor_sign * q - self.distal_offset)
+        return xp.atan2(xp.sin(angle), xp.cos(angle))  # wrap, inlined
 
     def distance(self, point, xp=FLOATS):
         """Distance [m] from the motor axis to ``point`` (x, y)."""
