@@ -20,11 +20,11 @@
 //
 // Build cost. Pinocchio instantiates every algorithm visitor for every joint type of the
 // joint collection: the one below holds the 8 types the engine rebuilds, not the default 25.
-// Even so Pinocchio's headers alone take ~0.7 GB of compiler memory, so setup.py compiles this
-// file in parts (-DPINFIVEBAR_PART=k, in parallel) and links them: part 1 is the pybind11
-// module and sees no Pinocchio header, parts 2-5 are the engine (construction, kinematic
-// terms, dynamic terms, stepping) and see no pybind11 header. Without PINFIVEBAR_PART the
-// file is one translation unit.
+// Even so Pinocchio's headers alone take ~0.7 GB of compiler memory, so setup.py compiles
+// this file in parts (-DPINFIVEBAR_PART=k, in parallel) and links them: part 1 is the
+// pybind11 module and sees no Pinocchio header; parts 2-5 are the engine (construction,
+// kinematic terms, dynamic terms, stepping) and see no pybind11 header. Without
+// PINFIVEBAR_PART the file is one translation unit.
 
 #ifndef PINFIVEBAR_PART
   #define PINFIVEBAR_PART 0
@@ -45,13 +45,10 @@
 // ============================================================================ all parts
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// Integration outcome codes (module attributes of the same names).
-enum Status : int {
-  OK = 0,
-  SPEED = 1,       // |v_tree|^2 reached max_speed2
-  NON_FINITE = 2,  // the state became NaN or infinite
-  PROJECTION = 3,  // the state could not be projected back onto the loop
-};
+// Integration outcome codes (module attributes of the same names): SPEED, |v_tree|^2 reached
+// max_speed2; NON_FINITE, the state is NaN or infinite; PROJECTION, the state could not be
+// projected back onto the loop.
+enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3 };
 
 // Failures carrying one number, raised in Python as <Type>(message, value).
 struct ValuedFailure : std::runtime_error {
@@ -62,12 +59,8 @@ struct ClosureFailure : ValuedFailure { using ValuedFailure::ValuedFailure; };  
 struct SingularFailure : ValuedFailure { using ValuedFailure::ValuedFailure; };  // det J_p or det H
 
 // Bad shapes and values -> ValueError, bad indices -> IndexError.
-inline void require(bool ok, const std::string & what) {
-  if (!ok) throw std::invalid_argument(what);
-}
-inline void require_index(bool ok, const std::string & what) {
-  if (!ok) throw std::out_of_range(what);
-}
+inline void require(bool ok, const std::string & what) { if (!ok) throw std::invalid_argument(what); }
+inline void require_index(bool ok, const std::string & what) { if (!ok) throw std::out_of_range(what); }
 
 // Numerical policy, all from Python (pinfivebar.model.settings.Settings.engine_values()).
 struct Settings {
@@ -81,19 +74,17 @@ struct Settings {
   double prox_mu;                 // proximal regularisation (>= 0)
   int prox_max_iterations;
 
+  // Tolerances positive and finite (projection_threshold may be inf), mu >= 0, iterations >= 1.
   void validate() const {
-    auto positive = [](double x, bool inf_ok, const char * name) {
-      require(x > 0.0 && (inf_ok || std::isfinite(x)), std::string(name) + " must be positive");
-    };
-    positive(closure_tolerance, false, "closure_tolerance");
-    positive(projection_threshold, true, "projection_threshold");
-    positive(projection_tolerance, false, "projection_tolerance");
-    positive(prox_absolute_accuracy, false, "prox_absolute_accuracy");
-    positive(prox_relative_accuracy, false, "prox_relative_accuracy");
+    const std::pair<double, const char *> tolerances[] = {
+      {closure_tolerance, "closure_tolerance"}, {projection_tolerance, "projection_tolerance"},
+      {prox_absolute_accuracy, "prox_absolute_accuracy"}, {prox_relative_accuracy, "prox_relative_accuracy"}};
+    for (const auto & t : tolerances)
+      require(t.first > 0.0 && std::isfinite(t.first), std::string(t.second) + " must be positive");
+    require(projection_threshold > 0.0, "projection_threshold must be positive");
     require(prox_mu >= 0.0 && std::isfinite(prox_mu), "prox_mu must be finite and >= 0");
-    require(closure_max_iterations >= 1, "closure_max_iterations must be >= 1");
-    require(projection_max_iterations >= 1, "projection_max_iterations must be >= 1");
-    require(prox_max_iterations >= 1, "prox_max_iterations must be >= 1");
+    require(closure_max_iterations >= 1 && projection_max_iterations >= 1 && prox_max_iterations >= 1,
+            "iteration counts must be >= 1");
   }
 };
 
@@ -102,19 +93,12 @@ struct Settings {
 // tau (nv) is held; law == true: tau = clamp(offsets[i] - gain y_i, -lim, lim) is set at every
 // step i with (i - start) % every == 0 (offsets: off_rows x nv, gain: nv x 2 nv, lim: nv).
 struct Run {
-  double * states = nullptr;
-  long long rows = 0, cols = 0;
-  double * tips = nullptr;
-  long long tip_rows = 0, tip_cols = 0;
-  long long start = 0, stop = 0;
+  double *states = nullptr, *tips = nullptr;
+  long long rows = 0, cols = 0, tip_rows = 0, tip_cols = 0, start = 0, stop = 0;
   double h = 0.0, max_speed2 = 0.0;  // step [s], bound on |v_tree|^2
   bool law = false;
-  const double * tau = nullptr;
-  const double * offsets = nullptr;
-  long long off_rows = 0, off_cols = 0;
-  const double * gain = nullptr;
-  long long gain_rows = 0, gain_cols = 0;
-  const double * lim = nullptr;
+  const double *tau = nullptr, *offsets = nullptr, *gain = nullptr, *lim = nullptr;
+  long long off_rows = 0, off_cols = 0, gain_rows = 0, gain_cols = 0;
   int every = 1;
 };
 
@@ -131,6 +115,7 @@ struct State;  // Pinocchio model, datas and caches (engine parts only)
 // The robot's tree rebuilt in C++: methods defined in parts 2-5, bound in part 1.
 class Engine {
 public:
+  // Part 2: construction.
   Engine(const std::vector<int> & parents, const std::vector<int> & kinds, const RowMatrix & axes,
          const std::vector<Eigen::Matrix4d> & placements, const std::vector<double> & masses,
          const RowMatrix & levers, const std::vector<Eigen::Matrix3d> & inertias,
@@ -194,34 +179,22 @@ private:
 
 namespace pin = pinocchio;
 
-// The subset of pinocchio::JointCollectionDefaultTpl (joint-collection.hxx) the engine uses.
-template<typename _Scalar, int _Options>
+// The subset of pinocchio::JointCollectionDefaultTpl (joint-collection.hxx) the engine rebuilds:
+// RX, RY, RZ, RevoluteUnaligned, PX, PY, PZ, PrismaticUnaligned (the algorithms use only the
+// two variants; the named typedefs of the default collection serve its parsers).
+template<typename S, int O>
 struct JointCollectionEngineTpl {
-  typedef _Scalar Scalar;
-  static constexpr int Options = _Options;
-
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
-  typedef pin::JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 0> JointModelPX;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 1> JointModelPY;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 2> JointModelPZ;
-  typedef pin::JointModelPrismaticUnalignedTpl<Scalar, Options> JointModelPrismaticUnaligned;
-  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned,
-                         JointModelPX, JointModelPY, JointModelPZ, JointModelPrismaticUnaligned>
+  typedef S Scalar;
+  static constexpr int Options = O;
+  typedef boost::variant<pin::JointModelRevoluteTpl<S, O, 0>, pin::JointModelRevoluteTpl<S, O, 1>,
+                         pin::JointModelRevoluteTpl<S, O, 2>, pin::JointModelRevoluteUnalignedTpl<S, O>,
+                         pin::JointModelPrismaticTpl<S, O, 0>, pin::JointModelPrismaticTpl<S, O, 1>,
+                         pin::JointModelPrismaticTpl<S, O, 2>, pin::JointModelPrismaticUnalignedTpl<S, O>>
     JointModelVariant;
-
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
-  typedef pin::JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 0> JointDataPX;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 1> JointDataPY;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 2> JointDataPZ;
-  typedef pin::JointDataPrismaticUnalignedTpl<Scalar, Options> JointDataPrismaticUnaligned;
-  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned,
-                         JointDataPX, JointDataPY, JointDataPZ, JointDataPrismaticUnaligned>
+  typedef boost::variant<pin::JointDataRevoluteTpl<S, O, 0>, pin::JointDataRevoluteTpl<S, O, 1>,
+                         pin::JointDataRevoluteTpl<S, O, 2>, pin::JointDataRevoluteUnalignedTpl<S, O>,
+                         pin::JointDataPrismaticTpl<S, O, 0>, pin::JointDataPrismaticTpl<S, O, 1>,
+                         pin::JointDataPrismaticTpl<S, O, 2>, pin::JointDataPrismaticUnalignedTpl<S, O>>
     JointDataVariant;
 };
 
@@ -235,17 +208,16 @@ constexpr pin::ReferenceFrame LWA = pin::LOCAL_WORLD_ALIGNED;
 
 struct State {
   Model model;
-  Data data;   // motor terms, at the current configuration
-  Data cdata;  // tree terms and stepping (guarded by Engine::busy_)
+  Data data, cdata;  // data: motor terms (current configuration); cdata: tree terms, stepping
   ConstraintModels cmodels;
   ConstraintDatas cdatas;
   Settings settings;
   pin::ProximalSettings prox;
   int nv = 0;
   std::vector<int> motor_idx;
-  // Closure (closed == false: serial robot).
+  // Closure (closed == false: serial robot); p0, p1: the passive joints' velocity indices.
   bool closed = false;
-  int p0 = 0, p1 = 0;  // the passive joints' velocity indices
+  int p0 = 0, p1 = 0;
   pin::JointIndex joint_a = 0, joint_b = 0;
   pin::FrameIndex frame_a = 0, frame_b = 0;
   pin::SE3 place_a = pin::SE3::Identity(), place_b = pin::SE3::Identity();
@@ -264,8 +236,7 @@ struct State {
   Matrix2x pjc;
 
   explicit State(const Settings & st)
-      : settings(st),
-        prox(st.prox_absolute_accuracy, st.prox_relative_accuracy, st.prox_mu, st.prox_max_iterations) {}
+      : settings(st), prox(st.prox_absolute_accuracy, st.prox_relative_accuracy, st.prox_mu, st.prox_max_iterations) {}
   int n_motors() const { return static_cast<int>(motor_idx.size()); }
   void forget() { have_jc = have_m = have_s = have_h = false; }
   void require_configuration() const {
@@ -281,8 +252,8 @@ struct State {
     qv[p0] -= (jp(1, 1) * r[0] - jp(0, 1) * r[1]) / det;
     qv[p1] -= (jp(0, 0) * r[1] - jp(1, 0) * r[0]) / det;
   }
-  // Part 3 (crba, Jacobians), used by parts 4 and 5.
-  void compute_s();  // S (and J_p^-1)
+  // Part 3 (crba, Jacobians), also used by parts 4 and 5.
+  void compute_s();  // S and J_p^-1
   void compute_m();  // M, symmetrised
   void compute_h();  // H = S^T M S and its Cholesky factorisation
   bool project(Eigen::VectorXd & y);
@@ -325,11 +296,11 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
             && static_cast<std::size_t>(axes.rows()) == n && static_cast<std::size_t>(levers.rows()) == n,
           "parents, kinds, axes, placements, masses, levers, inertias: different lengths");
   require(axes.cols() == 3 && levers.cols() == 3, "axes and levers must have shape (n, 3)");
-  require_finite(axes, "axes");
-  require_finite(levers, "levers");
+  require_finite(axes, "axes"), require_finite(levers, "levers");
   for (std::size_t j = 0; j < n; ++j) {
     const std::string at = "[" + std::to_string(j) + "]";
-    require_index(parents[j] >= 0 && static_cast<std::size_t>(parents[j]) <= j, "parents" + at + " must be in [0, " + std::to_string(j) + "]");
+    require_index(parents[j] >= 0 && static_cast<std::size_t>(parents[j]) <= j,
+                  "parents" + at + " must be in [0, " + std::to_string(j) + "]");
     require(std::isfinite(masses[j]), "masses must be finite");
     require_finite(inertias[j], "inertias");
     const pin::SE3 placement = se3(placements[j]);
@@ -350,14 +321,13 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
       case 5: id = s.model.addJoint(parent, pin::JointModelPY(), placement, name); break;
       case 6: id = s.model.addJoint(parent, pin::JointModelPZ(), placement, name); break;
       case 7: id = s.model.addJoint(parent, pin::JointModelPrismaticUnaligned(axis), placement, name); break;
-      default: throw std::invalid_argument("kinds" + at + " = " + std::to_string(kinds[j]) + " is not a joint kind (0..7)");
+      default: throw std::invalid_argument("kinds" + at + " = " + std::to_string(kinds[j]) + " is not in 0..7");
     }
     s.model.appendBodyToJoint(id, pin::Inertia(masses[j], Eigen::Vector3d(levers.row(j).transpose()), inertias[j]));
   }
   s.nv = static_cast<int>(s.model.nv);
   require(armature.size() == s.nv, "armature must have shape (nv,)");
-  require_finite(armature, "armature");
-  require_finite(gravity, "gravity");
+  require_finite(armature, "armature"), require_finite(gravity, "gravity");
   s.model.armature = armature;
   s.model.gravity.linear(gravity);
   std::vector<bool> seen(static_cast<std::size_t>(s.nv), false);
@@ -367,15 +337,13 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
     seen[static_cast<std::size_t>(k)] = true;
   }
   s.motor_idx = motor_idx;
-  s.data = Data(s.model);
-  s.cdata = Data(s.model);
+  s.data = Data(s.model), s.cdata = Data(s.model);
   pin::initConstraintDynamics(s.model, s.cdata, s.cmodels, s.cdatas);
   s.zero = Eigen::VectorXd::Zero(s.nv);
   for (auto & stage : s.stage) stage.setZero(3 * s.nv);
 }
 
 Engine::~Engine() = default;
-
 int Engine::nv() const { return s_->nv; }
 
 // The origins of two frames, given by their parent joint ids and placements, coincide: a planar
@@ -398,30 +366,21 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
   require(det_tolerance > 0.0 && std::isfinite(det_tolerance), "det_tolerance must be positive");
   const pin::SE3 pa = se3(placement_a), pb = se3(placement_b);
   std::lock_guard<std::mutex> lock(busy_);
-  s.joint_a = static_cast<pin::JointIndex>(joint_a);
-  s.joint_b = static_cast<pin::JointIndex>(joint_b);
-  s.place_a = pa;
-  s.place_b = pb;
-  s.p0 = passive_idx[0];
-  s.p1 = passive_idx[1];
+  s.joint_a = static_cast<pin::JointIndex>(joint_a), s.joint_b = static_cast<pin::JointIndex>(joint_b);
+  s.place_a = pa, s.place_b = pb;
+  s.p0 = passive_idx[0], s.p1 = passive_idx[1];
   s.det_tolerance = det_tolerance;
   // The closure frames as model frames too, for getFrameJacobianTimeVariation.
   const pin::Frame fa("closure_a", s.joint_a, s.place_a, pin::OP_FRAME);
   const pin::Frame fb("closure_b", s.joint_b, s.place_b, pin::OP_FRAME);
-  if (!s.closed) {
-    s.frame_a = s.model.addFrame(fa);
-    s.frame_b = s.model.addFrame(fb);
-  } else {
-    s.model.frames[s.frame_a] = fa;
-    s.model.frames[s.frame_b] = fb;
-  }
-  s.cmodels.assign(1, pin::RigidConstraintModel(pin::CONTACT_3D, s.model, s.joint_a, s.place_a, s.joint_b, s.place_b, LWA));
+  if (!s.closed) s.frame_a = s.model.addFrame(fa), s.frame_b = s.model.addFrame(fb);
+  else s.model.frames[s.frame_a] = fa, s.model.frames[s.frame_b] = fb;
+  s.cmodels.assign(
+    1, pin::RigidConstraintModel(pin::CONTACT_3D, s.model, s.joint_a, s.place_a, s.joint_b, s.place_b, LWA));
   s.cdatas.assign(1, pin::RigidConstraintData(s.cmodels[0]));
-  s.data = Data(s.model);
-  s.cdata = Data(s.model);
+  s.data = Data(s.model), s.cdata = Data(s.model);
   pin::initConstraintDynamics(s.model, s.cdata, s.cmodels, s.cdatas);
-  s.closed = true;
-  s.have_q = false;
+  s.closed = true, s.have_q = false;
   s.forget();
 }
 
@@ -431,11 +390,12 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
 #if IN_PART(3)
 
 namespace {
+  const char * const SINGULAR = "parallel singularity: |det J_p| < det_tolerance";
+
   // Closure residual p_a - p_b [m], the frames' Jacobians a, b and the planar closure Jacobian
   // j, after a pass that left d.oMi and d.J (computeJointJacobians or crba WORLD).
   Eigen::Vector3d closure_terms(const State & s, Data & d, Matrix6x & a, Matrix6x & b, Matrix2x & j) {
-    a.setZero(6, s.nv);
-    b.setZero(6, s.nv);
+    a.setZero(6, s.nv), b.setZero(6, s.nv);
     pin::getFrameJacobian(s.model, d, s.joint_a, s.place_a, LWA, a);
     pin::getFrameJacobian(s.model, d, s.joint_b, s.place_b, LWA, b);
     j = a.topRows<2>() - b.topRows<2>();
@@ -470,13 +430,12 @@ void State::compute_s() {
     }
     const Eigen::Matrix2d jp = passive_block(jc);
     const double det = jp.determinant();
-    if (!(std::abs(det) >= det_tolerance)) throw SingularFailure("parallel singularity: |det J_p| < det_tolerance", det);
+    if (!(std::abs(det) >= det_tolerance)) throw SingularFailure(SINGULAR, det);
     jp_inv << jp(1, 1) / det, -jp(0, 1) / det, -jp(1, 0) / det, jp(0, 0) / det;
     Matrix2x ja_m(2, n_motors());
     for (int k = 0; k < n_motors(); ++k) ja_m.col(k) = jc.col(motor_idx[static_cast<std::size_t>(k)]);
     const Matrix2x sp = -jp_inv * ja_m;
-    s.row(p0) = sp.row(0);
-    s.row(p1) = sp.row(1);
+    s.row(p0) = sp.row(0), s.row(p1) = sp.row(1);
   }
   have_s = true;
 }
@@ -531,8 +490,7 @@ void Engine::close(const Eigen::VectorXd & guess) {
   s.have_q = false;
   s.forget();
   if (!s.closed) {
-    s.q = guess;
-    s.have_q = true;
+    s.q = guess, s.have_q = true;
     return;
   }
   Eigen::VectorXd q = guess;
@@ -544,15 +502,14 @@ void Engine::close(const Eigen::VectorXd & guess) {
     const Eigen::Vector3d r = closure_terms(s, s.data, s.ja, s.jb, s.jc);
     res = r.norm();
     if (res <= s.settings.closure_tolerance) {
-      s.q = q;
-      s.have_q = s.have_jc = true;
+      s.q = q, s.have_q = s.have_jc = true;
       store_mass_matrix(s);
       return;
     }
     if (!std::isfinite(res)) break;
     const Eigen::Matrix2d jp = s.passive_block(s.jc);
     const double det = jp.determinant();
-    if (!(std::abs(det) >= s.det_tolerance)) throw SingularFailure("parallel singularity: |det J_p| < det_tolerance", det);
+    if (!(std::abs(det) >= s.det_tolerance)) throw SingularFailure(SINGULAR, det);
     s.newton_update(jp, det, r, q);
   }
   throw ClosureFailure("the closure Newton iterations did not converge", res);
@@ -562,24 +519,12 @@ void Engine::close(const Eigen::VectorXd & guess) {
 void Engine::set_configuration(const Eigen::VectorXd & q_full) {
   check_configuration(*s_, q_full, "q_full");
   s_->forget();
-  s_->q = q_full;
-  s_->have_q = true;
+  s_->q = q_full, s_->have_q = true;
 }
 
-Eigen::VectorXd Engine::configuration() const {
-  s_->require_configuration();
-  return s_->q;
-}
-
-Eigen::MatrixXd Engine::null_space() {
-  s_->compute_s();
-  return s_->s;
-}
-
-Eigen::MatrixXd Engine::mass_matrix() {
-  s_->compute_h();
-  return s_->h;
-}
+Eigen::VectorXd Engine::configuration() const { s_->require_configuration(); return s_->q; }
+Eigen::MatrixXd Engine::null_space() { s_->compute_s(); return s_->s; }
+Eigen::MatrixXd Engine::mass_matrix() { s_->compute_h(); return s_->h; }
 
 // At a given tree configuration, for load-time checks and tests (the motor cache is untouched).
 Eigen::MatrixXd Engine::tree_mass_matrix(const Eigen::VectorXd & q) {
@@ -611,8 +556,8 @@ Eigen::VectorXd State::bias(const Eigen::VectorXd & v) {
   t = pin::rnea(model, data, q, vtree, zero);
   if (closed) {
     // rnea fills only the accelerations with gravity (a_gf, the base accelerating at -g): a
-    // uniform field adds the same classical acceleration to both frames, so their difference is
-    // the one without gravity.
+    // uniform field adds the same classical acceleration to both frames, so their difference
+    // is the one without gravity.
     for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model.njoints); ++i) data.a[i] = data.a_gf[i];
     const Eigen::Vector3d d = pin::getFrameClassicalAcceleration(model, data, joint_a, place_a, LWA).linear()
                               - pin::getFrameClassicalAcceleration(model, data, joint_b, place_b, LWA).linear();
@@ -632,8 +577,7 @@ Eigen::VectorXd Engine::bias_forces(const Eigen::VectorXd & v) {
 // a = H^-1 (tau - bias) [rad/s^2 or m/s^2].
 Eigen::VectorXd Engine::forward_dynamics(const Eigen::VectorXd & v, const Eigen::VectorXd & tau) {
   State & s = *s_;
-  check_motor_vector(s, v, "v");
-  check_motor_vector(s, tau, "tau");
+  check_motor_vector(s, v, "v"), check_motor_vector(s, tau, "tau");
   s.compute_h();
   if (s.llt.info() != Eigen::Success) throw SingularFailure("mass matrix is not positive definite", s.h.determinant());
   return s.llt.solve(tau - s.bias(v));
@@ -642,8 +586,7 @@ Eigen::VectorXd Engine::forward_dynamics(const Eigen::VectorXd & v, const Eigen:
 // tau = H a + bias [N m or N].
 Eigen::VectorXd Engine::inverse_dynamics(const Eigen::VectorXd & v, const Eigen::VectorXd & a) {
   State & s = *s_;
-  check_motor_vector(s, v, "v");
-  check_motor_vector(s, a, "a");
+  check_motor_vector(s, v, "v"), check_motor_vector(s, a, "a");
   s.compute_h();
   return s.h * a + s.bias(v);
 }
@@ -657,16 +600,13 @@ MotorDynamics Engine::motor_dynamics(const Eigen::VectorXd & v) {
   MotorDynamics out{s.h, s.bias(v), {}, {}, s.closed};  // bias leaves vtree = S v
   if (!s.closed) return out;
   pin::computeJointJacobiansTimeVariation(s.model, s.data, s.q, s.vtree);
-  s.dja.setZero(6, s.nv);
-  s.djb.setZero(6, s.nv);
+  s.dja.setZero(6, s.nv), s.djb.setZero(6, s.nv);
   pin::getFrameJacobianTimeVariation(s.model, s.data, s.frame_a, LWA, s.dja);
   pin::getFrameJacobianTimeVariation(s.model, s.data, s.frame_b, LWA, s.djb);
   const Matrix2x sp_dot = -s.jp_inv * ((s.dja.topRows<2>() - s.djb.topRows<2>()) * s.s);
   Eigen::MatrixXd s_dot = Eigen::MatrixXd::Zero(s.nv, s.n_motors());
-  s_dot.row(s.p0) = sp_dot.row(0);
-  s_dot.row(s.p1) = sp_dot.row(1);
-  out.jac = s.ja.topRows<2>() * s.s;
-  out.jac_dot = s.dja.topRows<2>() * s.s + s.ja.topRows<2>() * s_dot;
+  s_dot.row(s.p0) = sp_dot.row(0), s_dot.row(s.p1) = sp_dot.row(1);
+  out.jac = s.ja.topRows<2>() * s.s, out.jac_dot = s.dja.topRows<2>() * s.s + s.ja.topRows<2>() * s_dot;
   return out;
 }
 
@@ -683,11 +623,10 @@ Eigen::VectorXd Engine::tree_rnea(const Eigen::VectorXd & q, const Eigen::Vector
 #if IN_PART(5)
 
 namespace {
-  // Stage vector (q, v, a): a = constraintDynamics(q, v, tau). Copies to VectorXd: one
-  // instantiation of constraintDynamics.
+  // Stage vector (q, v, a): a = constraintDynamics(q, v, tau). The copies to VectorXd keep to
+  // one instantiation of constraintDynamics.
   void evaluate(State & s, Eigen::VectorXd & stage) {
-    s.qs = stage.head(s.nv);
-    s.vs = stage.segment(s.nv, s.nv);
+    s.qs = stage.head(s.nv), s.vs = stage.segment(s.nv, s.nv);
     stage.tail(s.nv) = pin::constraintDynamics(s.model, s.cdata, s.qs, s.vs, s.tau, s.cmodels, s.cdatas, s.prox);
   }
 
@@ -717,7 +656,8 @@ namespace {
       s.stage[j].head(n2) = y + c[j - 1] * s.stage[j - 1].tail(n2);
       evaluate(s, s.stage[j]);
     }
-    y += (h / 6.0) * (((s.stage[0].tail(n2) + 2.0 * s.stage[1].tail(n2)) + 2.0 * s.stage[2].tail(n2)) + s.stage[3].tail(n2));
+    const auto k0 = s.stage[0].tail(n2), k1 = s.stage[1].tail(n2), k2 = s.stage[2].tail(n2), k3 = s.stage[3].tail(n2);
+    y += (h / 6.0) * (((k0 + 2.0 * k1) + 2.0 * k2) + k3);
     return true;
   }
 }  // namespace
@@ -798,15 +738,13 @@ namespace {
     require(a.ndim() == 2, n + " must be 2-D");
     require((a.flags() & py::array::c_style) != 0, n + " must be C-contiguous");
     require(a.writeable(), n + " must be writable");
-    rows = a.shape(0);
-    cols = a.shape(1);
+    rows = a.shape(0), cols = a.shape(1);
     return static_cast<double *>(a.mutable_data());
   }
 
   const double * matrix_in(const InArray & a, const char * name, long long & rows, long long & cols) {
     require(a.ndim() == 2, std::string(name) + " must be 2-D");
-    rows = a.shape(0);
-    cols = a.shape(1);
+    rows = a.shape(0), cols = a.shape(1);
     return a.data();
   }
 
@@ -827,10 +765,8 @@ namespace {
 
 PYBIND11_MODULE(_engine, m) {
   m.doc() = "Compiled engine of pinfivebar on Pinocchio's C++ algorithms (internal).";
-  m.attr("OK") = static_cast<int>(OK);
-  m.attr("SPEED") = static_cast<int>(SPEED);
-  m.attr("NON_FINITE") = static_cast<int>(NON_FINITE);
-  m.attr("PROJECTION") = static_cast<int>(PROJECTION);
+  m.attr("OK") = static_cast<int>(OK), m.attr("SPEED") = static_cast<int>(SPEED);
+  m.attr("NON_FINITE") = static_cast<int>(NON_FINITE), m.attr("PROJECTION") = static_cast<int>(PROJECTION);
 
   // ClosureFailure(message, residual) and SingularFailure(message, det): Exception subclasses.
   PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> closure_type, singular_type;
@@ -844,20 +780,17 @@ PYBIND11_MODULE(_engine, m) {
     };
     try {
       if (p) std::rethrow_exception(p);
-    } catch (const ClosureFailure & e) {
-      raise(closure_type.get_stored(), e);
-    } catch (const SingularFailure & e) {
-      raise(singular_type.get_stored(), e);
-    }
+    } catch (const ClosureFailure & e) { raise(closure_type.get_stored(), e); }
+    catch (const SingularFailure & e) { raise(singular_type.get_stored(), e); }
   });
 
   py::class_<Settings>(m, "Settings", "Tolerances and iteration counts of the engine.")
     .def(py::init([](double closure_tolerance, int closure_max_iterations, double projection_threshold,
                      double projection_tolerance, int projection_max_iterations, double prox_absolute_accuracy,
                      double prox_relative_accuracy, double prox_mu, int prox_max_iterations) {
-           const Settings s{closure_tolerance, closure_max_iterations, projection_threshold,
-                            projection_tolerance, projection_max_iterations, prox_absolute_accuracy,
-                            prox_relative_accuracy, prox_mu, prox_max_iterations};
+           const Settings s{closure_tolerance, closure_max_iterations, projection_threshold, projection_tolerance,
+                            projection_max_iterations, prox_absolute_accuracy, prox_relative_accuracy, prox_mu,
+                            prox_max_iterations};
            s.validate();
            return s;
          }),
@@ -865,15 +798,11 @@ PYBIND11_MODULE(_engine, m) {
          py::arg("projection_threshold"), py::arg("projection_tolerance"), py::arg("projection_max_iterations"),
          py::arg("prox_absolute_accuracy"), py::arg("prox_relative_accuracy"), py::arg("prox_mu"),
          py::arg("prox_max_iterations"))
-    .def_readonly("closure_tolerance", &Settings::closure_tolerance)
-    .def_readonly("closure_max_iterations", &Settings::closure_max_iterations)
-    .def_readonly("projection_threshold", &Settings::projection_threshold)
-    .def_readonly("projection_tolerance", &Settings::projection_tolerance)
-    .def_readonly("projection_max_iterations", &Settings::projection_max_iterations)
-    .def_readonly("prox_absolute_accuracy", &Settings::prox_absolute_accuracy)
-    .def_readonly("prox_relative_accuracy", &Settings::prox_relative_accuracy)
-    .def_readonly("prox_mu", &Settings::prox_mu)
-    .def_readonly("prox_max_iterations", &Settings::prox_max_iterations);
+  #define PINFIVEBAR_READONLY(f) .def_readonly(#f, &Settings::f)
+    PINFIVEBAR_READONLY(closure_tolerance) PINFIVEBAR_READONLY(closure_max_iterations)
+    PINFIVEBAR_READONLY(projection_threshold) PINFIVEBAR_READONLY(projection_tolerance)
+    PINFIVEBAR_READONLY(projection_max_iterations) PINFIVEBAR_READONLY(prox_absolute_accuracy)
+    PINFIVEBAR_READONLY(prox_relative_accuracy) PINFIVEBAR_READONLY(prox_mu) PINFIVEBAR_READONLY(prox_max_iterations);
 
   py::class_<Engine>(m, "Engine", "The robot's tree rebuilt in C++ (see the module source).")
     .def(py::init<const std::vector<int> &, const std::vector<int> &, const RowMatrix &,
@@ -908,10 +837,7 @@ PYBIND11_MODULE(_engine, m) {
             double max_speed2) {
            require_index(n_steps >= 0, "n_steps must be >= 0");
            Run r;
-           r.start = start;
-           r.stop = static_cast<long long>(start) + n_steps;
-           r.h = h;
-           r.max_speed2 = max_speed2;
+           r.start = start, r.stop = static_cast<long long>(start) + n_steps, r.h = h, r.max_speed2 = max_speed2;
            r.tau = vector_in(tau, e.nv(), "tau");
            return run_released(e, states, tips, r);
          },
@@ -921,15 +847,10 @@ PYBIND11_MODULE(_engine, m) {
          [](Engine & e, py::array states, py::array tips, int start, int stop, const InArray & offsets,
             const InArray & gain, const InArray & lim, int every, double h, double max_speed2) {
            Run r;
-           r.start = start;
-           r.stop = stop;
-           r.h = h;
-           r.max_speed2 = max_speed2;
-           r.law = true;
+           r.start = start, r.stop = stop, r.h = h, r.max_speed2 = max_speed2, r.law = true, r.every = every;
            r.offsets = matrix_in(offsets, "offsets", r.off_rows, r.off_cols);
            r.gain = matrix_in(gain, "gain", r.gain_rows, r.gain_cols);
            r.lim = vector_in(lim, e.nv(), "lim");
-           r.every = every;
            return run_released(e, states, tips, r);
          },
          py::arg("states"), py::arg("tips"), py::arg("start"), py::arg("stop"), py::arg("offsets"), py::arg("gain"),

@@ -231,10 +231,13 @@ class Robot:
 
         The next motor-term calls at those motor angles use ``q_full`` as it is, without
         solving the closure (the simulator hands its states to model-based controllers
-        this way).
+        this way; the simulator has brought the robot up to date with its model before
+        the run, so this hook does not check for model changes).
         """
-        self._sync()
-        self._impl.set_configuration(as_vector(q_full, self.model.nq, "q_full"))
+        if not (type(q_full) is np.ndarray and q_full.dtype is _FLOAT64
+                and q_full.shape == (self.model.nq,)):
+            q_full = as_vector(q_full, self.model.nq, "q_full")
+        self._impl.set_configuration(q_full)
 
     def full_configuration(self, q: np.ndarray) -> np.ndarray:
         """Tree configuration [rad], shape (nq,), for motor angles q [rad] with the loop closed.
@@ -294,7 +297,7 @@ class Robot:
         """Mass matrix, bias forces, endpoint Jacobian and its derivative in one pass."""
         v = self._vector(v, "v")
         self._at(q)
-        return MotorDynamics(*self._impl.motor_dynamics(v))
+        return MotorDynamics._make(self._impl.motor_dynamics(v))
 
     # ----------------------------------------------------------------- kinematics
     def endpoint(self, q: np.ndarray) -> np.ndarray:

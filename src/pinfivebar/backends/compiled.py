@@ -94,6 +94,7 @@ class CompiledBackend:
             raise BackendError(unavailable_reason())
         self._topology = topology
         self._m = np.array(topology.motor_idx, dtype=int)
+        self._motor_list = list(topology.motor_idx)
         try:
             engine_settings = _engine.Settings(**settings.engine_values())
             self._engine = _engine.Engine(*_tree_arrays(model), list(topology.motor_idx),
@@ -136,7 +137,8 @@ class CompiledBackend:
 
     def set_configuration(self, q_full: np.ndarray) -> None:  # noqa: D102
         self._engine.set_configuration(q_full)
-        self.key = tuple(np.asarray(q_full, dtype=float)[self._m].tolist())
+        values = q_full.tolist()
+        self.key = tuple([values[i] for i in self._motor_list])
 
     def configuration(self) -> np.ndarray:  # noqa: D102
         return self._engine.configuration()
@@ -157,7 +159,10 @@ class CompiledBackend:
         return self._call(self._engine.inverse_dynamics, v, a)
 
     def motor_dynamics(self, v: np.ndarray) -> tuple:  # noqa: D102
-        return tuple(self._call(self._engine.motor_dynamics, v))
+        try:  # the hot call of model-based controllers: _call inlined
+            return self._engine.motor_dynamics(v)
+        except (_engine.SingularFailure, _engine.ClosureFailure):
+            return tuple(self._call(self._engine.motor_dynamics, v))
 
     def hold(self, states, tips, start, n_steps, tau, h, max_speed2):  # noqa: D102
         self.key = None

@@ -180,6 +180,9 @@ class _Run:
         log: list[np.ndarray] = []
         zero = np.zeros(robot.n_motors)
         tau_tree = np.zeros(robot.model.nv)
+        lo, hi = -lim_tree, lim_tree
+        bound = float(np.min(lim_tree))  # inside +-bound no torque is clipped
+        iv = nq + iq
         t_list = self.times.tolist()
         status, valid = Status.OK, 0
         for i in range(0, n_steps, every):
@@ -187,14 +190,16 @@ class _Run:
             if uses_model:
                 robot.use_configuration(y[:nq])
             try:
-                out = controller.torque(t_list[i], y[iq], y[nq + iq])
+                out = controller.torque(t_list[i], y[iq], y[iv])
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 self._log(log)
                 return Status.CONTROLLER, i + 1, str(exc)
             log.append(_as_torque(out, controller, t_list[i], robot.n_motors))
             k = len(log) - 1 - self.delay
             tau_tree[iq] = log[k] if k >= 0 else zero
-            np.minimum(np.maximum(tau_tree, -lim_tree), lim_tree, out=tau_tree)
+            values = tau_tree.tolist()
+            if not -bound <= min(values) <= max(values) <= bound:
+                np.minimum(np.maximum(tau_tree, lo), hi, out=tau_tree)
             status, valid = self.impl.hold(self.states, self.tips, i, min(every, n_steps - i),
                                            tau_tree, self.h, max2)
             if status != Status.OK:
