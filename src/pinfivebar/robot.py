@@ -200,16 +200,15 @@ class Robot:
     def _at(self, q, name: str = "q") -> np.ndarray:
         """Checked motor angles q; the backend's current configuration closed at q."""
         self._sync()
-        if not (type(q) is np.ndarray and q.dtype is _FLOAT64 and q.shape == self._shape
-                and math.isfinite(sum(items := q.tolist()))):
-            q = as_vector(q, self.n_motors, name)
-            items = q.tolist()
+        q = self._vector(q, name)
+        items = q.tolist()
         impl = self._impl
         if impl.key != tuple(items):
             impl.close(self._guess(items))
         return q
 
     def _vector(self, value, name: str) -> np.ndarray:
+        """``as_vector(value, n, name)``, with a cheap path for a finite float64 (n,) array."""
         if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == self._shape \
                 and math.isfinite(sum(value.tolist())):
             return value

@@ -173,7 +173,10 @@ def test_a_changed_model_is_seen_by_both_backends(tutorial_urdf):
         results[robot.backend] = simulate(robot, PDController.from_tutorial_gains(ref, 0.02, 100))
     np.testing.assert_allclose(results["compiled"].q, results["python"].q, rtol=0, atol=1e-12)
     err = results["python"].tracking_error().max
-    assert err > 7.1e-3  # heavier motors track worse than the 7.03 mm of the bare robot
+    bare = pinfivebar.load_robot(tutorial_urdf, backend="python")
+    bare_err = simulate(bare, PDController.from_tutorial_gains(ref, 0.02, 100)
+                        ).tracking_error().max
+    assert err > bare_err  # heavier motors track worse than the bare robot
 
 
 def test_bindings_check_their_indices(tutorial_urdf):

@@ -25,8 +25,8 @@ def test_bad_settings_are_refused(kwargs, message):
 
 
 def test_the_settings_reach_the_backend(tutorial_urdf, backend):
-    """One Newton iteration to a tight tolerance cannot close the loop from the closed-form
-    guess... unless the guess is already closed: then a tolerance of 1e-300 fails it."""
+    """A tolerance of 1e-300 m no Newton iteration reaches (the closed-form guess is off by
+    round-off) fails the closure solve on either backend; a loose one stops early."""
     settings = Settings(closure_tolerance=1e-300, closure_max_iterations=1)
     robot = pinfivebar.load_robot(tutorial_urdf, settings=settings)
     assert robot.backend == backend and robot.settings is settings

@@ -253,7 +253,7 @@ class PythonBackend:
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
              tau: np.ndarray, h: float, max_speed2: float) -> tuple[Status, int]:
         """Integrate ``n_steps`` steps from ``states[start]`` with tree torques ``tau`` held."""
-        return self._integrate(states, tips, start, start + n_steps, np.array(tau, float),
+        return self._integrate(states, tips, start, start + n_steps, np.asarray(tau, float),
                                None, None, None, 1, h, max_speed2)
 
     def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,

@@ -77,17 +77,13 @@ class PlanarLeg(NamedTuple):
         """Smallest and largest distance [m] from the motor axis to a reachable point."""
         return abs(self.proximal - self.distal), self.proximal + self.distal
 
-    def proximal_angle(self, q):
-        """Absolute angle of the proximal link [rad] at motor angle(s) q [rad]."""
-        return self.motor_sign * q + self.proximal_offset
-
     def motor_angle(self, theta, xp=FLOATS):
         """Motor angle(s) [rad], wrapped, of absolute proximal angle(s) theta [rad]."""
         return self.motor_sign * wrap(theta - self.proximal_offset, xp)
 
     def elbow(self, q, xp=FLOATS):
         """Elbow position (x, y) [m] at motor angle(s) q [rad]."""
-        theta = self.motor_sign * q + self.proximal_offset  # proximal_angle, inlined
+        theta = self.motor_sign * q + self.proximal_offset  # the proximal link's angle
         return (self.motor[0] + self.proximal * xp.cos(theta),
                 self.motor[1] + self.proximal * xp.sin(theta))
 

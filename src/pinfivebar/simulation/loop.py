@@ -31,6 +31,7 @@ from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..model.legs import ARRAYS, side
+from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .result import SimulationResult, TrackingError
 
@@ -110,7 +111,7 @@ def simulate(
 
     Raises:
         InvalidInputError: On bad dt, duration, control period, shapes or values, or a
-            controller that returns something other than n finite-or-not numbers.
+            controller that does not return n motor torques.
         WorkspaceError: If the reference leaves the workspace (before simulating).
         SingularityError: If the reference passes near a singularity (before simulating).
     """
@@ -289,7 +290,7 @@ def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:
     """
     if len(q) == 0:
         return None
-    sigma = 1.0 if robot.assembly_mode == "+" else -1.0
+    sigma = check_assembly_mode(robot.assembly_mode)
     wrong = side(*robot.legs.elbows(q, ARRAYS), (x[:, 0], x[:, 1])) * sigma < 0.0
     if not np.any(wrong):
         return None
