@@ -12,6 +12,8 @@ __all__ = [
     "ClosureError",
     "GeometryError",
     "InvalidInputError",
+    "MemoryLimitError",
+    "OutputPathError",
     "PinFiveBarError",
     "RobotFileError",
     "SingularityError",
@@ -25,6 +27,38 @@ class PinFiveBarError(Exception):
 
 class InvalidInputError(PinFiveBarError, ValueError):
     """An argument has the wrong shape, type, sign or is not finite."""
+
+
+class OutputPathError(InvalidInputError):
+    """An output cannot be written where asked.
+
+    The destination is a directory, a device, a FIFO or a socket (or a symbolic link to
+    one), lies under a regular file, or the file system refuses to create it there.
+
+    Attributes:
+        path: The destination that was asked for.
+    """
+
+    def __init__(self, message: str, path=None):
+        super().__init__(message)
+        self.path = path
+
+
+class MemoryLimitError(InvalidInputError, MemoryError):
+    """A request would need more memory than this machine has available.
+
+    Raised before allocating, so nothing is swapped out or killed. It is also a
+    :class:`MemoryError`.
+
+    Attributes:
+        needed: Estimated memory of the request [bytes].
+        limit: Memory available to this process when it was asked [bytes].
+    """
+
+    def __init__(self, message: str, needed: float | None = None, limit: float | None = None):
+        super().__init__(message)
+        self.needed = needed
+        self.limit = limit
 
 
 class GeometryError(PinFiveBarError, ValueError):
