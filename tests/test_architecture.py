@@ -26,7 +26,7 @@ PACKAGE = SRC / "pinfivebar"
 #: model, the backends or the Robot may use them (see FORBIDDEN). Any other module
 #: directly under pinfivebar/ (the package ``__init__`` and re-export modules) is 9.
 RANKS = {
-    "exceptions": 0, "_validation": 0, "_io": 0, "_engine": 0,
+    "exceptions": 0, "_validation": 0, "_io": 0, "_memory": 0, "_engine": 0,
     "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "io": 4, "control": 5,
     "simulation": 6, "viz": 7, "apps": 8,
 }
@@ -34,7 +34,8 @@ TOP_LEVEL_RANK = 9
 #: Layers that must not import another layer, whatever their ranks.
 FORBIDDEN = {("backends", "oracles"), ("robot", "oracles"), ("model", "oracles")}
 #: Private modules that may be imported by name (``from .. import _engine``).
-PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._engine"}
+PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._memory",
+                   "pinfivebar._engine"}
 #: Underscored names that are public API of the standard library (namedtuple methods).
 PUBLIC_UNDERSCORED = {"_replace", "_asdict", "_fields", "_field_defaults", "_make"}
 

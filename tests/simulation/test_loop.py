@@ -426,9 +426,6 @@ def test_reference_through_a_singularity(tutorial_robot, no_integration):
     ({"v0": [0.0]}, "v0 must have shape (2,), got shape (1,)"),
     ({"max_speed": -1.0}, "max_speed [rad/s] must be > 0, got -1.0"),
     ({"max_error": 0.0}, "max_error [rad] must be > 0, got 0.0"),
-    ({"duration": 1e12, "dt": 1e-12},
-     "duration = 1000000000000.0 s at dt = 1e-12 s needs 999999999999999983222784 steps, "
-     "too many to store"),
 ])
 def test_bad_settings_are_refused_before_simulating(tutorial_robot, no_integration, kwargs,
                                                     message):

@@ -25,11 +25,13 @@ import os
 
 import numpy as np
 
+from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Status
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
+from ..io.record import record_json
 from ..model.legs import ARRAYS, side
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
@@ -120,6 +122,7 @@ def simulate(
         raise InvalidInputError(
             f"controller must be a pinfivebar Controller (PDController, FeedforwardPDController, "
             f"ComputedTorqueController, ...), got {type(controller).__name__}")
+    check_simulation_memory(robot, controller, duration, dt)
     times, dt, every, delay, max_error = _schedule(controller, duration, dt, control_period,
                                                    control_delay, max_error)
     controller.bind(robot, times)
@@ -279,7 +282,8 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         status="diverged" if diverged else "ok",
         diverged_at=float(times[stop - 1]) if diverged else float("nan"), reason=reason,
         controller=controller.name, dt=dt, control_period=every * dt,
-        robot_source="" if robot.source is None else str(robot.source))
+        robot_source="" if robot.source is None else str(robot.source),
+        robot_record=record_json(robot))
 
 
 def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:

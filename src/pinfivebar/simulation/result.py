@@ -54,6 +54,9 @@ class SimulationResult:
         dt: Integration step [s].
         control_period: Controller period [s].
         robot_source: File the robot was loaded from ("" if none).
+        robot_record: The robot itself as JSON: the text of its URDF (or MJCF) and
+            sidecar, its gravity and modes (:class:`pinfivebar.io.record.RobotRecord`;
+            "" if it has no readable file, and in results saved before it existed).
     """
 
     t: np.ndarray
@@ -75,6 +78,7 @@ class SimulationResult:
     dt: float
     control_period: float
     robot_source: str
+    robot_record: str = ""
 
     @property
     def ok(self) -> bool:

@@ -1,0 +1,160 @@
+"""A robot stored with its results: the text of its files, its gravity and its modes.
+
+A :class:`~pinfivebar.SimulationResult` keeps the :class:`RobotRecord` of the robot it
+was simulated on (as JSON, ``result.robot_record``), so a result saved to ``.npz`` and
+moved to another machine is drawn on the same robot there: the record holds the text of
+the URDF (or MJCF) file and of the loop-closure sidecar, not a path.
+
+The record describes the robot as its files do, with the gravity, modes and settings it
+was loaded with; changes made to ``robot.model`` in memory after loading are not part of
+it (a drawing checks that the loop closes on the rebuilt robot).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import yaml
+
+from .._io import atomic_write_text
+from ..exceptions import PinFiveBarError, RobotFileError
+from ..model.settings import Settings
+from ..robot import Robot
+from .loading import load_robot
+
+__all__ = ["RobotRecord", "record_json"]
+
+#: Format tag written in every record, checked when one is read.
+FORMAT = "pinfivebar.robot_record/1"
+
+
+@dataclass(frozen=True)
+class RobotRecord:
+    """What is needed to rebuild a loaded robot without its files.
+
+    Attributes:
+        file_name: Base name of the robot's file (``.xml`` for MJCF, else a URDF).
+        file_text: Text of that file.
+        sidecar_text: Loop-closure sidecar (Extended-URDF YAML) of a URDF five-bar, written
+            from the robot's closure frames, motors and gravity; "" for MJCF and trees.
+        gravity: Gravity [m/s^2] of the robot's model.
+        working_mode: Working mode (see :mod:`pinfivebar.model.modes`).
+        assembly_mode: Assembly mode.
+        settings: Fields of the robot's :class:`~pinfivebar.Settings`, by name.
+    """
+
+    file_name: str
+    file_text: str
+    sidecar_text: str
+    gravity: tuple[float, float, float]
+    working_mode: str
+    assembly_mode: str
+    settings: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, robot: Robot) -> RobotRecord | None:
+        """The record of a loaded robot, or None if it cannot be recorded.
+
+        A robot cannot be recorded when it has no readable source file, or when it is a
+        tree whose motors are not all of its joints (its file alone would not say so).
+        """
+        if robot.source is None:
+            return None
+        source = Path(robot.source)
+        try:
+            text = source.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        model = robot.model
+        gravity = tuple(float(g) for g in model.gravity.linear)
+        sidecar = ""
+        if source.suffix.lower() != ".xml":
+            if robot.is_closed:
+                sidecar = yaml.safe_dump({
+                    "closed_loop": [list(robot.closure_frames)], "type": ["3d"],
+                    "name_mot": list(robot.motor_joints), "gravity": list(gravity)},
+                    sort_keys=False)
+            elif list(robot.motor_joints) != [model.names[j] for j in range(1, model.njoints)]:
+                return None
+        return cls(source.name, text, sidecar, gravity, robot.working_mode,
+                   robot.assembly_mode, asdict(robot.settings))
+
+    def to_json(self) -> str:
+        """The record as JSON text (what a saved result stores)."""
+        return json.dumps({"format": FORMAT, **asdict(self)})
+
+    @classmethod
+    def from_json(cls, text: str) -> RobotRecord:
+        """Read a record written by :meth:`to_json`.
+
+        Raises:
+            RobotFileError: If ``text`` is not such a record.
+        """
+        try:
+            content = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise RobotFileError(f"the stored robot record is not valid JSON: {exc}") from exc
+        if not isinstance(content, dict) or content.get("format") != FORMAT:
+            tag = content.get("format") if isinstance(content, dict) else type(content).__name__
+            raise RobotFileError(
+                f"the stored robot record has format {tag!r}; valid: {FORMAT!r}")
+        names = [f.name for f in fields(cls)]
+        missing = [n for n in names if n not in content]
+        if missing:
+            raise RobotFileError(f"the stored robot record lacks {missing} (needs {names})")
+        record = {n: content[n] for n in names}
+        texts = ("file_name", "file_text", "sidecar_text", "working_mode", "assembly_mode")
+        bad = [n for n in texts if not isinstance(record[n], str)]
+        gravity = record["gravity"]
+        if not (isinstance(gravity, list) and len(gravity) == 3
+                and all(isinstance(g, int | float) and math.isfinite(g) for g in gravity)):
+            bad.append("gravity")
+        if not isinstance(record["settings"], dict):
+            bad.append("settings")
+        if bad or not Path(record["file_name"]).name:
+            raise RobotFileError(
+                f"the stored robot record has invalid {bad or ['file_name']}: text for "
+                f"{list(texts)} (a non-empty file name), 3 finite numbers for gravity, a "
+                "mapping for settings")
+        record["gravity"] = tuple(float(g) for g in gravity)
+        return cls(**record)
+
+    def build(self, directory: str | os.PathLike, backend: str = "auto") -> Robot:
+        """Write the recorded files into ``directory`` and load the robot from them.
+
+        The robot's ``source`` is the file written there: keep the directory while the
+        robot is used for anything that reads its file (a scene reads its visuals).
+
+        Args:
+            directory: Folder for the robot's files (created if missing).
+            backend: Backend of the rebuilt robot (see :func:`pinfivebar.load_robot`).
+
+        Raises:
+            RobotFileError: If the recorded files do not load.
+        """
+        folder = Path(directory)
+        path = folder / Path(self.file_name).name
+        atomic_write_text(path, self.file_text)
+        sidecar = None
+        if self.sidecar_text:
+            sidecar = atomic_write_text(folder / f"{path.stem}.yaml", self.sidecar_text)
+        known = {f.name for f in fields(Settings)}
+        try:
+            settings = Settings(**{k: v for k, v in self.settings.items() if k in known})
+            return load_robot(path, sidecar=sidecar, gravity=self.gravity,
+                              working_mode=self.working_mode,
+                              assembly_mode=self.assembly_mode, backend=backend,
+                              settings=settings)
+        except PinFiveBarError as exc:
+            raise RobotFileError(
+                f"the stored robot {self.file_name!r} does not load: {exc}") from exc
+
+
+def record_json(robot: Robot) -> str:
+    """JSON of the robot's :class:`RobotRecord`, or "" if it cannot be recorded."""
+    record = RobotRecord.of(robot)
+    return "" if record is None else record.to_json()
