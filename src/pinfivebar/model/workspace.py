@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .._memory import WORKSPACE_BYTES_PER_POINT, check_memory
 from .._validation import as_vector
 from ..exceptions import InvalidInputError
 from .geometry import FiveBarGeometry
@@ -217,6 +218,7 @@ def compute_workspace(
     Raises:
         InvalidInputError: On an unknown mode, a bad resolution or bounds, or a source
             that is not a five-bar.
+        MemoryLimitError: If the grid would need more memory than is available.
     """
     legs = _legs_of(source)
     if working_mode is None:
@@ -235,8 +237,12 @@ def compute_workspace(
         raise InvalidInputError(
             f"bounds must satisfy x_min < x_max and y_min < y_max, got {list(bounds)}")
     step = max(x1 - x0, y1 - y0) / (resolution - 1)
-    x = np.linspace(x0, x1, max(3, round((x1 - x0) / step) + 1))
-    y = np.linspace(y0, y1, max(3, round((y1 - y0) / step) + 1))
+    nx, ny = (max(3, round(span / step) + 1) for span in (x1 - x0, y1 - y0))
+    check_memory(nx * ny * WORKSPACE_BYTES_PER_POINT,
+                 f"compute_workspace(resolution={resolution}) with {nx} x {ny} grid points",
+                 "use a smaller resolution")
+    x = np.linspace(x0, x1, nx)
+    y = np.linspace(y0, y1, ny)
     px, py = np.meshgrid(x, y)
     sol = five_bar_solution(legs, working_mode, px, py)
     working = sol.reach
