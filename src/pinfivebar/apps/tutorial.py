@@ -9,7 +9,6 @@ the start pose) and writes the figures, ``summary.json``, the results and the sc
 
 from __future__ import annotations
 
-import json
 import os
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, atomic_write_text
+from .._io import atomic_write, atomic_write_json
 from ..control.controllers import FeedforwardPDController, PDController
 from ..control.planner import MinimumJerkPath, minimum_jerk
 from ..control.stability import critical_gain, sampled_loop_stability
@@ -187,6 +186,5 @@ def run_tutorial(
 
         files["scene"] = export_scene(feedforward, out / "scene.html", robot=robot)
     summary["files"] = {k: v.name for k, v in files.items()}
-    files["summary"] = atomic_write_text(out / "summary.json",
-                                         json.dumps(summary, indent=2, default=float) + "\n")
+    files["summary"] = atomic_write_json(out / "summary.json", summary)
     return TutorialResult(feedback, feedforward, sweep, summary, files)

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._io import atomic_write
-from ..exceptions import InvalidInputError
+from .._io import atomic_write, check_destination
+from ..exceptions import InvalidInputError, OutputPathError
 from ..model.geometry import FiveBarGeometry
 from ..model.workspace import Workspace, compute_workspace
 
@@ -113,15 +113,42 @@ def save_workspace_figure(source: Robot | FiveBarGeometry, path: str | os.PathLi
 
     Returns:
         The image path.
+
+    Raises:
+        OutputPathError: If the extension is not an image format Matplotlib writes (the
+            message lists them), or the destination is a directory, a device, a FIFO or
+            a socket, or lies under a regular file.
+        MemoryLimitError: If the workspace grid would not fit in memory.
     """
     from matplotlib.figure import Figure
 
+    fmt = _image_format(path)
+    check_destination(path)  # before the work, not after it
     workspace = compute_workspace(source, resolution=resolution)
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     plot_workspace(fig.add_subplot(), workspace, path=reach, title=title)
-    dest = Path(path)
-    fmt = dest.suffix.lstrip(".") or "png"
-    return atomic_write(dest, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+
+
+def _image_format(path: str | os.PathLike) -> str:
+    """The Matplotlib image format named by a file's extension (``"png"`` if it has none).
+
+    Raises:
+        OutputPathError: If ``path`` is not a path, or Matplotlib cannot write its
+            extension (the valid ones are listed).
+    """
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    if not isinstance(path, str | os.PathLike):
+        raise OutputPathError(
+            f"an image path must be a file path (str or os.PathLike), got {path!r}", path)
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    valid = sorted(FigureCanvasBase.get_supported_filetypes())
+    if fmt not in valid:
+        raise OutputPathError(
+            f"cannot write an image to {os.fspath(path)}: unknown extension {'.' + fmt!r}; "
+            f"valid: {', '.join('.' + v for v in valid)}", path)
+    return fmt
 
 
 def save_example_figures(directory: str | os.PathLike) -> tuple[Path, Path]:
