@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from .._io import atomic_write
-from ..exceptions import RobotFileError
+from ..exceptions import InvalidInputError, RobotFileError
 
 __all__ = ["SimulationResult", "TrackingError"]
 
@@ -115,6 +115,10 @@ class SimulationResult:
 
         Args:
             path: Destination, used as given (no ``.npz`` is appended).
+
+        Raises:
+            OutputPathError: If ``path`` is a directory, a device, a FIFO or a socket, lies
+                under a regular file, or is not a path.
         """
         arrays = {f.name: getattr(self, f.name) for f in fields(self)}
 
@@ -126,25 +130,124 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimulationResult:
-        """Load a result saved by :meth:`save`.
+        """Load a result saved by :meth:`save` (also one saved before ``robot_record``).
+
+        Every array is checked: its type, its shape and that the shapes agree (N samples,
+        n motors, nq tree coordinates); the times must be finite and non-decreasing.
 
         Raises:
-            RobotFileError: If the file is missing or not a saved result.
+            InvalidInputError: If ``path`` is not a file path.
+            RobotFileError: If the file is missing, a directory, not a ``.npz`` archive (a
+                ``.npy`` array, an empty, truncated or corrupted file), or not a saved
+                result (a field missing, of the wrong type or shape).
         """
+        if not isinstance(path, str | os.PathLike):
+            raise InvalidInputError(
+                f"path must be a file path (str or os.PathLike), got {path!r}")
         path = Path(path)
+        if path.is_dir():
+            raise RobotFileError(f"{path} is a directory, not a saved result (.npz file)")
         if not path.is_file():
             raise RobotFileError(f"result file not found: {path}")
-        try:
-            with np.load(path, allow_pickle=False) as npz:
-                values = {}
-                for f in fields(cls):
-                    value = npz[f.name]
-                    if f.type in ("str",):
-                        value = str(value)
-                    elif f.type in ("float",):
-                        value = float(value)
-                    values[f.name] = value
-        except (KeyError, ValueError, OSError) as exc:
+        raw = _read_npz(path, [f.name for f in fields(cls)])
+        missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING]
+        if missing:
             raise RobotFileError(
-                f"{path} is not a saved pinfivebar SimulationResult: {exc}") from exc
-        return cls(**values)
+                f"{path} is not a saved pinfivebar SimulationResult: it lacks {missing}")
+        return cls(**_checked_fields(raw, path))
+
+
+def _read_npz(path: Path, names: list[str]) -> dict[str, np.ndarray]:
+    """The arrays called ``names`` in the ``.npz`` archive at ``path`` (those present)."""
+    size = path.stat().st_size
+    if size == 0:
+        raise RobotFileError(f"{path} is empty (0 bytes), not a saved result (.npz file)")
+    try:
+        archive = np.load(path, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise RobotFileError(
+                f"{path} holds a single array (a .npy file), not a saved result (a .npz "
+                "archive of its fields)")
+        with archive as npz:
+            return {name: npz[name] for name in names if name in npz.files}
+    except RobotFileError:
+        raise
+    # A damaged archive fails in zipfile, zlib or numpy's header parser, with many types
+    # (BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError, ...).
+    except Exception as exc:
+        raise RobotFileError(
+            f"{path} ({size} bytes) is not a readable .npz archive (truncated, corrupted or "
+            f"of another format): {type(exc).__name__}: {exc}") from exc
+
+
+#: Fields of a result by kind: per-sample arrays with their trailing shape ("n" motors,
+#: "nq" tree coordinates), and scalars.
+_VECTORS = {"t": (), "closure_residual": ()}
+_MATRICES = {"q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n",
+             "q_desired": "n", "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
+_TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
+_NUMBERS = ("diverged_at", "dt", "control_period")
+
+
+def _describe(value: np.ndarray) -> str:
+    if value.ndim == 0:
+        return f"{value.item()!r} ({value.dtype})"
+    return f"a {value.dtype} array of shape {value.shape}"
+
+
+def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
+    """The fields of a result read from ``path``, checked and converted."""
+
+    def fail(name: str, expected: str) -> RobotFileError:
+        return RobotFileError(f"{path} is not a valid saved SimulationResult: {name} must be "
+                              f"{expected}, got {_describe(raw[name])}")
+
+    values: dict = {}
+    for name in _TEXTS:
+        if name in raw:
+            if raw[name].shape != () or raw[name].dtype.kind != "U":
+                raise fail(name, "a string")
+            values[name] = str(raw[name][()])
+    for name in _NUMBERS:
+        if raw[name].shape != () or raw[name].dtype.kind not in "iuf":
+            raise fail(name, "a real number")
+        values[name] = float(raw[name])
+    for name in ("dt", "control_period"):
+        if not (math.isfinite(values[name]) and values[name] > 0.0):
+            raise fail(name, "a finite number > 0 [s]")
+    t = raw["t"]
+    if t.ndim != 1 or len(t) < 1 or t.dtype.kind not in "iuf":
+        raise fail("t", "a non-empty vector of times [s], shape (N,)")
+    n_samples = len(t)
+    q, q_full = raw["q"], raw["q_full"]
+    if q.ndim != 2 or q.shape[0] != n_samples or q.shape[1] < 1:
+        raise fail("q", f"an array of shape (N, n) with N = {n_samples} (the samples of t) "
+                        "and n >= 1 motors")
+    n = q.shape[1]
+    if q_full.ndim != 2 or q_full.shape[0] != n_samples or q_full.shape[1] < n:
+        raise fail("q_full", f"an array of shape (N, nq) with N = {n_samples} (the samples "
+                             f"of t) and nq >= n = {n} (the motors of q)")
+    sizes = {"n": n, "nq": q_full.shape[1]}
+    for name in list(_VECTORS) + list(_MATRICES):
+        value = raw[name]
+        width = _MATRICES.get(name)
+        shape = (n_samples,) if width is None else (n_samples, sizes.get(width, width))
+        kinds = "b" if name == "saturated" else "iuf"
+        if value.shape != shape or value.dtype.kind not in kinds:
+            what = "booleans" if kinds == "b" else "real numbers"
+            dims = "(N,)" if width is None else f"(N, {width})"
+            raise fail(name, f"an array of {what} of shape {dims} = {shape} (N samples of "
+                             f"t, n motors of q, nq coordinates of q_full)")
+        values[name] = value if kinds == "b" else value.astype(float, copy=False)
+    if not (np.all(np.isfinite(values["t"])) and np.all(np.diff(values["t"]) >= 0.0)):
+        raise RobotFileError(
+            f"{path} is not a valid saved SimulationResult: t must be finite, non-decreasing "
+            f"times [s]")
+    if values.get("robot_record"):
+        from ..io.record import RobotRecord
+
+        try:
+            RobotRecord.from_json(values["robot_record"])
+        except RobotFileError as exc:
+            raise RobotFileError(f"{path} is not a valid saved SimulationResult: {exc}") from exc
+    return values
