@@ -195,7 +195,12 @@ class Controller:
 
     def _grid_index(self, t: float) -> int:
         """Index of t [s] in the precomputed grid (times are visited in order), or -1."""
-        times = self._times
+        try:
+            times = self._times
+        except AttributeError:  # set by bind
+            raise InvalidInputError(
+                f"controller {self.name!r} is not bound to a robot: call "
+                "bind(robot, times) before torque() (simulate binds it)") from None
         c = self._cursor
         n = len(times)
         while c < n and times[c] < t:
