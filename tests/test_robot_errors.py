@@ -90,11 +90,10 @@ def test_malformed_xml(tmp_path):
 
 
 def test_xml_that_is_not_a_urdf(tmp_path):
-    """Well-formed XML that Pinocchio rejects is wrapped in RobotFileError."""
-    path = tmp_path / "joint.urdf"
-    path.write_text('<robot name="x"><link name="a"/><joint name="j" type="revolute">'
-                    '<parent link="a"/><child link="b"/></joint></robot>', encoding="utf-8")
-    with pytest.raises(RobotFileError, match="Pinocchio cannot read the URDF .*joint.urdf"):
+    """Well-formed XML that Pinocchio rejects (two root links) is wrapped in RobotFileError."""
+    path = tmp_path / "roots.urdf"
+    path.write_text('<robot name="x"><link name="a"/><link name="b"/></robot>', encoding="utf-8")
+    with pytest.raises(RobotFileError, match="Pinocchio cannot read the URDF .*roots.urdf"):
         pinfivebar.load_robot(path)
 
 
@@ -303,13 +302,35 @@ def test_type1_singularity_with_a_stretched_leg(general_robot, general_reference
     assert abs(info.value.measure) < 1e-12
 
 
-@pytest.mark.parametrize("x, distance", [((0.5, 0.1), "0.509902"), ((0.4, 0.0), "0.4"),
-                                         ((0.0, -0.45), "0.45")])
+@pytest.mark.parametrize("x, distance", [((0.5, 0.1), "0.509902"), ((0.0, -0.45), "0.45")])
 def test_endpoint_outside_workspace(tutorial_robot, x, distance):
     """Out of reach targets name the point, its distance and the reachable range."""
     with pytest.raises(WorkspaceError, match=re.escape(
             f"endpoint {list(x)} m is outside the workspace: it is {distance} m from the left "
             "motor at [0.0, 0.0] m, which reaches only between 0 and 0.4 m")) as info:
+        tutorial_robot.inverse_kinematics(np.array(x))
+    np.testing.assert_array_equal(info.value.point, x)
+
+
+ANNULUS = "the leg reaches only the open annulus 0 < r < 0.4 m around its motor"
+
+
+@pytest.mark.parametrize("x, message", [
+    ((0.4, 0.0), "it is 0.4 m from the left motor at [0.0, 0.0] m, on the outer edge of that "
+                 f"leg's reach, where the leg is stretched (a type 1 singularity): {ANNULUS}"),
+    ((0.0, 0.0), "it is 0 m from the left motor at [0.0, 0.0] m, on the motor axis, where the "
+                 f"leg is folded (a type 1 singularity): {ANNULUS}"),
+    ((5e-324, 0.0), "it is 4.94066e-324 m from the left motor at [0.0, 0.0] m, on the motor "
+                    f"axis, where the leg is folded (a type 1 singularity): {ANNULUS}"),
+    ((-1e-15, 1e-15), "it is 1.41421e-15 m from the left motor at [0.0, 0.0] m, on the motor "
+                      f"axis, where the leg is folded (a type 1 singularity): {ANNULUS}"),
+])
+def test_endpoint_on_the_edge_of_a_legs_reach_is_a_singular_point(tutorial_robot, x, message):
+    """The tutorial legs (0.2 m + 0.2 m on one axis) reach 0 < r < 0.4 m: a target at the
+    motor axis (r = 0, both legs folded back) or at r = 0.4 m (stretched), or within
+    round-off of them (5e-324 m used to raise ZeroDivisionError), is on that edge."""
+    with pytest.raises(WorkspaceError, match=re.escape(
+            f"endpoint {list(x)} m is outside the workspace: {message}")) as info:
         tutorial_robot.inverse_kinematics(np.array(x))
     np.testing.assert_array_equal(info.value.point, x)
 
@@ -395,6 +416,16 @@ def test_unknown_working_mode(tutorial_urdf, tutorial_robot):
         pinfivebar.load_robot(tutorial_urdf, working_mode="up")
     with pytest.raises(InvalidInputError, match=re.escape(f"unknown working mode '+'; {WORKING}")):
         tutorial_robot.with_modes(working_mode="+")
+
+
+def test_empty_mode_in_with_modes_is_refused(tutorial_robot):
+    """with_modes(working_mode='') used to keep the current mode silently (None keeps it)."""
+    with pytest.raises(InvalidInputError, match=re.escape(f"unknown working mode ''; {WORKING}")):
+        tutorial_robot.with_modes(working_mode="")
+    with pytest.raises(InvalidInputError, match=re.escape(f"unknown assembly mode ''; {ASSEMBLY}")):
+        tutorial_robot.with_modes(assembly_mode="")
+    same = tutorial_robot.with_modes(working_mode=None, assembly_mode=None)
+    assert (same.working_mode, same.assembly_mode) == ("+-", "+")
 
 
 def test_unknown_assembly_mode(tutorial_urdf, tutorial_robot):

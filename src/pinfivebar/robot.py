@@ -178,10 +178,14 @@ class Robot:
         Args:
             working_mode: One of :attr:`working_modes`; None keeps the current one.
             assembly_mode: One of :attr:`assembly_modes`; None keeps the current one.
+
+        Raises:
+            InvalidInputError: On a mode that is not valid (``""`` included).
         """
         return Robot(self.model, self.motor_joints, self.closure_frames, source=self.source,
-                     working_mode=working_mode or self.working_mode,
-                     assembly_mode=assembly_mode or self.assembly_mode,
+                     working_mode=self.working_mode if working_mode is None else working_mode,
+                     assembly_mode=(self.assembly_mode if assembly_mode is None
+                                    else assembly_mode),
                      backend=self.backend, settings=self._settings)
 
     def __reduce__(self) -> tuple:

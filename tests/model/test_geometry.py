@@ -66,6 +66,21 @@ def test_uniform_bar():
     assert link.inertia == pytest.approx(0.6 * 0.09 / 12.0)
 
 
+@pytest.mark.parametrize(("length", "mass", "message"), [
+    (1e200, 1.0, "Link.uniform_bar(length=1e+200 m, mass=1 kg): its inertia m L^2 / 12 = inf "
+                 "kg m^2 is not a finite float; valid: m L^2 / 12 < 1.8e+308 kg m^2"),
+    (1.0, 1e308 * 13.0, "Link mass [kg] must be finite, got inf"),
+    ("long", 1.0, "Link length [m] must be a number, got 'long'"),
+    (0.2, -1.0, "Link mass [kg] must be > 0, got -1.0"),
+])
+def test_uniform_bar_whose_inertia_overflows(length, mass, message):
+    """1e200 m used to raise OverflowError from L**2; 1e200^2 / 12 is past the largest float."""
+    with pytest.raises(GeometryError, match=f"^{re.escape(message)}$"):
+        Link.uniform_bar(length, mass)
+    big = Link.uniform_bar(1e154, 1.0)  # (1e154)^2 / 12 = 8.3e306 is still a float
+    assert big.inertia == pytest.approx(1e308 / 12.0)
+
+
 def test_negative_com_distance_is_allowed():
     """A counterweighted link has its centre of mass behind the joint."""
     assert Link(0.2, 1.0, -0.05, 0.01).com_distance == -0.05

@@ -286,7 +286,7 @@ def tutorial_urdf_path(tmp_path):
 
 
 @pytest.mark.parametrize("target, side, distance", [((0.5, 0.0), "left", 0.5),
-                                                    ((0.0, 0.0), "left", 0.0)])
+                                                    ((0.0, 0.45), "left", 0.45)])
 def test_targets_outside_the_workspace(tutorial_urdf_path, target, side, distance):
     robot = pinfivebar.load_robot(tutorial_urdf_path)
     with pytest.raises(WorkspaceError, match=_escape(

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validation import as_positive_float, as_vector
+from .._validation import as_finite_float, as_positive_float, as_vector
 from ..exceptions import InvalidInputError
 
 __all__ = ["MinimumJerkPath", "TrajectorySample", "minimum_jerk", "minimum_jerk_path"]
@@ -82,7 +82,11 @@ class MinimumJerkPath:
                 f"points must have shape (k + 1, n) with k >= 1 segments, got {points.shape}")
         if not np.all(np.isfinite(points)):
             raise InvalidInputError(f"points must be finite, got {points.tolist()}")
-        durations = np.atleast_1d(np.array(self.durations, dtype=float))
+        try:
+            durations = np.atleast_1d(np.array(self.durations, dtype=float))
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"durations must be numbers [s], one per segment, got {self.durations!r}") from exc
         if durations.shape != (points.shape[0] - 1,):
             raise InvalidInputError(
                 f"durations must have one entry per segment ({points.shape[0] - 1}), "
@@ -91,9 +95,7 @@ class MinimumJerkPath:
             as_positive_float(d, f"durations[{k}] [s]")
         if self.space not in _SPACES:
             raise InvalidInputError(f"unknown space {self.space!r}; valid spaces: {list(_SPACES)}")
-        start_time = float(self.start_time)
-        if not np.isfinite(start_time):
-            raise InvalidInputError(f"start_time must be finite, got {start_time}")
+        start_time = as_finite_float(self.start_time, "start_time [s]")
         points.setflags(write=False)
         durations.setflags(write=False)
         knots = start_time + np.concatenate(([0.0], np.cumsum(durations)))
@@ -177,17 +179,30 @@ def minimum_jerk(start, goal, duration: float, *, space: str = "task",
     Returns:
         A one-segment :class:`MinimumJerkPath`.
 
+    Raises:
+        InvalidInputError: If ``start`` is not finite numbers of shape (n,), ``goal`` not
+            of the same shape, ``duration`` not > 0, ``space`` unknown or ``start_time``
+            not a finite number.
+
     Example:
         >>> traj = minimum_jerk([0.273, 0.273], [0.073, 0.173], 2.0)
         >>> traj.sample(1.0).velocity  # peak speed 1.875 |D| / T at T / 2
         array([-0.1875 , -0.09375])
     """
+    given = start
     try:
         start = np.atleast_1d(np.asarray(start, dtype=float))
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"start must be numeric, got {start!r}") from exc
+        raise InvalidInputError(
+            f"start must be a point: finite numbers, shape (n,), got {given!r}") from exc
     if start.ndim != 1:
         raise InvalidInputError(f"start must have shape (n,), got shape {start.shape}")
+    if not np.all(np.isfinite(start)):  # None reads as [nan]
+        raise InvalidInputError(
+            f"start must be a point: finite numbers, shape (n,), got {given!r}")
+    if goal is None:  # as_vector would read it as [nan], of shape (1,)
+        raise InvalidInputError(
+            f"goal must be a point of shape ({start.shape[0]},) like start, got None")
     goal = as_vector(goal if np.ndim(goal) else [goal], start.shape[0], "goal")
     return MinimumJerkPath(np.stack([start, goal]), [as_positive_float(duration, "duration [s]")],
                            space=space, start_time=start_time)

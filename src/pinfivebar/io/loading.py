@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
 from ..model.settings import Settings
 from ..robot import Robot
+from .validation import check_link_inertials, check_moving_bodies, require_file, scan_urdf
 
 __all__ = ["default_robot_path", "load_robot"]
 
@@ -78,17 +78,16 @@ def _parse_sidecar(content: dict, path: Path
     return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity
 
 
-def _build_model(path: Path) -> pin.Model:
-    if not path.is_file():
-        raise RobotFileError(f"URDF file not found: {path}")
+def _build_model(path: Path, settings: Settings) -> pin.Model:
+    """Pinocchio's model of a URDF, with the file's text and inertias checked."""
+    require_file(path, "URDF")
+    check_link_inertials(path, scan_urdf(path), settings.inertia_tolerance)
     try:
-        ET.parse(path)
-    except ET.ParseError as exc:
-        raise RobotFileError(f"malformed XML in {path}: {exc}") from exc
-    try:
-        return pin.buildModelFromUrdf(str(path))
+        model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
         raise RobotFileError(f"Pinocchio cannot read the URDF {path}: {exc}") from exc
+    check_moving_bodies(model, path, settings.inertia_tolerance)
+    return model
 
 
 def load_robot(
@@ -125,7 +124,10 @@ def load_robot(
         The robot.
 
     Raises:
-        RobotFileError: On a missing or malformed file, unknown frames or joints, or a
+        RobotFileError: On a missing or malformed file, a number in it that does not
+            parse or is not finite, a link that is not physical (a negative mass, an
+            inertia that is not positive semi-definite or breaks the triangle
+            inequality, a moving body without mass), unknown frames or joints, or a
             closure inconsistent with the motors.
         InvalidInputError: On a ``path`` that is not a path, an unknown working or
             assembly mode, or a ``gravity`` that is not 3 finite numbers.
@@ -143,7 +145,10 @@ def load_robot(
 
         return load_mjcf(urdf, working_mode=working_mode, assembly_mode=assembly_mode,
                          gravity=gravity, backend=backend, settings=settings)
-    model = _build_model(urdf)
+    if settings is not None and not isinstance(settings, Settings):
+        raise InvalidInputError(
+            f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
+    model = _build_model(urdf, settings or Settings())
     if sidecar is None:
         candidate = urdf.with_suffix(".yaml")
         sidecar_path = candidate if candidate.is_file() else None

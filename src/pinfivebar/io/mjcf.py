@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._io import atomic_write_text
+from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
 from ..model.description import CLOSURE_FRAMES, COLOURS, MOTOR_JOINTS, PASSIVE_JOINTS, SIDES
 from ..model.geometry import FiveBarGeometry, Link
@@ -32,6 +33,7 @@ from ..model.legs import Legs
 from ..model.settings import Settings
 from ..model.workspace import five_bar_solution
 from ..robot import Robot
+from .validation import check_moving_bodies, require_file
 
 __all__ = ["load_mjcf", "mjcf_string", "write_mjcf"]
 
@@ -267,12 +269,18 @@ def load_mjcf(
 
     Raises:
         RobotFileError: On a missing or malformed file, more than one or an unsupported
-            equality, a closed loop without actuators, or a closure inconsistent with
-            the motors.
+            equality, a closed loop without actuators, a moving body without mass or
+            with an inertia that is not positive definite, or a closure inconsistent
+            with the motors.
+        InvalidInputError: On a ``gravity`` that is not 3 finite numbers.
     """
     mjcf = Path(path)
-    if not mjcf.is_file():
-        raise RobotFileError(f"MJCF file not found: {mjcf}")
+    require_file(mjcf, "MJCF")
+    if settings is not None and not isinstance(settings, Settings):
+        raise InvalidInputError(
+            f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
+    # The argument's gravity is checked before the file's is read: a bad one is the caller's.
+    g = None if gravity is None else as_vector(gravity, 3, "gravity [m/s^2]")
     actuated, file_gravity, speed = _read_xml_extras(mjcf)
     try:
         model, points, frames = pin.buildModelAndConstraintsFromMJCF(str(mjcf))
@@ -286,10 +294,8 @@ def load_mjcf(
         raise RobotFileError(
             f"{mjcf}: pinfivebar handles robots with exactly one loop, got {len(points)} "
             "connect equalities")
-    g = np.asarray(gravity if gravity is not None else file_gravity, dtype=float)
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise RobotFileError(f"gravity must be 3 finite numbers [m/s^2], got {gravity!r}")
-    model.gravity = pin.Motion(g, np.zeros(3))
+    check_moving_bodies(model, mjcf, (settings or Settings()).inertia_tolerance)
+    model.gravity = pin.Motion(file_gravity if g is None else g, np.zeros(3))
     if speed is not None:
         model.velocityLimit = np.full(model.nv, speed)
     joints = [model.names[j] for j in range(1, model.njoints)]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,8 +70,20 @@ class Link:
         Args:
             length: Length in [m].
             mass: Mass in [kg].
+
+        Raises:
+            GeometryError: If a value is not a finite number > 0, or ``m L^2 / 12`` is not
+                a finite float.
         """
-        return cls(length, mass, length / 2.0, mass * length**2 / 12.0)
+        length = _positive(length, "Link length [m]")
+        mass = _positive(mass, "Link mass [kg]")
+        inertia = mass * length * length / 12.0  # inf, not OverflowError, past 1.8e308
+        if not math.isfinite(inertia):
+            raise GeometryError(
+                f"Link.uniform_bar(length={length:g} m, mass={mass:g} kg): its inertia "
+                f"m L^2 / 12 = {inertia} kg m^2 is not a finite float; valid: m L^2 / 12 < "
+                f"{sys.float_info.max:.3g} kg m^2")
+        return cls(length, mass, length / 2.0, inertia)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,11 @@ class JointPath(NamedTuple):
     type2: np.ndarray
 
 
+def _edge_margin(robot: Robot) -> float:
+    """Distance [m] from the edge of a leg's reach within which a target is on it."""
+    return robot.settings.coincidence_tolerance * robot.legs.length_scale
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
@@ -97,7 +102,8 @@ def task_to_joint(
     legs = robot.legs
     point = (x[:, 0], x[:, 1])
     # Raises at the first sample out of a leg's reach, with its time and point.
-    q_wrapped, _ = legs.inverse(point, check_working_mode(robot.working_mode), ARRAYS, time=times)
+    q_wrapped, _ = legs.inverse(point, check_working_mode(robot.working_mode), ARRAYS, time=times,
+                                margin=_edge_margin(robot))
     q = np.empty((n, 2))
     v = np.empty((n, 2))
     a = np.empty((n, 2))
@@ -190,7 +196,8 @@ def inverse_kinematics(robot: Robot, x: np.ndarray) -> np.ndarray:
         WorkspaceError: If x is outside the workspace of this working and assembly mode.
     """
     legs = robot.legs
-    (q_left, q_right), _ = legs.inverse(x, check_working_mode(robot.working_mode))
+    (q_left, q_right), _ = legs.inverse(x, check_working_mode(robot.working_mode),
+                                        margin=_edge_margin(robot))
     q = np.array([q_left, q_right])
     elbows = legs.elbows(q)
     if side(*elbows, x) * check_assembly_mode(robot.assembly_mode) < 0.0:

@@ -105,12 +105,14 @@ class PlanarLeg(NamedTuple):
         """Absolute proximal angle(s) [rad] that reach ``point`` with elbow sign ``sign``.
 
         Outside the leg's annulus (see :attr:`reach`) the cosine is clipped: check
-        :meth:`distance` against :attr:`reach` first.
+        :meth:`distance` against :attr:`reach` first. The law of cosines is written
+        ``((l1 - l2)(l1 + l2) / rho + rho) / (2 l1)`` so that no product underflows at a
+        tiny ``rho`` > 0 (``2 l1 rho`` is 0 at ``rho = 5e-324``).
         """
         dx, dy = point[0] - self.motor[0], point[1] - self.motor[1]
         rho = xp.hypot(dx, dy)
         l1, l2 = self.proximal, self.distal
-        return xp.atan2(dy, dx) + sign * xp.acos((l1 * l1 + rho * rho - l2 * l2) / (2.0 * l1 * rho))
+        return xp.atan2(dy, dx) + sign * xp.acos(((l1 - l2) * (l1 + l2) / rho + rho) / (2.0 * l1))
 
 
 def side(elbow_left, elbow_right, point):
@@ -208,7 +210,8 @@ class Legs(NamedTuple):
         p, el, er = self.meet(q_left, q_right, sigma, coincidence)
         return (self.left.passive_angle(q_left, el, p), self.right.passive_angle(q_right, er, p))
 
-    def inverse(self, point, signs: tuple[float, float], xp=FLOATS, *, time=None):
+    def inverse(self, point, signs: tuple[float, float], xp=FLOATS, *, time=None,
+                margin: float = 0.0):
         """Closed-form inverse kinematics: motor angles (q_L, q_R) [rad] that reach ``point``.
 
         Args:
@@ -216,6 +219,8 @@ class Legs(NamedTuple):
             signs: Elbow signs of the working mode (see :mod:`pinfivebar.modes`).
             xp: ``FLOATS`` or ``ARRAYS``.
             time: Times of the points [s] (arrays only), named in errors.
+            margin: Distance [m] from the edge of a leg's annulus within which a point is
+                on that edge (see :meth:`check_reach`).
 
         Returns:
             ``(q, theta)``: the motor angles (wrapped) and the absolute proximal angles,
@@ -224,17 +229,24 @@ class Legs(NamedTuple):
         Raises:
             WorkspaceError: If a point is out of a leg's reach (the first one is named).
         """
-        self.check_reach(point, xp, time=time)
+        self.check_reach(point, xp, time=time, margin=margin)
         theta = tuple(leg.inverse(point, s, xp) for leg, s in zip(self, signs, strict=True))
         q = tuple(leg.motor_angle(t, xp) for leg, t in zip(self, theta, strict=True))
         return q, theta
 
-    def check_reach(self, point, xp=FLOATS, *, time=None) -> None:
-        """Raise a :class:`WorkspaceError` at the first point out of a leg's reach."""
+    def check_reach(self, point, xp=FLOATS, *, time=None, margin: float = 0.0) -> None:
+        """Raise a :class:`WorkspaceError` at the first point out of a leg's reach.
+
+        A leg reaches the open annulus ``lo < r < hi`` around its motor (see
+        :attr:`PlanarLeg.reach`); a point within ``margin`` [m] of an edge is on it,
+        where the leg is folded or stretched (a type 1 singularity), and is refused too.
+        """
         for k, leg in enumerate(self):
             rho = leg.distance(point, xp)
             lo, hi = leg.reach
-            outside = ~((rho > lo) & (rho < hi)) if xp is ARRAYS else not lo < rho < hi
+            inner, outer = lo + margin, hi - margin
+            outside = ~((rho > inner) & (rho < outer)) if xp is ARRAYS \
+                else not inner < rho < outer
             if not np.any(outside):
                 continue
             where, x, r, t = "", point, rho, None
@@ -248,9 +260,21 @@ class Legs(NamedTuple):
             side_name = ("left", "right")[k]
             raise WorkspaceError(
                 f"{where}endpoint {[float(x[0]), float(x[1])]} m is outside the workspace: it "
-                f"is {r:.6g} m from the {side_name} motor at {list(leg.motor)} m, which reaches "
-                f"only between {lo:.6g} and {hi:.6g} m", point=np.array([x[0], x[1]], float),
+                f"is {r:.6g} m from the {side_name} motor at {list(leg.motor)} m, "
+                f"{_reach_problem(r, lo, hi, margin)}", point=np.array([x[0], x[1]], float),
                 time=t)
+
+
+def _reach_problem(r: float, lo: float, hi: float, margin: float) -> str:
+    """Where a distance ``r`` [m] from a motor lies against its leg's annulus (lo, hi)."""
+    annulus = f"the leg reaches only the open annulus {lo:.6g} < r < {hi:.6g} m around its motor"
+    if abs(r - lo) <= margin or r == lo:
+        edge = "on the motor axis" if lo == 0.0 else "on the inner edge of that leg's reach"
+        return f"{edge}, where the leg is folded (a type 1 singularity): {annulus}"
+    if abs(r - hi) <= margin or r == hi:
+        return ("on the outer edge of that leg's reach, where the leg is stretched (a type 1 "
+                f"singularity): {annulus}")
+    return f"which reaches only between {lo:.6g} and {hi:.6g} m"
 
 
 def read_legs(model: pin.Model, frame_ids: tuple[int, int], motor_joints: tuple[str, str],

@@ -47,6 +47,9 @@ class Settings:
         ik_max_iterations: Newton iterations allowed for inverse kinematics.
         engine_check_tolerance: Largest relative difference between the compiled
             engine's tree dynamics and Pinocchio's Python model at the load-time check.
+        inertia_tolerance: Relative tolerance [-] of the load-time check of a link's
+            inertia: the triangle inequality ``I_1 + I_2 >= I_3 (1 - tol)`` of the
+            principal moments and ``I_1 >= -tol I_3`` (rounded values in a file pass).
     """
 
     closure_tolerance: float = 1e-13
@@ -65,6 +68,7 @@ class Settings:
     ik_tolerance: float = 1e-13
     ik_max_iterations: int = 20
     engine_check_tolerance: float = 1e-10
+    inertia_tolerance: float = 1e-4
 
     def __post_init__(self) -> None:
         for f in fields(self):

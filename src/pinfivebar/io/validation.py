@@ -1,0 +1,319 @@
+"""Checks of a robot file before and after Pinocchio reads it.
+
+Pinocchio's URDF parser (urdfdom) reads an attribute it cannot parse as 0 and goes on
+(``<mass value="heavy"/>`` becomes a massless link), loads negative masses and
+inertias, and reports a missing link or a NaN origin only as "does not contain a valid
+URDF model". So a URDF is checked twice here:
+
+- before Pinocchio, by :func:`scan_urdf`, one linear pass over the text: well-formed
+  XML whose root is ``<robot>``, every number of ``<origin>``, ``<mass>``,
+  ``<inertia>``, ``<axis>``, ``<limit>`` and ``<dynamics>`` a finite number, every
+  joint of a known type between links that exist, and every link's own inertial data
+  physically possible (:func:`check_link_inertials`);
+- after Pinocchio, by :func:`check_moving_bodies`, on the model's inertias (the MJCF
+  loader uses it too): each body a joint moves -- a link with the links fixed to it --
+  has a mass > 0 and a positive definite rotational inertia.
+
+A rigid body's rotational inertia at its centre of mass is physically possible when it
+is positive semi-definite and its principal moments satisfy the triangle inequality
+``I_1 + I_2 >= I_3`` (they are sums of squared distances to the axes). A massless link
+(a frame, or a virtual link between two joints) is possible when its inertia is too; a
+link a joint moves must carry mass.
+
+Linear time: expat re-scans an unfinished token each time it is fed more text, so
+feeding a file in fixed-size pieces is quadratic in its longest token (a 300 MB
+comment took 758 s). :func:`scan_urdf` reads the file once and hands expat each
+comment as only its line breaks (comments carry no data; the line numbers of errors
+stay right) and everything else in whole pieces.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import RobotFileError
+
+__all__ = ["LinkInertial", "check_link_inertials", "check_moving_bodies", "require_file",
+           "scan_urdf"]
+
+#: The joint types of the URDF specification.
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+#: Numeric attributes checked per element path: attribute -> (components, unit).
+_NUMBERS = {
+    "origin": {"xyz": (3, "[m]"), "rpy": (3, "[rad]")},
+    "mass": {"value": (1, "[kg]")},
+    "inertia": {name: (1, "[kg m^2]") for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "axis": {"xyz": (3, "[-]")},
+    "limit": {"lower": (1, "[rad or m]"), "upper": (1, "[rad or m]"),
+              "effort": (1, "[N m or N]"), "velocity": (1, "[rad/s or m/s]")},
+    "dynamics": {"damping": (1, "[N m s/rad or N s/m]"), "friction": (1, "[N m or N]")},
+}
+_REQUIRED = {"mass": ("value",), "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_SKIPPED = re.compile(rb"<!--|<!\[CDATA\[|<\?")
+_ENDS = {b"<!--": b"-->", b"<![CDATA[": b"]]>", b"<?": b"?>"}
+
+
+class LinkInertial(NamedTuple):
+    """A URDF link's own inertial data, as written.
+
+    Attributes:
+        link: Link name.
+        mass: Mass [kg].
+        inertia: Rotational inertia at the centre of mass, shape (3, 3) [kg m^2], in the
+            inertial frame (its principal moments do not depend on the frame).
+    """
+
+    link: str
+    mass: float
+    inertia: np.ndarray
+
+
+def require_file(path: Path, kind: str) -> None:
+    """Raise unless ``path`` is a regular file (``kind`` names it: "URDF", "MJCF").
+
+    Raises:
+        RobotFileError: If the path does not exist or is a directory.
+    """
+    if path.is_file():
+        return
+    if path.is_dir():
+        suffix = ".xml" if kind == "MJCF" else ".urdf"
+        inside = sorted(p.name for p in path.glob(f"*{suffix}"))[:10]
+        hint = f"{kind} files in it: {inside}" if inside else f"it holds no *{suffix} file"
+        raise RobotFileError(f"{kind} path {path} is a directory, not a file; pass the file "
+                             f"itself ({hint})")
+    raise RobotFileError(f"{kind} file not found: {path}")
+
+
+def _pieces(data: bytes):
+    """The document for expat: each comment reduced to its line breaks, the rest whole.
+
+    CDATA sections and processing instructions pass unchanged (a ``<!--`` inside them
+    is not a comment).
+    """
+    view = memoryview(data)
+    pos = 0
+    while (match := _SKIPPED.search(data, pos)) is not None:
+        opening = match.group()
+        end = data.find(_ENDS[opening], match.end())
+        if end < 0:
+            break  # unterminated: expat reports it where it starts
+        end += len(_ENDS[opening])
+        if opening == b"<!--":
+            yield view[pos:match.start()]
+            yield b"<!--" + b"\n" * data.count(b"\n", match.start(), end) + b"-->"
+        else:
+            yield view[pos:end]
+        pos = end
+    yield view[pos:]
+
+
+def _parse_xml(path: Path) -> ET.Element:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RobotFileError(f"cannot read {path}: {exc.strerror}") from exc
+    parser = ET.XMLParser()
+    try:
+        for piece in _pieces(data):
+            parser.feed(piece)
+        return parser.close()
+    except ET.ParseError:
+        pass
+    try:  # the error's exact position (columns move when a comment is reduced)
+        ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise RobotFileError(f"malformed XML in {path}: {exc}") from exc
+    raise RobotFileError(f"malformed XML in {path}")  # pragma: no cover - same parser
+
+
+def _number(text: str) -> float | None:
+    """The float written in ``text`` (decimal notation, or inf / nan), or None."""
+    if _DECIMAL.match(text) or text.lower().lstrip("+-") in ("inf", "nan"):
+        return float(text)
+    return None
+
+
+def _numbers(path: Path, owner: str, element: ET.Element) -> dict[str, list[float]]:
+    """The checked numeric attributes of ``element`` (one of :data:`_NUMBERS`)."""
+    out = {}
+    tag = element.tag
+    for name in _REQUIRED.get(tag, ()):
+        if element.get(name) is None:
+            raise RobotFileError(
+                f"{path}: <{tag}> of {owner} lacks the attribute {name!r}; valid: "
+                f"{list(_NUMBERS[tag])}, each a finite number {_NUMBERS[tag][name][1]}")
+    for name, (size, unit) in _NUMBERS[tag].items():
+        text = element.get(name)
+        if text is None:
+            continue
+        parts = text.split()
+        what = f"{size} finite numbers" if size > 1 else "a finite number"
+        if len(parts) != size:
+            raise RobotFileError(f'{path}: <{tag} {name}="{text}"> of {owner} must be {what} '
+                                 f"{unit}, got {len(parts)} values")
+        values = []
+        for part in parts:
+            value = _number(part)
+            if value is None or not math.isfinite(value):
+                problem = "is not a number" if value is None else "is not finite"
+                raise RobotFileError(f'{path}: <{tag} {name}="{text}"> of {owner}: {part!r} '
+                                     f"{problem}; valid: {what} {unit}")
+            values.append(value)
+        out[name] = values
+    return out
+
+
+def _check_numbers(path: Path, owner: str, element: ET.Element, tags) -> dict:
+    """Check the numeric children ``tags`` of ``element``; their values by tag."""
+    found = {}
+    for child in element:
+        if child.tag in tags:  # the first of each is the one the parser reads
+            found.setdefault(child.tag, _numbers(path, owner, child))
+    return found
+
+
+def scan_urdf(path: Path) -> list[LinkInertial]:
+    """Check a URDF's text in one pass; return the inertial data of its links.
+
+    Args:
+        path: URDF file (checked to exist by :func:`require_file`).
+
+    Returns:
+        One :class:`LinkInertial` per link that has an ``<inertial>`` element.
+
+    Raises:
+        RobotFileError: On malformed XML, a root other than ``<robot>``, a number that
+            does not parse or is not finite (the element, its owner and the text named),
+            a missing ``<mass>`` or ``<inertia>`` attribute, duplicate link names, or a
+            joint of an unknown type or between links that do not exist.
+    """
+    root = _parse_xml(path)
+    if root.tag != "robot":
+        raise RobotFileError(f"{path} is not a URDF: its root element is <{root.tag}>, "
+                             "expected <robot>")
+    links: list[str] = []
+    inertials = []
+    for link in root.findall("link"):
+        name = link.get("name")
+        if name is None:
+            raise RobotFileError(f"{path}: a <link> has no name attribute")
+        if name in links:
+            raise RobotFileError(f"{path}: two links are named {name!r}; link names must "
+                                 "be unique")
+        links.append(name)
+        owner = f"link {name!r}"
+        for part in link:
+            if part.tag in ("visual", "collision"):
+                _check_numbers(path, owner, part, ("origin",))
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        values = _check_numbers(path, owner, inertial, ("origin", "mass", "inertia"))
+        for tag in ("mass", "inertia"):
+            if tag not in values:
+                raise RobotFileError(f"{path}: the <inertial> of {owner} has no <{tag}> "
+                                     "element; an <inertial> needs <mass> and <inertia>")
+        i = {k: v[0] for k, v in values["inertia"].items()}
+        matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                           [i["ixz"], i["iyz"], i["izz"]]])
+        inertials.append(LinkInertial(name, values["mass"]["value"][0], matrix))
+    for joint in root.findall("joint"):
+        _check_joint(path, joint, links)
+    return inertials
+
+
+def _check_joint(path: Path, joint: ET.Element, links: list[str]) -> None:
+    name = joint.get("name")
+    owner = f"joint {name!r}"
+    kind = joint.get("type")
+    if kind not in JOINT_TYPES:
+        raise RobotFileError(f"{path}: {owner} has type {kind!r}; valid types: "
+                             f"{list(JOINT_TYPES)}")
+    for end in ("parent", "child"):
+        element = joint.find(end)
+        link = None if element is None else element.get("link")
+        if link is None:
+            raise RobotFileError(f'{path}: {owner} needs a <{end} link="..."/> element')
+        if link not in links:
+            raise RobotFileError(f"{path}: {owner} names {end} link {link!r}, which is not a "
+                                 f"link of the robot; links: {links}")
+    _check_numbers(path, owner, joint, ("origin", "axis", "limit", "dynamics"))
+
+
+def _principal_moments(inertia: np.ndarray) -> np.ndarray:
+    return np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+
+
+def _impossible(mass: float, inertia: np.ndarray, moving: bool, tolerance: float) -> str:
+    """Why (mass, inertia) cannot be a rigid body's ("" if it can)."""
+    if not math.isfinite(mass) or mass < 0.0 or (moving and mass == 0.0):
+        valid = "> 0 (a joint moves it)" if moving else ">= 0"
+        return f"mass {mass:.6g} kg; valid: a finite mass {valid}"
+    if not np.all(np.isfinite(inertia)):
+        return f"rotational inertia {inertia.tolist()} kg m^2 is not finite"
+    moments = _principal_moments(inertia)
+    low, mid, high = moments.tolist()
+    listed = f"principal moments [{low:.6g}, {mid:.6g}, {high:.6g}] kg m^2"
+    if moving and not low > 0.0:
+        return (f"rotational inertia is not positive definite ({listed}); valid: all "
+                "principal moments > 0")
+    if low < -tolerance * abs(high):
+        return (f"rotational inertia is not positive semi-definite ({listed}); valid: all "
+                "principal moments >= 0")
+    if low + mid < high * (1.0 - tolerance):
+        return (f"rotational inertia breaks the triangle inequality: {listed}, "
+                f"{low:.6g} + {mid:.6g} < {high:.6g}; valid: each moment <= the sum of the "
+                "other two")
+    return ""
+
+
+def check_link_inertials(path: Path, inertials: list[LinkInertial], tolerance: float) -> None:
+    """Refuse a link whose own inertial data no rigid body has (massless links pass).
+
+    Args:
+        path: The file, named in the message.
+        inertials: The links' data from :func:`scan_urdf`.
+        tolerance: Relative tolerance [-] on the triangle inequality and on a negative
+            principal moment (``Settings.inertia_tolerance``).
+
+    Raises:
+        RobotFileError: Naming the link and the value.
+    """
+    for link in inertials:
+        problem = _impossible(link.mass, link.inertia, False, tolerance)
+        if problem:
+            raise RobotFileError(f"{path}: link {link.link!r} is not physical: {problem}")
+
+
+def check_moving_bodies(model: pin.Model, path: Path, tolerance: float) -> None:
+    """Refuse a model in which a body that a joint moves has no mass or a bad inertia.
+
+    The body of joint ``j`` is Pinocchio's ``model.inertias[j]``: the joint's child link
+    and every link fixed to it.
+
+    Args:
+        model: The model Pinocchio built from the file.
+        path: The file, named in the message.
+        tolerance: Relative tolerance [-] on the triangle inequality.
+
+    Raises:
+        RobotFileError: Naming the joint, its links and the value.
+    """
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        problem = _impossible(float(inertia.mass), np.array(inertia.inertia), True, tolerance)
+        if problem:
+            links = [f.name for f in model.frames
+                     if f.parentJoint == j and f.type == pin.FrameType.BODY]
+            raise RobotFileError(
+                f"{path}: the body that joint {model.names[j]!r} moves (links {links}) is not "
+                f"physical: {problem}")

@@ -1,0 +1,320 @@
+"""A URDF that no physical robot has is refused at load time, naming the link and value.
+
+The bad files are made from the DexTAR URDF by editing one element with ElementTree
+here (not with pinfivebar's code); the expected numbers are the ones written into the
+file, or principal moments computed here from a rotation built here. The time test
+compares the load time of two generated files whose sizes differ 4 x.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+import pinfivebar
+from pinfivebar import FiveBarGeometry, InvalidInputError, RobotFileError
+from pinfivebar.io.mjcf import mjcf_string
+
+GEOMETRY = FiveBarGeometry.dextar()
+
+
+def write(tmp_path, edit=None, name="robot", text=None):
+    """The DexTAR URDF (with its sidecar) after ``edit(root)``; returns its path."""
+    root = ET.fromstring(GEOMETRY.urdf_string() if text is None else text)
+    if edit is not None:
+        edit(root)
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(ET.tostring(root, encoding="unicode"), encoding="utf-8")
+    path.with_suffix(".yaml").write_text(GEOMETRY.sidecar_string(), encoding="utf-8")
+    return path
+
+
+def link(root, name):
+    return next(el for el in root.findall("link") if el.get("name") == name)
+
+
+def joint(root, name):
+    return next(el for el in root.findall("joint") if el.get("name") == name)
+
+
+def set_inertia(root, name, matrix):
+    inertia = link(root, name).find("inertial/inertia")
+    for (i, j), key in {(0, 0): "ixx", (0, 1): "ixy", (0, 2): "ixz", (1, 1): "iyy",
+                        (1, 2): "iyz", (2, 2): "izz"}.items():
+        inertia.set(key, repr(float(matrix[i][j])))
+
+
+def refused(path, message):
+    with pytest.raises(RobotFileError, match=re.escape(message)):
+        pinfivebar.load_robot(path)
+
+
+def rotation(rpy):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), written out here."""
+    r, p, y = rpy
+    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+# ------------------------------------------------------------------ impossible links
+def test_negative_mass_on_a_moving_link(tmp_path):
+    """-1 kg used to load (H ~ -7e154) and simulate "ok"."""
+    path = write(tmp_path, lambda r: link(r, "proximal_left").find("inertial/mass")
+                 .set("value", "-1.0"))
+    refused(path, f"{path}: link 'proximal_left' is not physical: mass -1 kg; valid: a finite "
+                  "mass >= 0")
+
+
+def test_negative_mass_on_a_fixed_leaf(tmp_path):
+    """A link fixed to a moving one cannot have a negative mass either."""
+    def edit(root):
+        tip = link(root, "tip_left")
+        inertial = ET.SubElement(tip, "inertial")
+        ET.SubElement(inertial, "mass", value="-0.1")
+        ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0",
+                      izz="0")
+    path = write(tmp_path, edit)
+    refused(path, "link 'tip_left' is not physical: mass -0.1 kg")
+
+
+def test_unparsable_mass_is_not_read_as_zero(tmp_path):
+    """Pinocchio reads <mass value="heavy"/> as 0 kg."""
+    path = write(tmp_path, lambda r: link(r, "distal_right").find("inertial/mass")
+                 .set("value", "heavy"))
+    refused(path, f"""{path}: <mass value="heavy"> of link 'distal_right': 'heavy' is not a """
+                  "number; valid: a finite number [kg]")
+
+
+def test_negative_inertia(tmp_path):
+    """izz = -Izz: principal moments (-I, 1e-3 I, I) with I = m L^2 / 12 of the bar."""
+    izz = 0.4 * 0.2**2 / 12.0
+    path = write(tmp_path, lambda r: link(r, "proximal_left").find("inertial/inertia")
+                 .set("izz", repr(-izz)))
+    refused(path, "link 'proximal_left' is not physical: rotational inertia is not positive "
+                  f"semi-definite (principal moments [{-izz:.6g}, {izz * 1e-3:.6g}, {izz:.6g}] "
+                  "kg m^2); valid: all principal moments >= 0")
+
+
+def test_inertia_breaking_the_triangle_inequality(tmp_path):
+    """Moments (1, 1, 3) g m^2, rotated by rpy (0.3, -0.7, 1.1): 1 + 1 < 3."""
+    rot = rotation((0.3, -0.7, 1.1))
+    matrix = rot @ np.diag([1e-3, 1e-3, 3e-3]) @ rot.T
+    path = write(tmp_path, lambda r: set_inertia(r, "distal_left", matrix))
+    refused(path, "link 'distal_left' is not physical: rotational inertia breaks the triangle "
+                  "inequality: principal moments [0.001, 0.001, 0.003] kg m^2, "
+                  "0.001 + 0.001 < 0.003")
+
+
+def test_rotated_valid_inertia_and_a_flat_plate_within_rounding_load(tmp_path, backend):
+    """A full rotated inertia (off-diagonal terms) of moments (1, 2, 2.5) g m^2 loads, and so
+    does a flat plate I_3 = I_1 + I_2 written 1e-6 too large (the rounding of a file)."""
+    rot = rotation((0.3, -0.7, 1.1))
+    valid = rot @ np.diag([1e-3, 2e-3, 2.5e-3]) @ rot.T
+    plate = np.diag([1e-3, 2e-3, 3e-3 * (1.0 + 1e-6)])
+
+    def edit(root):
+        set_inertia(root, "distal_left", valid)
+        set_inertia(root, "distal_right", plate)
+    robot = pinfivebar.load_robot(write(tmp_path, edit))
+    assert robot.backend == backend
+    body = robot.model.inertias[robot.model.getJointId("passive_left")]
+    np.testing.assert_allclose(np.linalg.eigvalsh(body.inertia), [1e-3, 2e-3, 2.5e-3],
+                               rtol=1e-12)
+
+
+def test_massless_moving_body(tmp_path):
+    """A distal link with no mass and no inertia, and a massless tip fixed to it: the
+    body that passive_left moves carries nothing (its acceleration is undetermined)."""
+    def edit(root):
+        link(root, "distal_left").find("inertial/mass").set("value", "0")
+        set_inertia(root, "distal_left", np.zeros((3, 3)))
+    path = write(tmp_path, edit)
+    refused(path, f"{path}: the body that joint 'passive_left' moves (links ['distal_left', "
+                  "'tip_left']) is not physical: mass 0 kg; valid: a finite mass > 0 (a joint "
+                  "moves it)")
+
+
+def test_point_mass_on_a_moving_leaf(tmp_path):
+    """A moving link with mass but no rotational inertia: not positive definite."""
+    path = write(tmp_path, lambda r: set_inertia(r, "distal_right", np.zeros((3, 3))))
+    refused(path, "the body that joint 'passive_right' moves (links ['distal_right', "
+                  "'tip_right']) is not physical: rotational inertia is not positive definite "
+                  "(principal moments [0, 0, 0] kg m^2); valid: all principal moments > 0")
+
+
+def test_point_mass_fixed_to_a_moving_link_loads(tmp_path, backend):
+    """A 50 g point mass (no inertia) fixed at the left tip: the moving body is physical,
+    and its mass is the link's 0.25 kg plus the tip's."""
+    def edit(root):
+        inertial = ET.SubElement(link(root, "tip_left"), "inertial")
+        ET.SubElement(inertial, "mass", value="0.05")
+        ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0",
+                      izz="0")
+    robot = pinfivebar.load_robot(write(tmp_path, edit))
+    assert robot.model.inertias[robot.model.getJointId("passive_left")].mass == \
+        pytest.approx(0.3, rel=1e-15)
+
+
+def test_robots_of_the_tests_and_example_robot_data_still_load(tmp_path, backend):
+    """Massless fixed leaves (the tip frames, the double pendulum's) are possible."""
+    import example_robot_data
+
+    for path in (None, GEOMETRY.write_urdf(tmp_path / "dextar.urdf"),
+                 FiveBarGeometry.pantograph().write_urdf(tmp_path / "pantograph.urdf"),
+                 example_robot_data.load("double_pendulum").urdf):
+        assert pinfivebar.load_robot(path).backend == backend
+
+
+# ------------------------------------------------------------------ numbers and elements
+@pytest.mark.parametrize("element, attribute, value, message", [
+    ("joint:passive_left/origin", "xyz", "nan 0 0",
+     """<origin xyz="nan 0 0"> of joint 'passive_left': 'nan' is not finite; valid: 3 finite """
+     "numbers [m]"),
+    ("link:proximal_right/inertial/origin", "xyz", "0.1 0",
+     """<origin xyz="0.1 0"> of link 'proximal_right' must be 3 finite numbers [m], got 2 """
+     "values"),
+    ("link:distal_left/visual/origin", "rpy", "0 0 1e999",
+     """<origin rpy="0 0 1e999"> of link 'distal_left': '1e999' is not finite; valid: 3 """
+     "finite numbers [rad]"),
+    ("link:distal_left/inertial/inertia", "ixy", "inf",
+     """<inertia ixy="inf"> of link 'distal_left': 'inf' is not finite; valid: a finite """
+     "number [kg m^2]"),
+    ("link:distal_left/inertial/inertia", "iyy", "1_0",
+     """<inertia iyy="1_0"> of link 'distal_left': '1_0' is not a number; valid: a finite """
+     "number [kg m^2]"),
+    ("joint:motor_right/limit", "effort", "strong",
+     """<limit effort="strong"> of joint 'motor_right': 'strong' is not a number; valid: a """
+     "finite number [N m or N]"),
+    ("joint:motor_left/axis", "xyz", "0 0 one",
+     """<axis xyz="0 0 one"> of joint 'motor_left': 'one' is not a number; valid: 3 finite """
+     "numbers [-]"),
+])
+def test_number_that_does_not_parse_names_the_element(tmp_path, element, attribute, value,
+                                                      message):
+    """A NaN origin used to give "does not contain a valid URDF model"."""
+    owner, _, inner = element.partition("/")
+    kind, name = owner.split(":")
+
+    def edit(root):
+        holder = (link if kind == "link" else joint)(root, name)
+        holder.find(inner).set(attribute, value)
+    path = write(tmp_path, edit)
+    refused(path, f"{path}: {message}")
+
+
+def test_missing_mass_attribute(tmp_path):
+    path = write(tmp_path, lambda r: link(r, "distal_left").find("inertial/mass")
+                 .attrib.clear())
+    refused(path, "<mass> of link 'distal_left' lacks the attribute 'value'; valid: ['value'], "
+                  "each a finite number [kg]")
+
+
+def test_missing_link_names_the_joint_and_the_links(tmp_path):
+    """A joint whose child link is not there used to give the generic Pinocchio message."""
+    path = write(tmp_path, lambda r: r.remove(link(r, "tip_left")))
+    refused(path, f"{path}: joint 'tip_left_fixed' names child link 'tip_left', which is not a "
+                  "link of the robot; links: ['base', 'proximal_left', 'distal_left', "
+                  "'proximal_right', 'distal_right', 'tip_right']")
+
+
+def test_unknown_joint_type_lists_the_valid_ones(tmp_path):
+    path = write(tmp_path, lambda r: joint(r, "passive_right").set("type", "hinge"))
+    refused(path, "joint 'passive_right' has type 'hinge'; valid types: ['revolute', "
+                  "'continuous', 'prismatic', 'fixed', 'floating', 'planar']")
+
+
+def test_directory_passed_as_a_urdf(tmp_path):
+    """A directory used to be "not found"; the message lists the URDFs inside it."""
+    write(tmp_path)
+    with pytest.raises(RobotFileError, match=re.escape(
+            f"URDF path {tmp_path} is a directory, not a file; pass the file itself (URDF "
+            "files in it: ['robot.urdf'])")):
+        pinfivebar.load_robot(tmp_path)
+    folder = tmp_path / "scenes.xml"
+    folder.mkdir()
+    with pytest.raises(RobotFileError, match=re.escape(
+            f"MJCF path {folder} is a directory, not a file; pass the file itself (it holds "
+            "no *.xml file)")):
+        pinfivebar.load_robot(folder)
+
+
+def test_comment_looking_text_in_cdata_is_not_a_comment(tmp_path):
+    """'<!--' inside CDATA does not open a comment: the link after it is still checked."""
+    text = GEOMETRY.urdf_string().replace(
+        '<link name="proximal_left">', '<![CDATA[ <!-- ]]><link name="proximal_left">', 1
+    ).replace('<mass value="0.4"/>', '<mass value="heavy"/>', 1).replace(
+        "</robot>", "<!-- the end --></robot>")
+    path = tmp_path / "cdata.urdf"
+    path.write_text(text, encoding="utf-8")
+    refused(path, """<mass value="heavy"> of link 'proximal_left'""")
+
+
+def test_malformed_xml_after_a_long_comment_names_the_right_line(tmp_path):
+    """A 20 000-line comment, then a broken tag: the line is the file's."""
+    text = GEOMETRY.urdf_string().replace(
+        "<robot", "<!--" + "comment line\n" * 20000 + "-->\n<robot", 1)
+    text = text.replace("</robot>", "<link name='x'></robot>")
+    line = text[:text.index("</robot>")].count("\n") + 1
+    path = tmp_path / "broken.urdf"
+    path.write_text(text, encoding="utf-8")
+    refused(path, f"malformed XML in {path}: mismatched tag: line {line}, column ")
+
+
+# ------------------------------------------------------------------ MJCF
+def test_mjcf_gravity_argument_that_is_not_numbers(tmp_path):
+    """load_robot(mjcf, gravity="down") used to leak numpy's ValueError."""
+    path = tmp_path / "dextar.xml"
+    path.write_text(mjcf_string(GEOMETRY), encoding="utf-8")
+    with pytest.raises(InvalidInputError, match=re.escape(
+            "gravity [m/s^2] must be numeric with shape (3,), got 'down'")):
+        pinfivebar.load_robot(path, gravity="down")
+
+
+def test_mjcf_with_a_massless_moving_body(tmp_path):
+    """The proximal_left body's mass set to 0 (the first mass in the file is the fixed
+    base's). Pinocchio's MJCF parser reads a negative mass as 0 too."""
+    text = mjcf_string(GEOMETRY)
+    mass = re.compile(r'mass="[^"]+"').search(text, text.index('<body name="proximal_left"'))
+    for value in ("0", "-0.4"):
+        path = tmp_path / "massless.xml"
+        path.write_text(text[:mass.start()] + f'mass="{value}"' + text[mass.end():],
+                        encoding="utf-8")
+        with pytest.raises(RobotFileError, match=re.escape(
+                f"{path}: the body that joint 'motor_left' moves (links ['proximal_left']) is "
+                "not physical: mass 0 kg; valid: a finite mass > 0 (a joint moves it)")):
+            pinfivebar.load_robot(path)
+
+
+# ------------------------------------------------------------------ linear time
+def _comment_urdf(path, megabytes):
+    """The DexTAR URDF after a comment of ``megabytes`` MiB of 1 KiB lines."""
+    head, tail = GEOMETRY.urdf_string().split("<robot", 1)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(head + "<!-- ")
+        f.write(("x" * 1023 + "\n") * (megabytes * 1024))
+        f.write(" -->\n<robot" + tail)
+    path.with_suffix(".yaml").write_text(GEOMETRY.sidecar_string(), encoding="utf-8")
+    return path
+
+
+def test_loading_time_is_linear_in_the_size_of_a_comment(tmp_path):
+    """A 300 MB comment took 758 s (a quadratic XML pre-check). 4 x the size must take
+    well under 16 x the time: less than 8 x (best of three runs each)."""
+    times = {}
+    for megabytes in (5, 20):
+        path = _comment_urdf(tmp_path / f"c{megabytes}.urdf", megabytes)
+        runs = []
+        for _ in range(3):
+            start = time.perf_counter()
+            pinfivebar.load_robot(path, backend="python")
+            runs.append(time.perf_counter() - start)
+        times[megabytes] = min(runs)
+        path.unlink()
+    assert times[20] / times[5] < 8.0, times
