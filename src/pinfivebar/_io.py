@@ -102,7 +102,8 @@ def check_destination(path: str | os.PathLike) -> tuple[Path, Path]:
     _check_replaceable(dest, target)
     blocker = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
     if blocker is not None:
-        raise OutputPathError(f"cannot write {dest}: {blocker} is a file, not a folder", dest)
+        raise OutputPathError(
+            f"cannot write {dest}: {blocker} is {_kind(blocker)}, not a folder", dest)
     return dest, target
 
 
@@ -165,11 +166,21 @@ def _check_replaceable(dest: Path, target: Path) -> None:
         return
     if stat.S_ISREG(mode):
         return
-    kind = next((name for test, name in _KINDS if test(mode)), "not a regular file")
     link = f" (a link to {target})" if target != dest else ""
     raise OutputPathError(
-        f"cannot write {dest}: it is {kind}{link}; an output must be a regular file or a "
-        "new path", dest)
+        f"cannot write {dest}: it is {_kind(target)}{link}; an output must be a regular "
+        "file or a new path", dest)
+
+
+def _kind(path: Path) -> str:
+    """What is at ``path``, in words ("a directory", "a character device", ...)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return "not a folder"
+    if stat.S_ISREG(mode):
+        return "a file"
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
 def _make_folder(dest: Path, folder: Path) -> None:
@@ -180,7 +191,7 @@ def _make_folder(dest: Path, folder: Path) -> None:
         blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()),
                        folder)
         raise OutputPathError(
-            f"cannot write {dest}: {blocker} is a file, not a folder", dest) from exc
+            f"cannot write {dest}: {blocker} is {_kind(blocker)}, not a folder", dest) from exc
     except OSError as exc:
         raise OutputPathError(
             f"cannot write {dest}: cannot create the folder {folder} ({exc.strerror})",

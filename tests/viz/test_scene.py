@@ -294,7 +294,8 @@ def test_result_robot_keyword(robot, tmp_path):
     result = fake_result(robot, n=11, with_robot=False)
     with pytest.raises(InvalidInputError, match=r"needs the pinfivebar\.Robot of a simulation "
                                                 r"result: pass robot=\.\.\. \(or a result with "
-                                                r"\.robot or \.robot_source\), got NoneType"):
+                                                r"\.robot, \.robot_record or \.robot_source\), "
+                                                r"got NoneType"):
         export_scene(result, tmp_path / "a.html")
     assert export_scene(result, tmp_path / "a.html", robot=robot).is_file()
     result.robot_source = str(tmp_path / "missing.urdf")

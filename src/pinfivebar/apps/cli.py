@@ -1,13 +1,14 @@
 """Command line: ``pinfivebar {tutorial,simulate,sweep,export-scene,workspace}``.
 
-Errors of the package's family are printed as one line on stderr with exit code 2;
-outputs are written where asked (folders are created).
+Every error -- a bad argument, an error of the package's family, a request larger than
+the available memory, a file that cannot be read or written -- is printed as one line on
+stderr with exit code 2 (no traceback); outputs are written where asked (folders are
+created).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -20,6 +21,23 @@ __all__ = ["main"]
 
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr, with exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D102 (argparse's hook)
+        _fail(self.prog, f"{message} (see {self.prog} --help)")
+
+
+def _fail(prog: str, message: str) -> None:
+    """Print ``prog: error: message`` as one line on stderr and exit with code 2."""
+    print(f"{prog}: error: {_one_line(message)}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _one_line(message: object) -> str:
+    return " ".join(line.strip() for line in str(message).splitlines() if line.strip())
+
+
 def _robot_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", type=Path, default=None,
                    help="URDF (sidecar beside it) or MJCF .xml; default: the embedded "
@@ -27,7 +45,7 @@ def _robot_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pinfivebar",
         description="Model, simulate and control planar five-bar robots on Pinocchio.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -90,9 +108,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _tutorial(args: argparse.Namespace) -> None:
+    from .._io import check_destination
     from ..simulation.sweep import SerialExecutor
     from .tutorial import run_tutorial
 
+    check_destination(args.out / "summary.json")  # before the work, not after it
     res = run_tutorial(args.out, robot=args.robot, scene=not args.no_scene, progress=True,
                        executor=SerialExecutor() if args.serial else None)
     s = res.summary
@@ -112,7 +132,7 @@ def _tutorial(args: argparse.Namespace) -> None:
 def _simulate(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
-    from .._io import atomic_write, atomic_write_text
+    from .._io import atomic_write, atomic_write_json, check_destination
     from ..control import controllers as c
     from ..control.planner import minimum_jerk
     from ..io.loading import load_robot
@@ -120,6 +140,7 @@ def _simulate(args: argparse.Namespace) -> None:
     from ..viz.plotting import plot_endpoint_path, plot_joint_angles
     from .tutorial import TUTORIAL_DISPLACEMENT, TUTORIAL_START
 
+    check_destination(args.out / "result.npz")  # before the work, not after it
     robot = load_robot(args.robot)
     start = np.array(args.start if args.start is not None else TUTORIAL_START)
     goal = (np.array(args.goal) if args.goal is not None
@@ -129,9 +150,8 @@ def _simulate(args: argparse.Namespace) -> None:
     res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
                    control_period=args.control_period, control_delay=args.control_delay)
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     res.save(out / "result.npz")
-    atomic_write_text(out / "summary.json", json.dumps(res.summary(), indent=2) + "\n")
+    atomic_write_json(out / "summary.json", res.summary())
     for name, plot in (("joint_angles", plot_joint_angles), ("endpoint_path", plot_endpoint_path)):
         fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
         plot(fig.add_subplot(), {args.controller: res})
@@ -144,13 +164,14 @@ def _simulate(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
-    from .._io import atomic_write, atomic_write_text
+    from .._io import atomic_write, atomic_write_json, check_destination
     from ..control.stability import critical_gain
     from ..io.loading import load_robot
     from ..simulation.sweep import SerialExecutor, gain_sweep
     from ..viz.plotting import plot_gain_sweep
     from .tutorial import SWEEP_GAINS, tutorial_reference
 
+    check_destination(args.out / "sweep.json")  # before the work, not after it
     robot = load_robot(args.robot)
     ref = tutorial_reference()
     gains = args.gains or SWEEP_GAINS
@@ -159,13 +180,12 @@ def _sweep(args: argparse.Namespace) -> None:
     q0 = robot.inverse_kinematics(ref.start)
     threshold = critical_gain(robot, q0, args.control_period, args.k)
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
     plot_gain_sweep(fig.add_subplot(), sweep, predicted_threshold=threshold)
     atomic_write(out / "gain_sweep.png", lambda tmp: fig.savefig(tmp, format="png"))
     rows = [r._asdict() for r in sweep.rows]
-    atomic_write_text(out / "sweep.json", json.dumps(
-        {"k": args.k, "predicted_threshold_K": threshold, "rows": rows}, indent=2) + "\n")
+    atomic_write_json(out / "sweep.json",
+                      {"k": args.k, "predicted_threshold_K": threshold, "rows": rows})
     print(f"{len(rows)} runs; sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
 
 
@@ -174,9 +194,13 @@ def _export_scene(args: argparse.Namespace) -> None:
     from ..simulation.loop import SimulationResult
     from ..viz.scene import export_scene
 
-    robot = load_robot(args.robot)
-    target = SimulationResult.load(args.result) if args.result is not None else robot
-    path = export_scene(target, args.out, robot=robot)
+    if args.result is None:
+        path = export_scene(load_robot(args.robot), args.out)
+    else:
+        # Without --robot the result is drawn on the robot stored in it; a --robot is
+        # checked against the result (its loop must close at the result's states).
+        robot = None if args.robot is None else load_robot(args.robot)
+        path = export_scene(SimulationResult.load(args.result), args.out, robot=robot)
     print(f"wrote {path}")
 
 
@@ -193,19 +217,23 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``pinfivebar`` command.
 
     Returns:
-        0 on success, 2 on a pinfivebar error (message on stderr).
+        0 on success; 2 on an error printed as one line on stderr (a pinfivebar error, a
+        ``MemoryError`` or an ``OSError``); 130 on Ctrl-C. A bad argument is printed the
+        same way and exits with ``SystemExit(2)``, as ``--help`` exits with 0.
     """
     args = _parser().parse_args(argv)
     handlers = {"tutorial": _tutorial, "simulate": _simulate, "sweep": _sweep,
                 "export-scene": _export_scene, "workspace": _workspace}
+    prog = f"pinfivebar {args.command}"
     try:
         handlers[args.command](args)
-    except PinFiveBarError as exc:
-        print(f"pinfivebar {args.command}: error: {exc}", file=sys.stderr)
+    except (PinFiveBarError, MemoryError, OSError) as exc:
+        kind = "" if isinstance(exc, PinFiveBarError) else f"{type(exc).__name__}: "
+        print(f"{prog}: error: {kind}{_one_line(exc) or type(exc).__name__}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        print(f"pinfivebar {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -19,13 +19,16 @@ import html
 import json
 import math
 import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, check_destination
 from .._validation import as_positive_float, as_vector
 from ..exceptions import InvalidInputError, PinFiveBarError, RobotFileError, WorkspaceError
 from ..robot import Robot
@@ -37,6 +40,10 @@ __all__ = ["export_scene"]
 DEFAULT_FPS = 60.0
 #: Most keyframes in an animation; longer motions get a lower keyframe rate.
 MAX_FRAMES = 600
+#: Largest closure residual, as a fraction of the robot's longest link, by which a
+#: result's configurations may open the loop of the robot they are drawn on (beyond the
+#: result's own residual).
+MISMATCH_TOLERANCE = 1e-6
 #: Attributes a simulation result must have to be drawn.
 _RESULT_FIELDS = ("t", "q_full", "x", "x_desired")
 
@@ -112,15 +119,26 @@ def _result_arrays(result: Any, robot: Robot) -> tuple[np.ndarray, ...]:
     return tuple(arrays[name] for name in _RESULT_FIELDS)
 
 
-def _result_robot(result: Any, robot: Robot | None) -> Robot:
-    """The robot to draw a result with.
+@contextmanager
+def _result_robot(result: Any, robot: Robot | None) -> Iterator[Robot]:
+    """Context giving the robot to draw a result with.
 
-    That is ``robot``, else ``result.robot``, else the robot loaded from
-    ``result.robot_source``: only its URDF and tree matter for drawing, not its modes.
+    That is ``robot``, else ``result.robot``, else the robot stored in the result
+    (``result.robot_record``: its files are written to a temporary folder for the
+    duration), else, for a result saved before records existed, the robot loaded from
+    ``result.robot_source``.
     """
     if robot is None:
         robot = getattr(result, "robot", None)
+    record = getattr(result, "robot_record", "")
     source = getattr(result, "robot_source", "")
+    if robot is None and isinstance(record, str) and record:
+        from ..io.record import RobotRecord
+
+        stored = RobotRecord.from_json(record)
+        with tempfile.TemporaryDirectory(prefix="pinfivebar-robot-") as folder:
+            yield stored.build(folder)
+        return
     if robot is None and source:
         from ..io.loading import load_robot
 
@@ -133,8 +151,35 @@ def _result_robot(result: Any, robot: Robot | None) -> Robot:
     if not isinstance(robot, Robot):
         raise InvalidInputError(
             "export_scene needs the pinfivebar.Robot of a simulation result: pass robot=... "
-            f"(or a result with .robot or .robot_source), got {type(robot).__name__}")
-    return robot
+            "(or a result with .robot, .robot_record or .robot_source), got "
+            f"{type(robot).__name__}")
+    yield robot
+
+
+def _check_loop_closes(robot: Robot, result: Any, q_full: np.ndarray, t: np.ndarray,
+                       idx: np.ndarray) -> None:
+    """Refuse to draw a result on a robot whose loop its configurations do not close.
+
+    The closure residual of ``q_full`` on ``robot`` at the drawn samples must not exceed
+    the result's own (``result.closure_residual``) by more than
+    :data:`MISMATCH_TOLERANCE` times the robot's longest link.
+    """
+    if not robot.is_closed:
+        return
+    own = np.asarray(getattr(result, "closure_residual", np.zeros(len(t))), dtype=float)
+    own = own[idx] if own.shape == t.shape else np.zeros(len(idx))
+    residual = np.array([robot.closure_residual(q_full[i]) for i in idx])
+    scale = MISMATCH_TOLERANCE * robot.legs.length_scale
+    excess = residual - np.where(np.isfinite(own), own, 0.0)
+    worst = int(np.argmax(excess))
+    if excess[worst] > scale:
+        i = int(idx[worst])
+        raise InvalidInputError(
+            f"the result does not match robot {robot.model.name!r}"
+            f"{f' ({robot.source})' if robot.source is not None else ''}: on it the loop is "
+            f"open by {residual[worst]:.3g} m at t = {t[i]:.6g} s (sample {i}), beyond the "
+            f"tolerance {scale:.3g} m; draw the result with the robot it was simulated on "
+            "(robot=None uses the one stored in the result)")
 
 
 def _frame_indices(t: np.ndarray, fps: float) -> tuple[np.ndarray, float]:
@@ -242,7 +287,10 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
             endpoint in the middle of the workspace (q = 0 for a tree robot). Only for a
             robot.
         robot: The robot of a simulation result; None uses ``result.robot`` if present,
-            else loads the URDF named by ``result.robot_source``.
+            else the robot stored in the result (``result.robot_record``: the text of
+            its URDF and sidecar, so the result draws where its files do not exist),
+            else loads the URDF named by ``result.robot_source`` (results saved before
+            records existed). The result's configurations must close its loop.
         fps: Highest keyframe rate of the animation [1/s] (default 60); long motions
             get fewer, at most 600 keyframes. Only for a simulation result.
 
@@ -253,14 +301,18 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         InvalidInputError: If ``robot_or_result`` is neither a robot nor a result, a
             result has no robot, its arrays have wrong shapes or non-finite times or
             configurations (non-finite endpoints are left out of the paths), ``q`` or
-            ``fps`` is invalid or given for the wrong kind of scene, or ``path`` is a
-            directory.
-        RobotFileError: If the robot's URDF (``robot.source``) is missing or unreadable.
+            ``fps`` is invalid or given for the wrong kind of scene, ``path`` is a
+            directory, or the result's configurations leave the loop of ``robot`` open
+            (it is not the robot that was simulated).
+        OutputPathError: If ``path`` is a device, a FIFO or a socket, lies under a
+            regular file, or is not a path.
+        RobotFileError: If the robot's URDF (``robot.source``) is missing or unreadable,
+            or the robot stored in the result does not load.
         ClosureError: If the loop cannot close at ``q``.
     """
-    dest = Path(path)
-    if dest.is_dir():
-        raise InvalidInputError(f"export_scene writes an HTML file, but {dest} is a directory")
+    if isinstance(path, str | os.PathLike) and Path(path).is_dir():
+        raise InvalidInputError(f"export_scene writes an HTML file, but {path} is a directory")
+    dest, _ = check_destination(path)
     if isinstance(robot_or_result, Robot):
         if robot is not None and robot is not robot_or_result:
             raise InvalidInputError(
@@ -277,18 +329,19 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         title = f"{bot.model.name} (pinfivebar)"
         legend = _legend(bot, paths=False)
     elif all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
-        bot = _result_robot(robot_or_result, robot)
         if q is not None:
             raise InvalidInputError(
                 "export_scene: q is the pose of a robot drawn still; a simulation result's "
                 "poses come from result.q_full")
         rate = DEFAULT_FPS if fps is None else as_positive_float(fps, "fps [1/s]")
-        t, q_full, x, x_desired = _result_arrays(robot_or_result, bot)
-        idx, rate = _frame_indices(t, rate)
-        commands = scene_commands(bot, q_full[idx], t[idx] - t[0], rate,
-                                  {"desired": x_desired, "actual": x})
-        title = f"{bot.model.name} simulation (pinfivebar)"
-        legend = _legend(bot, paths=True)
+        with _result_robot(robot_or_result, robot) as bot:
+            t, q_full, x, x_desired = _result_arrays(robot_or_result, bot)
+            idx, rate = _frame_indices(t, rate)
+            _check_loop_closes(bot, robot_or_result, q_full, t, idx)
+            commands = scene_commands(bot, q_full[idx], t[idx] - t[0], rate,
+                                      {"desired": x_desired, "actual": x})
+            title = f"{bot.model.name} simulation (pinfivebar)"
+            legend = _legend(bot, paths=True)
     else:
         raise InvalidInputError(
             "export_scene draws a pinfivebar.Robot or a simulation result (an object with "
