@@ -1,14 +1,14 @@
 """Build of the optional compiled engine ``pinfivebar._engine`` (the rest: pyproject.toml).
 
-The engine is one C++ file on Pinocchio's header-only templates (``crba``, ``rnea``,
-``constraintDynamics``), bound with pybind11. Its headers come from the build
+The engine is one C++ file on Pinocchio's header-only templates (``crba``, ``rnea``, frame
+Jacobians), bound with pybind11. Its headers come from the build
 requirements: Pinocchio and Boost from the ``pin`` wheel's cmeel prefix, Eigen from
 ``cmeel-eigen``. Without a C++ compiler the build skips the engine with a warning and the
 package runs its Python implementation of the same steps.
 
-With a Unix compiler the file is compiled in parts (``-DPINFIVEBAR_PART=1..5``, see the
+With a Unix compiler the file is compiled in parts (``-DPINFIVEBAR_PART=1..4``, see the
 head of the file), in parallel, and the objects are linked into one extension: each part
-needs at most ~1.5 GB of compiler memory where the whole file needs ~2.7 GB.
+needs at most ~1.45 GB of compiler memory.
 ``PINFIVEBAR_BUILD_JOBS`` sets the number of parallel compilations (default: the CPU
 count; 1 for the least memory).
 """
@@ -32,7 +32,7 @@ PINOCCHIO_DEFINES = [
     ("NDEBUG", None),
 ]
 # Parts of _engine.cpp, the longest to compile first (2 workers finish together).
-ENGINE_PARTS = (5, 2, 4, 3, 1)
+ENGINE_PARTS = (4, 3, 2, 1)
 # -O3: the RK4 loop runs ~12% faster than with -O2, which saves no measurable build time
 # (the compiler's front end dominates) and ~0.1 GB of memory in the largest part.
 UNIX_FLAGS = ["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]

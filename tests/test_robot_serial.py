@@ -17,7 +17,7 @@ from pinfivebar import InvalidInputError
 
 
 @pytest.fixture(scope="module")
-def pendulum():
+def pendulum(backend):
     """(pinfivebar robot, example-robot-data's RobotWrapper) of the double pendulum."""
     import example_robot_data
 

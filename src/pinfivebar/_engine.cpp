@@ -8,12 +8,16 @@
 //     passive angles from a full starting guess made in Python) or set_configuration():
 //     S = d q_tree / d q_motor, H = S^T M S (crba), bias = S^T rnea(q, S v, S_dot v),
 //     a = H^-1 (tau - bias), the endpoint Jacobian J = J_a S and J_dot;
-//   - fixed-step RK4 on pinocchio::constraintDynamics in tree coordinates, with a torque held
-//     or an affine state-feedback law sampled every few steps, recording the states and the
-//     closure frames' positions, watching the speed and projecting the state back onto the
-//     loop when it drifts.
+//   - fixed-step RK4 on the constrained dynamics in tree coordinates, with a torque held or an
+//     affine state-feedback law sampled every few steps, recording the states and the closure
+//     frames' positions, watching the speed and projecting the state back onto the loop when
+//     it drifts. Each stage solves the loop's KKT system exactly by its Schur complement:
+//     M a + b = tau + J_c^T lambda, J_c a = -J_c_dot v, with M from crba, b from rnea and
+//     the planar closure Jacobian J_c (2 rows). It is the system pinocchio::constraintDynamics
+//     solves (the Python backend's reference calls it), without its generality (contact
+//     Cholesky, proximal iterations), which costs ~30 s of compiling and ~25 % of run time.
 // A serial robot (no set_closure) goes through the same code: every joint is a motor, S is
-// the identity (in the order of motor_idx) and constraintDynamics gets no constraint.
+// the identity (in the order of motor_idx) and a stage is a = M^-1 (tau - b).
 // Units are SI: rad or m, rad/s or m/s, N m or N, kg, kg m^2, s. Every tolerance and
 // iteration count comes from Settings (made in Python); the one constant is the "exactly
 // singular" guard of the projection (the smallest positive double).
@@ -22,8 +26,9 @@
 // joint collection: the one below holds the 8 types the engine rebuilds, not the default 25.
 // Even so Pinocchio's headers alone take ~0.7 GB of compiler memory, so setup.py compiles
 // this file in parts (-DPINFIVEBAR_PART=k, in parallel) and links them: part 1 is the
-// pybind11 module and sees no Pinocchio header; parts 2-5 are the engine (construction,
-// kinematic terms, dynamic terms, stepping) and see no pybind11 header. Without
+// pybind11 module and sees no Pinocchio header; parts 2-4 are the engine (construction,
+// kinematic terms with crba, dynamic terms with rnea and the stepping) and see no pybind11
+// header. Without
 // PINFIVEBAR_PART the file is one translation unit.
 
 #ifndef PINFIVEBAR_PART
@@ -69,22 +74,15 @@ struct Settings {
   double projection_threshold;    // stepping: project when |p_a - p_b| > this [m] (inf: never)
   double projection_tolerance;    // projection: Newton stops at |p_a - p_b| <= this [m]
   int projection_max_iterations;  // projection: residual evaluations before PROJECTION
-  double prox_absolute_accuracy;  // pinocchio::ProximalSettings of constraintDynamics
-  double prox_relative_accuracy;
-  double prox_mu;                 // proximal regularisation (>= 0)
-  int prox_max_iterations;
 
-  // Tolerances positive and finite (projection_threshold may be inf), mu >= 0, iterations >= 1.
+  // Tolerances positive and finite (projection_threshold may be inf), iterations >= 1.
   void validate() const {
     const std::pair<double, const char *> tolerances[] = {
-      {closure_tolerance, "closure_tolerance"}, {projection_tolerance, "projection_tolerance"},
-      {prox_absolute_accuracy, "prox_absolute_accuracy"}, {prox_relative_accuracy, "prox_relative_accuracy"}};
+      {closure_tolerance, "closure_tolerance"}, {projection_tolerance, "projection_tolerance"}};
     for (const auto & t : tolerances)
       require(t.first > 0.0 && std::isfinite(t.first), std::string(t.second) + " must be positive");
     require(projection_threshold > 0.0, "projection_threshold must be positive");
-    require(prox_mu >= 0.0 && std::isfinite(prox_mu), "prox_mu must be finite and >= 0");
-    require(closure_max_iterations >= 1 && projection_max_iterations >= 1 && prox_max_iterations >= 1,
-            "iteration counts must be >= 1");
+    require(closure_max_iterations >= 1 && projection_max_iterations >= 1, "iteration counts must be >= 1");
   }
 };
 
@@ -112,7 +110,7 @@ struct MotorDynamics {
 
 struct State;  // Pinocchio model, datas and caches (engine parts only)
 
-// The robot's tree rebuilt in C++: methods defined in parts 2-5, bound in part 1.
+// The robot's tree rebuilt in C++: methods defined in parts 2-4, bound in part 1.
 class Engine {
 public:
   // Part 2: construction.
@@ -139,7 +137,7 @@ public:
   Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd & v, const Eigen::VectorXd & a);
   MotorDynamics motor_dynamics(const Eigen::VectorXd & v);
   Eigen::VectorXd tree_rnea(const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & a);
-  // Part 5: stepping.
+  // Part 4: stepping.
   Eigen::VectorXd constraint_dynamics(const Eigen::VectorXd & q, const Eigen::VectorXd & v,
                                       const Eigen::VectorXd & tau);
   void check(const Run & run) const;         // shapes (invalid_argument) and indices (out_of_range)
@@ -150,7 +148,7 @@ private:
   std::mutex busy_;  // stepping runs without the GIL: one user of State::cdata at a time
 };
 
-// ============================================================================ engine parts 2-5
+// ============================================================================ engine parts 2-4
 #if PINFIVEBAR_PART != 1
 
 // Pinocchio's ModelTpl::addJoint and DataTpl's constructor look for mimic joints with
@@ -161,11 +159,7 @@ private:
   #include <Eigen/LU>
 // The types of State, then each part's algorithms. Every algorithm header includes
 // pinocchio/multibody.hpp itself (Pinocchio 4.1): there is no narrower include.
-  #include <pinocchio/algorithm/proximal.hpp>
-  #include <pinocchio/constraints.hpp>
-  #if IN_PART(2) || IN_PART(5)
-    #include <pinocchio/algorithm/constrained-dynamics.hpp>
-  #endif
+  #include <pinocchio/multibody.hpp>
   #if IN_PART(3)
     #include <pinocchio/algorithm/crba.hpp>
   #endif
@@ -202,17 +196,12 @@ using Model = pin::ModelTpl<double, 0, JointCollectionEngineTpl>;
 using Data = pin::DataTpl<double, 0, JointCollectionEngineTpl>;
 using Matrix6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 using Matrix2x = Eigen::Matrix<double, 2, Eigen::Dynamic>;
-using ConstraintModels = std::vector<pin::RigidConstraintModel, Eigen::aligned_allocator<pin::RigidConstraintModel>>;
-using ConstraintDatas = std::vector<pin::RigidConstraintData, Eigen::aligned_allocator<pin::RigidConstraintData>>;
 constexpr pin::ReferenceFrame LWA = pin::LOCAL_WORLD_ALIGNED;
 
 struct State {
   Model model;
   Data data, cdata;  // data: motor terms (current configuration); cdata: tree terms, stepping
-  ConstraintModels cmodels;
-  ConstraintDatas cdatas;
   Settings settings;
-  pin::ProximalSettings prox;
   int nv = 0;
   std::vector<int> motor_idx;
   // Closure (closed == false: serial robot); p0, p1: the passive joints' velocity indices.
@@ -230,13 +219,19 @@ struct State {
   Matrix6x ja, jb, dja, djb;  // closure frames' Jacobians (LOCAL_WORLD_ALIGNED), their dJ
   Matrix2x jc;                // planar closure Jacobian: top two rows of ja - jb
   Eigen::Matrix2d jp_inv = Eigen::Matrix2d::Zero();
-  // Stepping work: stages (q, v, a), stage inputs, held torque, projection terms.
+  // Stepping work: stages (q, v, a), stage inputs, held torque, projection terms; the tree
+  // terms of a stage: M (both triangles) and its Cholesky factorisation, the bias b, the
+  // closure frames' origins and the closure's velocity product J_c_dot v.
   Eigen::VectorXd stage[4], qs, vs, tau, qw;
   Matrix6x pja, pjb;
   Matrix2x pjc;
+  Eigen::MatrixXd tm, minv_jt;
+  Eigen::LLT<Eigen::MatrixXd> tllt;
+  Eigen::VectorXd tb, free_a;
+  Eigen::Vector3d tip_a = Eigen::Vector3d::Zero(), tip_b = Eigen::Vector3d::Zero();
+  Eigen::Vector2d jdot_v = Eigen::Vector2d::Zero();
 
-  explicit State(const Settings & st)
-      : settings(st), prox(st.prox_absolute_accuracy, st.prox_relative_accuracy, st.prox_mu, st.prox_max_iterations) {}
+  explicit State(const Settings & st) : settings(st) {}
   int n_motors() const { return static_cast<int>(motor_idx.size()); }
   void forget() { have_jc = have_m = have_s = have_h = false; }
   void require_configuration() const {
@@ -257,6 +252,10 @@ struct State {
   void compute_m();  // M, symmetrised
   void compute_h();  // H = S^T M S and its Cholesky factorisation
   bool project(Eigen::VectorXd & y);
+  // Stage terms on cdata at (q, v): tm, tllt and (closed) pjc, tip_a, tip_b (part 3, crba);
+  // then tb and (closed) jdot_v (part 4, rnea on the same pass's placements).
+  void stage_mass(const Eigen::VectorXd & qv);
+  void stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv);
   // Part 4 (rnea).
   Eigen::VectorXd bias(const Eigen::VectorXd & v);
 };
@@ -338,9 +337,10 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
   }
   s.motor_idx = motor_idx;
   s.data = Data(s.model), s.cdata = Data(s.model);
-  pin::initConstraintDynamics(s.model, s.cdata, s.cmodels, s.cdatas);
   s.zero = Eigen::VectorXd::Zero(s.nv);
   for (auto & stage : s.stage) stage.setZero(3 * s.nv);
+  s.tm.setZero(s.nv, s.nv), s.tllt.compute(Eigen::MatrixXd::Identity(s.nv, s.nv));
+  s.minv_jt.setZero(s.nv, 2), s.tb.setZero(s.nv), s.free_a.setZero(s.nv);
 }
 
 Engine::~Engine() = default;
@@ -375,11 +375,7 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
   const pin::Frame fb("closure_b", s.joint_b, s.place_b, pin::OP_FRAME);
   if (!s.closed) s.frame_a = s.model.addFrame(fa), s.frame_b = s.model.addFrame(fb);
   else s.model.frames[s.frame_a] = fa, s.model.frames[s.frame_b] = fb;
-  s.cmodels.assign(
-    1, pin::RigidConstraintModel(pin::CONTACT_3D, s.model, s.joint_a, s.place_a, s.joint_b, s.place_b, LWA));
-  s.cdatas.assign(1, pin::RigidConstraintData(s.cmodels[0]));
   s.data = Data(s.model), s.cdata = Data(s.model);
-  pin::initConstraintDynamics(s.model, s.cdata, s.cmodels, s.cdatas);
   s.closed = true, s.have_q = false;
   s.forget();
 }
@@ -454,6 +450,22 @@ void State::compute_h() {
   h.noalias() = s.transpose() * m * s;
   llt.compute(h);
   have_h = true;
+}
+
+// M(q) (both triangles) and its factorisation on cdata; closed robot: the closure frames'
+// origins and the planar closure Jacobian from the same pass (crba WORLD leaves oMi and J).
+void State::stage_mass(const Eigen::VectorXd & qv) {
+  pin::crba(model, cdata, qv, pin::Convention::WORLD);
+  tm = cdata.M;
+  tm.triangularView<Eigen::StrictlyLower>() = tm.transpose().triangularView<Eigen::StrictlyLower>();
+  tllt.compute(tm);
+  if (!closed) return;
+  pja.setZero(6, nv), pjb.setZero(6, nv);
+  pin::getFrameJacobian(model, cdata, joint_a, place_a, LWA, pja);
+  pin::getFrameJacobian(model, cdata, joint_b, place_b, LWA, pjb);
+  pjc = pja.topRows<2>() - pjb.topRows<2>();
+  tip_a = cdata.oMi[joint_a].act(place_a.translation());
+  tip_b = cdata.oMi[joint_b].act(place_b.translation());
 }
 
 // Newton on the passive angles of y = (q, v) from the current ones (on cdata), then the passive
@@ -568,6 +580,16 @@ Eigen::VectorXd State::bias(const Eigen::VectorXd & v) {
   return s.transpose() * t;
 }
 
+// b = rnea(q, v, 0) on cdata after stage_mass(q); closed robot: J_c_dot v, the difference of
+// the closure frames' classical accelerations at zero joint accelerations (as in bias()).
+void State::stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv) {
+  tb = pin::rnea(model, cdata, qv, vv, zero);
+  if (!closed) return;
+  for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model.njoints); ++i) cdata.a[i] = cdata.a_gf[i];
+  jdot_v = (pin::getFrameClassicalAcceleration(model, cdata, joint_a, place_a, LWA).linear()
+            - pin::getFrameClassicalAcceleration(model, cdata, joint_b, place_b, LWA).linear()).head<2>();
+}
+
 Eigen::VectorXd Engine::bias_forces(const Eigen::VectorXd & v) {
   check_motor_vector(*s_, v, "v");
   s_->compute_s();
@@ -619,15 +641,28 @@ Eigen::VectorXd Engine::tree_rnea(const Eigen::VectorXd & q, const Eigen::Vector
 
 #endif
 
-// ============================================================================ part 5: stepping
-#if IN_PART(5)
+// ============================================================================ part 4: stepping
+#if IN_PART(4)
 
 namespace {
-  // Stage vector (q, v, a): a = constraintDynamics(q, v, tau). The copies to VectorXd keep to
-  // one instantiation of constraintDynamics.
+  // Stage vector (q, v, a): a from M a + b = tau + J_c^T lambda, J_c a = -J_c_dot v, by the
+  // Schur complement: a_free = M^-1 (tau - b), Y = M^-1 J_c^T, (J_c Y) lambda = -J_c_dot v -
+  // J_c a_free, a = a_free + Y lambda. The copies to VectorXd keep to one instantiation of
+  // crba and rnea.
   void evaluate(State & s, Eigen::VectorXd & stage) {
     s.qs = stage.head(s.nv), s.vs = stage.segment(s.nv, s.nv);
-    stage.tail(s.nv) = pin::constraintDynamics(s.model, s.cdata, s.qs, s.vs, s.tau, s.cmodels, s.cdatas, s.prox);
+    s.stage_mass(s.qs);
+    s.stage_bias(s.qs, s.vs);
+    s.free_a = s.tau - s.tb;
+    s.tllt.solveInPlace(s.free_a);
+    if (s.closed) {
+      s.minv_jt = s.pjc.transpose();
+      s.tllt.solveInPlace(s.minv_jt);
+      const Eigen::Matrix2d delassus = s.pjc * s.minv_jt;
+      const Eigen::Vector2d rhs = -s.jdot_v - s.pjc * s.free_a;
+      s.free_a.noalias() += s.minv_jt * delassus.llt().solve(rhs);
+    }
+    stage.tail(s.nv) = s.free_a;
   }
 
   // One RK4 step of y = (q, v) in place from sample i. Stage 0 also places the closure frames;
@@ -639,15 +674,14 @@ namespace {
     s0.head(n2) = y;
     evaluate(s, s0);
     if (s.closed) {
-      const pin::RigidConstraintData & cd = s.cdatas[0];
-      if ((cd.oMc1.translation() - cd.oMc2.translation()).norm() > s.settings.projection_threshold) {
+      if ((s.tip_a - s.tip_b).norm() > s.settings.projection_threshold) {
         if (!s.project(y)) return false;
         st.row(i) = y.transpose();
         s0.head(n2) = y;
         evaluate(s, s0);
       }
-      tp.row(i).head<3>() = cd.oMc1.translation().transpose();
-      tp.row(i).tail<3>() = cd.oMc2.translation().transpose();
+      tp.row(i).head<3>() = s.tip_a.transpose();
+      tp.row(i).tail<3>() = s.tip_b.transpose();
     }
     // Stage j input: y + c_j k_{j-1}, k = (v, a) = stage.tail(2 nv); the update is written as
     // NumPy evaluates y + (h/6) * (k0 + 2*k1 + 2*k2 + k3).
@@ -786,23 +820,18 @@ PYBIND11_MODULE(_engine, m) {
 
   py::class_<Settings>(m, "Settings", "Tolerances and iteration counts of the engine.")
     .def(py::init([](double closure_tolerance, int closure_max_iterations, double projection_threshold,
-                     double projection_tolerance, int projection_max_iterations, double prox_absolute_accuracy,
-                     double prox_relative_accuracy, double prox_mu, int prox_max_iterations) {
+                     double projection_tolerance, int projection_max_iterations) {
            const Settings s{closure_tolerance, closure_max_iterations, projection_threshold, projection_tolerance,
-                            projection_max_iterations, prox_absolute_accuracy, prox_relative_accuracy, prox_mu,
-                            prox_max_iterations};
+                            projection_max_iterations};
            s.validate();
            return s;
          }),
          py::kw_only(), py::arg("closure_tolerance"), py::arg("closure_max_iterations"),
-         py::arg("projection_threshold"), py::arg("projection_tolerance"), py::arg("projection_max_iterations"),
-         py::arg("prox_absolute_accuracy"), py::arg("prox_relative_accuracy"), py::arg("prox_mu"),
-         py::arg("prox_max_iterations"))
+         py::arg("projection_threshold"), py::arg("projection_tolerance"), py::arg("projection_max_iterations"))
   #define PINFIVEBAR_READONLY(f) .def_readonly(#f, &Settings::f)
     PINFIVEBAR_READONLY(closure_tolerance) PINFIVEBAR_READONLY(closure_max_iterations)
     PINFIVEBAR_READONLY(projection_threshold) PINFIVEBAR_READONLY(projection_tolerance)
-    PINFIVEBAR_READONLY(projection_max_iterations) PINFIVEBAR_READONLY(prox_absolute_accuracy)
-    PINFIVEBAR_READONLY(prox_relative_accuracy) PINFIVEBAR_READONLY(prox_mu) PINFIVEBAR_READONLY(prox_max_iterations);
+    PINFIVEBAR_READONLY(projection_max_iterations);
 
   py::class_<Engine>(m, "Engine", "The robot's tree rebuilt in C++ (see the module source).")
     .def(py::init<const std::vector<int> &, const std::vector<int> &, const RowMatrix &,

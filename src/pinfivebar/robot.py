@@ -189,10 +189,15 @@ class Robot:
                      backend=self.backend, settings=self._settings)
 
     def __reduce__(self) -> tuple:
-        """Pickle as the constructor's arguments (the Pinocchio model pickles itself)."""
+        """Pickle as the constructor's arguments (the Pinocchio model pickles itself).
+
+        The backend is the one in use (not a request such as "auto"), so that a copy in
+        another process computes what this robot computes, or refuses to load there
+        (:class:`~pinfivebar.exceptions.BackendError`) when that backend is missing.
+        """
         return (_rebuild_robot, (self.model, self.motor_joints, self.closure_frames,
                                  self.source, self.working_mode, self.assembly_mode,
-                                 self._backend_request, self._settings))
+                                 self.backend, self._settings))
 
     def __repr__(self) -> str:
         kind = "five-bar" if self.is_closed else "tree"

@@ -25,7 +25,7 @@ def tutorial_ik_deg(x, y, length=0.2):
 
 
 @pytest.fixture(scope="module")
-def tutorial_run(tmp_path_factory):
+def tutorial_run(tmp_path_factory, backend):
     """One run of the tutorial with a 3-gain sweep, no scene: (folder, result)."""
     out = tmp_path_factory.mktemp("tutorial")
     return out, run_tutorial(out, gains=(0.01, 0.02, 0.05), scene=False,

@@ -58,7 +58,7 @@ def wrap(angle):
 
 
 @pytest.fixture(scope="module")
-def vertical_robot(tmp_path_factory):
+def vertical_robot(tmp_path_factory, backend):
     """The DexTAR-style five-bar standing up: gravity along -y, in the plane of motion."""
     path = FiveBarGeometry.vertical().write_urdf(tmp_path_factory.mktemp("vertical") / "v.urdf")
     return pinfivebar.load_robot(path)

@@ -34,7 +34,7 @@ GEOMETRIES = {"tutorial": FiveBarGeometry.tutorial(), "dextar": FiveBarGeometry.
 
 
 @pytest.fixture(scope="module")
-def robots(tmp_path_factory):
+def robots(tmp_path_factory, backend):
     folder = tmp_path_factory.mktemp("workspace")
     return {name: pinfivebar.load_robot(g.write_urdf(folder / f"{name}.urdf"))
             for name, g in GEOMETRIES.items()}

@@ -321,7 +321,7 @@ def test_unactuated_run_conserves_kinetic_energy(name, tutorial_urdf, general_ur
 
 
 @pytest.fixture(scope="module")
-def double_pendulum(tmp_path_factory):
+def double_pendulum(tmp_path_factory, backend):
     """example-robot-data's double pendulum URDF, copied alone (no sidecar beside it)."""
     from example_robot_data import getModelPath
     from example_robot_data.robots_loader import DoublePendulumLoader as Loader

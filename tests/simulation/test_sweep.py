@@ -24,8 +24,9 @@ def as_lists(result):
 
 
 @pytest.fixture(scope="module")
-def serial_sweep(tutorial_urdf):
-    """The small sweep run in this process: 3 gains, continuous and 100 Hz."""
+def serial_sweep(tutorial_urdf, backend):
+    """The small sweep run in this process: 3 gains, continuous and 100 Hz (on the backend
+    of the test: the fixture depends on it so that it is not reused across backends)."""
     return gain_sweep(tutorial_urdf, tutorial_reference(), GAINS, control_periods=PERIODS,
                       duration=DURATION, executor=SerialExecutor())
 
@@ -102,13 +103,54 @@ def test_bad_sweep_arguments(tutorial_urdf, kwargs, message):
         gain_sweep(tutorial_urdf, tutorial_reference(), **args)
 
 
-def test_robot_without_file_is_refused(tutorial_robot):
-    """Workers load the robot from its file, so a robot must have one."""
+def _direct(robot, gain, period):
+    """(status, max error) of simulate() run here on ``robot``, as a sweep row would."""
+    res = simulate(robot, PDController(tutorial_reference(), gain, 100.0 * gain),
+                   duration=DURATION, control_period=period, saturate=False)
+    return res.status, res.tracking_error().max
+
+
+def test_robot_without_file_is_swept_as_itself(tutorial_robot):
+    """A robot built in memory (no source file) is shipped to the workers as it is."""
     robot = pinfivebar.Robot(tutorial_robot.model, tutorial_robot.motor_joints,
                              tutorial_robot.closure_frames)
-    with pytest.raises(InvalidInputError,
-                       match=r"^gain_sweep needs a robot loaded from a file \(robot.source\)$"):
-        gain_sweep(robot, tutorial_reference(), [0.02], executor=SerialExecutor())
+    row, = gain_sweep(robot, tutorial_reference(), [0.02], controllers=["feedback"],
+                      control_periods=[0.01], duration=DURATION, executor=SerialExecutor()).rows
+    assert (row.status, row.max_error) == _direct(robot, 0.02, 0.01)
+
+
+def test_gravity_changed_robot_is_swept_with_its_gravity(tutorial_urdf):
+    """Loaded with gravity in the plane, the robot is swept with it, in worker processes
+    that did not load it (before: each worker reloaded robot.source without the gravity)."""
+    heavy = pinfivebar.load_robot(tutorial_urdf, gravity=(0.0, -9.81, 0.0))
+    flat = pinfivebar.load_robot(tutorial_urdf)
+    with ProcessPoolExecutor(2) as pool:
+        row, = gain_sweep(heavy, tutorial_reference(), [0.02], controllers=["feedback"],
+                          control_periods=[0.01], duration=DURATION, executor=pool).rows
+    assert (row.status, row.max_error) == _direct(heavy, 0.02, 0.01)
+    # gravity matters here: the same run without it tracks an order of magnitude better
+    assert _direct(flat, 0.02, 0.01)[1] < 0.1 * row.max_error
+
+
+def test_dask_cluster_without_shared_files(tutorial_urdf, tmp_path):
+    """Dask workers in other processes, after the robot's files are gone, sweep the robot."""
+    distributed = pytest.importorskip("distributed")
+    import shutil
+
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    for name in ("fivebar.urdf", "fivebar.yaml"):
+        shutil.copy(tutorial_urdf.parent / name, folder / name)
+    robot = pinfivebar.load_robot(folder / "fivebar.urdf", gravity=(0.0, -9.81, 0.0))
+    shutil.rmtree(folder)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        rows = gain_sweep(robot, tutorial_reference(), [0.02, 0.05], controllers=["feedback"],
+                          control_periods=[0.01], duration=DURATION,
+                          executor=client.get_executor()).rows
+    assert [(r.status, r.max_error) for r in rows] == [_direct(robot, g, 0.01)
+                                                       for g in (0.02, 0.05)]
 
 
 def test_serial_executor_hands_back_exceptions():

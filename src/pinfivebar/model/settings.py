@@ -88,10 +88,10 @@ class Settings:
                 object.__setattr__(self, f.name, number)
 
     #: The fields the compiled engine receives (its ``Settings`` has exactly these).
+    #: (The ``prox_*`` fields drive ``pin.constraintDynamics`` in the Python backend; the
+    #: engine solves the same loop equations exactly, by their Schur complement.)
     ENGINE_FIELDS = ("closure_tolerance", "closure_max_iterations", "projection_threshold",
-                     "projection_tolerance", "projection_max_iterations",
-                     "prox_absolute_accuracy", "prox_relative_accuracy", "prox_mu",
-                     "prox_max_iterations")
+                     "projection_tolerance", "projection_max_iterations")
 
     def engine_values(self) -> dict[str, float | int]:
         """The settings the compiled engine reads, by name."""

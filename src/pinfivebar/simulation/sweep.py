@@ -1,8 +1,10 @@
 """Batches of simulations: gain sweeps that scale out through any ``Executor``.
 
 A sweep is a list of independent jobs (controller, gain, controller period). Each job is
-a small picklable description; a worker loads the robot from its URDF once per process
-and runs :func:`~pinfivebar.simulate`. The jobs go through a standard
+a small picklable description that carries the robot itself (pickled once per sweep, with
+its Pinocchio model: gravity, inertias, armature, modes, settings and backend request), so
+a worker on another machine, without the robot's files, runs the very robot the caller
+loaded; a worker unpickles it once per process and runs :func:`~pinfivebar.simulate`. The jobs go through a standard
 :class:`concurrent.futures.Executor`: a local process pool by default, the
 :class:`SerialExecutor` for a single process, or an existing engine's executor to run
 on a cluster — Dask's ``distributed.Client.get_executor()`` or Ray's
@@ -11,9 +13,10 @@ on a cluster — Dask's ``distributed.Client.get_executor()`` or Ray's
 
 from __future__ import annotations
 
-import functools
+import hashlib
 import math
 import os
+import pickle
 from collections.abc import Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import NamedTuple
@@ -84,9 +87,8 @@ class SweepResult(NamedTuple):
 
 
 class _Job(NamedTuple):
-    urdf: str
-    working_mode: str
-    assembly_mode: str
+    robot_key: str  # SHA-256 of robot_blob: the worker's cache key
+    robot_blob: bytes  # pickle of the Robot
     reference: MinimumJerkPath
     controller: str
     gain: float
@@ -97,15 +99,22 @@ class _Job(NamedTuple):
     saturate: bool
 
 
-@functools.lru_cache(maxsize=8)
-def _robot(urdf: str, working_mode: str, assembly_mode: str) -> Robot:
-    return load_robot(urdf, working_mode=working_mode, assembly_mode=assembly_mode)
+_ROBOTS: dict[str, Robot] = {}  # a worker's robots, by key (the last few sweeps)
+
+
+def _robot(key: str, blob: bytes) -> Robot:
+    robot = _ROBOTS.get(key)
+    if robot is None:
+        if len(_ROBOTS) >= 8:
+            _ROBOTS.pop(next(iter(_ROBOTS)))
+        robot = _ROBOTS[key] = pickle.loads(blob)  # noqa: S301 - our own bytes
+    return robot
 
 
 def _run(job: _Job) -> SweepRow:
     from .loop import simulate
 
-    robot = _robot(job.urdf, job.working_mode, job.assembly_mode)
+    robot = _robot(job.robot_key, job.robot_blob)
     controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate)
@@ -131,7 +140,9 @@ def gain_sweep(
     """Simulate every (controller, gain, period) combination.
 
     Args:
-        robot: A robot loaded from a file, or the URDF path.
+        robot: A robot, or the path of a URDF to load (with its defaults). The robot
+            itself goes to the workers: its gravity, sidecar, modes and model changes
+            are those of every run.
         reference: The path every controller follows.
         gains: Values of K [N m/rad]; Kp = K and Kd = k K (the tutorial's form).
         k: Ratio Kd / Kp [s].
@@ -150,15 +161,12 @@ def gain_sweep(
 
     Raises:
         InvalidInputError: On unknown controllers, negative gains, a bad k, dt or
-            duration, or a robot without file.
+            duration.
     """
-    if isinstance(robot, Robot):
-        if robot.source is None:
-            raise InvalidInputError("gain_sweep needs a robot loaded from a file (robot.source)")
-        urdf, wmode, amode = str(robot.source), robot.working_mode, robot.assembly_mode
-    else:
-        loaded = load_robot(robot)
-        urdf, wmode, amode = str(loaded.source), loaded.working_mode, loaded.assembly_mode
+    if not isinstance(robot, Robot):
+        robot = load_robot(robot)
+    blob = pickle.dumps(robot)
+    key = hashlib.sha256(blob).hexdigest()
     try:
         gains = [float(g) for g in gains]
     except (TypeError, ValueError) as exc:
@@ -178,7 +186,7 @@ def gain_sweep(
         raise InvalidInputError(f"unknown controllers {unknown}; valid: {sorted(CONTROLLERS)}")
     periods = [0.0 if p is None else as_positive_float(p, "control_period [s]")
                for p in control_periods]
-    jobs = [_Job(urdf, wmode, amode, reference, c, g, float(k), p, float(dt), duration,
+    jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
                  bool(saturate)) for c in controllers for p in periods for g in gains]
     own = executor is None
     pool = ProcessPoolExecutor(max_workers=os.cpu_count() or 1) if own else executor
