@@ -1,0 +1,96 @@
+"""Whether a finished run was unstable: its torque command oscillates at the control rate.
+
+A sampled loop whose gain is above its stability bound does not always blow up: the torque
+saturation can hold it in a limit cycle, or the growth can be too slow to reach the speed
+bound before the run ends. What all these runs share is visible in the command itself: a
+stable loop's command is smooth at the scale of the control period (it follows the
+reference and the slow error dynamics), an unstable loop's alternates from tick to tick
+with an amplitude comparable to the whole command.
+
+The criterion, on the commanded torques at the control ticks (before saturation):
+
+- the window is the last quarter of the run's ticks (at least :data:`MIN_TICKS`);
+- the oscillation amplitude is the RMS of the second difference
+  ``tau[k+1] - 2 tau[k] + tau[k-1]`` over the window's second half, per motor;
+- the run is unstable if, for some motor, that amplitude is at least
+  :data:`AMPLITUDE_RATIO` times the largest command magnitude of the run and at least
+  :data:`SUSTAIN_RATIO` times the amplitude over the window's first half (not decaying).
+
+Measured on the tutorial robot: stable runs (feedback and feedforward, 1 kHz and
+100 Hz, near the sampled loop's bound) stay below 0.008 of the largest command; the
+saturated limit cycles at K = 0.2 and 0.3 (100 Hz) and the delayed loop at K = 0.07 reach
+0.5 to 1.3.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["AMPLITUDE_RATIO", "MIN_TICKS", "SUSTAIN_RATIO", "Oscillation",
+           "command_oscillation"]
+
+#: Tick-rate amplitude, relative to the largest command, from which a loop is unstable.
+AMPLITUDE_RATIO = 0.1
+#: Second half over first half of the window: below this the oscillation is decaying.
+SUSTAIN_RATIO = 0.5
+#: Fewest ticks in the window (shorter runs are not judged).
+MIN_TICKS = 8
+
+
+class Oscillation(NamedTuple):
+    """A sustained tick-rate oscillation of the torque command.
+
+    Attributes:
+        motor: Index of the motor whose command oscillates most.
+        amplitude: Its RMS second difference over the window's second half [N m].
+        relative: That amplitude over the run's largest command magnitude [-].
+        sustain: Second half over first half of the window [-].
+        since: Time at which the window starts [s].
+    """
+
+    motor: int
+    amplitude: float
+    relative: float
+    sustain: float
+    since: float
+
+    def reason(self) -> str:
+        """The criterion and its numbers, in words."""
+        return (f"unstable: the torque command of motor {self.motor} oscillates at the "
+                f"control rate without decaying since t = {self.since:.6g} s (tick-to-tick "
+                f"second difference {self.amplitude:.3g} N m RMS, {self.relative:.0%} of the "
+                f"largest command; {self.sustain:.2f} of its level half a window before)")
+
+
+def command_oscillation(times: np.ndarray, commands: np.ndarray) -> Oscillation | None:
+    """Judge a run by its commands at the control ticks.
+
+    Args:
+        times: Tick times [s], shape (n,).
+        commands: Commanded torques at those ticks [N m], shape (n, n_motors).
+
+    Returns:
+        The :class:`Oscillation` if the run was unstable, else None.
+    """
+    n = len(commands)
+    width = max(MIN_TICKS, n // 4)
+    if n < width or width < MIN_TICKS:
+        return None
+    window = commands[n - width:]
+    d2 = window[2:] - 2.0 * window[1:-1] + window[:-2]
+    half = len(d2) // 2
+    first = np.sqrt(np.mean(d2[:half] ** 2, axis=0))
+    second = np.sqrt(np.mean(d2[half:] ** 2, axis=0))
+    scale = float(np.max(np.abs(commands)))
+    if not (scale > 0.0 and np.all(np.isfinite(second))):
+        return None
+    relative = second / scale
+    sustain = np.divide(second, first, out=np.full_like(second, np.inf), where=first > 0.0)
+    unstable = (relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO)
+    if not np.any(unstable):
+        return None
+    motor = int(np.argmax(np.where(unstable, relative, -np.inf)))
+    return Oscillation(motor, float(second[motor]), float(relative[motor]),
+                       float(sustain[motor]), float(times[n - width]))

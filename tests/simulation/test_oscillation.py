@@ -1,0 +1,62 @@
+"""The instability criterion on commands whose nature is known by construction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pinfivebar.simulation.oscillation import AMPLITUDE_RATIO, command_oscillation
+
+T = 0.01  # [s]
+TIMES = np.arange(200) * T
+
+
+def two_motors(first, second=None):
+    return np.column_stack([first, np.zeros_like(first) if second is None else second])
+
+
+def test_smooth_command_is_stable():
+    """A command that follows a 2 s reach (one period of a slow sine) is smooth."""
+    assert command_oscillation(TIMES, two_motors(np.sin(np.pi * TIMES))) is None
+
+
+def test_bang_bang_limit_cycle_is_unstable():
+    """+-5 N m alternating every tick on motor 1: a saturated period-2 cycle."""
+    tau = two_motors(np.sin(np.pi * TIMES), 5.0 * (-1.0) ** np.arange(200))
+    osc = command_oscillation(TIMES, tau)
+    assert osc is not None and osc.motor == 1
+    # the second difference of +-5 alternating is +-20 N m; the largest command is 5 N m
+    assert osc.amplitude == pytest.approx(20.0) and osc.relative == pytest.approx(4.0)
+    assert osc.since == pytest.approx(TIMES[150])
+    assert "motor 1 oscillates at the control rate" in osc.reason()
+
+
+def test_decaying_oscillation_is_stable():
+    """A ringing that halves every 3 ticks (a stable pole at -0.79) is not sustained."""
+    k = np.arange(200)
+    tau = two_motors(1.0 + (-0.79) ** k * np.where(k >= 140, 1e3 * 0.79 ** 140, 0.0))
+    assert command_oscillation(TIMES, tau) is None
+
+
+def test_growing_oscillation_is_unstable():
+    """A pole at -1.02: the alternation grows, whatever its start amplitude."""
+    k = np.arange(200)
+    tau = two_motors(np.sin(np.pi * TIMES) + 1e-3 * (-1.02) ** k)
+    osc = command_oscillation(TIMES, tau)
+    assert osc is not None and osc.sustain > 1.0
+
+
+def test_small_ripple_on_a_large_command_is_stable():
+    """A tick-rate ripple of 1 % of the command (a zero-order-hold sawtooth) is stable."""
+    ripple = 0.01 * (-1.0) ** np.arange(200)
+    assert 4 * 0.01 < AMPLITUDE_RATIO
+    assert command_oscillation(TIMES, two_motors(1.0 + ripple)) is None
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 7])
+def test_too_short_runs_are_not_judged(n):
+    assert command_oscillation(TIMES[:n], two_motors(5.0 * (-1.0) ** np.arange(n))) is None
+
+
+def test_zero_command_is_not_judged():
+    assert command_oscillation(TIMES, np.zeros((200, 2))) is None
