@@ -1,0 +1,167 @@
+"""Every subcommand answers bad arguments with one line on stderr and exit code 2.
+
+Each case is run in-process through ``main(argv)``; one damaged-result case also runs
+as a real ``pinfivebar`` process, to see that no traceback reaches the terminal. Outputs
+that are devices, FIFOs or directories must be left as they were.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pinfivebar.apps.cli import main
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX devices and FIFOs")
+
+
+def refuse_json(constant: str):
+    raise ValueError(f"bare {constant} is not JSON")
+
+
+@pytest.fixture
+def files(tmp_path):
+    """Bad inputs: a damaged result, a .npy, a regular file, a FIFO and a directory."""
+    good = tmp_path / "run"
+    assert main(["simulate", "--out", str(good), "--duration", "0.1"]) == 0
+    data = (good / "result.npz").read_bytes()
+    damaged = tmp_path / "damaged.npz"
+    damaged.write_bytes(data[: len(data) // 2])
+    npy = tmp_path / "array.npy"
+    np.save(npy, np.zeros(3))
+    plain = tmp_path / "file.txt"
+    plain.write_text("kept")
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)
+    folder = tmp_path / "folder.png"
+    folder.mkdir()
+    return {"good": good / "result.npz", "damaged": damaged, "npy": npy, "file": plain,
+            "fifo": fifo, "folder": folder, "tmp": tmp_path}
+
+
+CASES = [
+    # tutorial
+    (["tutorial", "--out", "{file}/out", "--serial", "--no-scene"],
+     "cannot write {file}/out/summary.json: {file} is a file, not a folder"),
+    (["tutorial", "--out", "{tmp}/t", "--robot", "{tmp}/missing.urdf", "--serial",
+      "--no-scene"], "URDF file not found: {tmp}/missing.urdf"),
+    # simulate
+    (["simulate", "--out", "{tmp}/s", "--dt", "1e-8"],
+     "simulate(duration = 2 s, dt = 1e-08 s) with 2e+08 samples needs about "),
+    (["simulate", "--out", "{file}"], "{file} is a file, not a folder"),
+    (["simulate", "--out", "/dev/null"], "/dev/null is a character device, not a folder"),
+    (["simulate", "--out", "{tmp}/s", "--duration", "nan"], "duration [s] must be"),
+    # sweep
+    (["sweep", "--out", "{file}", "--serial", "--gains", "0.02"],
+     "{file} is a file, not a folder"),
+    (["sweep", "--out", "{tmp}/w", "--serial", "--gains", "-1"], "gains must be"),
+    # export-scene
+    (["export-scene", "--result", "{damaged}", "--out", "{tmp}/a.html"],
+     "{damaged} ("),
+    (["export-scene", "--result", "{npy}", "--out", "{tmp}/a.html"],
+     "{npy} holds a single array (a .npy file), not a saved result"),
+    (["export-scene", "--result", "{folder}", "--out", "{tmp}/a.html"],
+     "{folder} is a directory, not a saved result (.npz file)"),
+    (["export-scene", "--result", "{good}", "--out", "{fifo}"],
+     "cannot write {fifo}: it is a FIFO (named pipe)"),
+    (["export-scene", "--out", "/dev/null"], "cannot write /dev/null: it is a character device"),
+    (["export-scene", "--out", "{folder}"], "is a directory"),
+    # workspace
+    (["workspace", "--resolution", "100000", "--out", "{tmp}/ws.png"],
+     "compute_workspace(resolution=100000) with 100000 x "),
+    (["workspace", "--out", "{tmp}/ws.xyz"],
+     "cannot write an image to {tmp}/ws.xyz: unknown extension '.xyz'; valid: "),
+    (["workspace", "--out", "/dev/null"], "cannot write /dev/null: it is a character device"),
+    (["workspace", "--out", "{fifo}"], "cannot write {fifo}: it is a FIFO (named pipe)"),
+    (["workspace", "--out", "{folder}"], "it is a directory"),
+    (["workspace", "--out", "{file}/ws.png"], "{file} is a file, not a folder"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), CASES,
+                         ids=[" ".join(a[:1] + a[1:3]) for a, _ in CASES])
+def test_bad_arguments_give_one_line_and_exit_2(files, capsys, argv, message):
+    names = {k: str(v) for k, v in files.items()}
+    argv = [a.format(**names) for a in argv]
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    assert err.startswith(f"pinfivebar {argv[0]}: error: ")
+    assert message.format(**names) in err
+    assert "Traceback" not in err
+    # Nothing in the way was replaced.
+    assert stat.S_ISCHR(os.stat(os.devnull).st_mode)
+    assert stat.S_ISFIFO(os.lstat(files["fifo"]).st_mode)
+    assert files["folder"].is_dir() and files["file"].read_text() == "kept"
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--out", "x", "--dt", "fast"],
+    ["simulate", "--out", "x", "--controller", "pid"],
+    ["workspace", "--out", "x.png", "--resolution", "1.5"],
+    ["export-scene"],
+    ["sweep", "--out", "x", "--gains"],
+    ["tutorial", "--robot"],
+])
+def test_argparse_errors_are_one_line_and_exit_2(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"pinfivebar {argv[0]}: error: ")
+    assert err.endswith(f"(see pinfivebar {argv[0]} --help)\n")
+
+
+@pytest.mark.parametrize("error", [MemoryError(), MemoryError("out of memory"),
+                                   OSError(28, "No space left on device"),
+                                   PermissionError(13, "Permission denied")])
+def test_memory_and_os_errors_are_one_line_and_exit_2(tmp_path, capsys, monkeypatch, error):
+    import pinfivebar.viz.workspace_plot as workspace_plot
+
+    def fail(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(workspace_plot, "save_workspace_figure", fail)
+    assert main(["workspace", "--out", str(tmp_path / "ws.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"pinfivebar workspace: error: {type(error).__name__}: ")
+
+
+def test_sweep_json_is_strict_json_with_null_for_no_divergence(tmp_path):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--out", str(out), "--serial", "--gains", "0.02"]) == 0
+    text = (out / "sweep.json").read_text()
+    data = json.loads(text, parse_constant=refuse_json)
+    assert "NaN" not in text
+    for row in data["rows"]:
+        # A run that did not diverge has no divergence time: null, not NaN.
+        assert (row["status"] == "ok") == (row["diverged_at"] is None)
+
+
+def test_summary_json_is_strict_json(tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", "--out", str(out), "--duration", "0.1"]) == 0
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=refuse_json)
+    assert summary["status"] == "ok" and summary["diverged_at_s"] is None
+
+
+def test_damaged_result_in_a_real_process_is_one_line_and_exit_2(files, tmp_path):
+    command = [sys.executable, "-m", "pinfivebar.apps.cli", "export-scene", "--result",
+               str(files["damaged"]), "--out", str(tmp_path / "scene.html")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr
+    assert lines[0].startswith(f"pinfivebar export-scene: error: {files['damaged']} (")
+    assert "is not a readable .npz archive (truncated, corrupted or of another format)" in lines[0]
+    assert not Path(tmp_path / "scene.html").exists()
