@@ -115,11 +115,23 @@ def test_invalid_steps_keep_their_own_message(tutorial_robot, kwargs, start, val
 
 
 def test_a_lower_limit_refuses_what_it_cannot_hold(tutorial_robot, monkeypatch):
-    """With 2 MB available, a 301-point grid (~90 000 points) is refused, a 31-point one is not."""
-    monkeypatch.setattr(_memory, "available_bytes", lambda: 2e6)
-    with pytest.raises(MemoryLimitError, match=r"but only 2 MB is available"):
-        compute_workspace(tutorial_robot, resolution=301)
+    """With 100 MB available, ~10^6 grid points (at least 8 MB each float64 array) are
+    refused, ~9 * 10^4 are computed."""
+    monkeypatch.setattr(_memory, "available_bytes", lambda: 100e6)
+    with pytest.raises(MemoryLimitError, match=r"but only 100 MB is available"):
+        compute_workspace(tutorial_robot, resolution=1001)
+    assert compute_workspace(tutorial_robot, resolution=301).reachable.any()
+
+
+def test_small_requests_are_not_checked(tutorial_robot, monkeypatch):
+    """Below ALWAYS_AVAILABLE the limit is not even read."""
+    def unreadable():
+        raise AssertionError("the limit was read")
+
+    monkeypatch.setattr(_memory, "available_bytes", unreadable)
     assert compute_workspace(tutorial_robot, resolution=31).reachable.any()
+    ctl = PDController(minimum_jerk(START, GOAL, 0.1), 0.02, 2.0)
+    assert pinfivebar.simulate(tutorial_robot, ctl).status == "ok"
 
 
 SMALL_MACHINE = textwrap.dedent("""

@@ -22,6 +22,10 @@ from .exceptions import MemoryLimitError
 WORKSPACE_BYTES_PER_POINT = 320
 
 
+#: Requests up to this size [bytes] are not checked (reading the limit costs ~0.1 ms).
+ALWAYS_AVAILABLE = 16e6
+
+
 def simulation_bytes_per_sample(nv: int, n_motors: int) -> int:
     """Peak bytes per time sample of ``simulate`` for a tree of ``nv`` and ``n_motors``.
 
@@ -53,8 +57,11 @@ def check_memory(needed: float, request: str, advice: str) -> None:
         advice: How to make the request smaller (for the message).
 
     Raises:
-        MemoryLimitError: If ``needed`` exceeds :func:`available_bytes`.
+        MemoryLimitError: If ``needed`` exceeds :func:`available_bytes` (requests up to
+            :data:`ALWAYS_AVAILABLE` are not checked).
     """
+    if needed <= ALWAYS_AVAILABLE:
+        return
     limit = available_bytes()
     if needed > limit:
         raise MemoryLimitError(

@@ -280,3 +280,20 @@ def test_record_with_missing_or_bad_entries_is_refused(tmp_path):
         RobotRecord.from_json(json.dumps({**good, "file_text": 3}))
     with pytest.raises(RobotFileError, match=r"does not load: "):
         RobotRecord.from_json(json.dumps({**good, "file_text": "<robot"})).build(tmp_path)
+
+
+def test_record_of_an_mjcf_robot_rebuilds_it(tmp_path):
+    geometry = FiveBarGeometry.dextar()
+    path = pinfivebar.write_mjcf(geometry, tmp_path / "a" / "dextar.xml")
+    robot = pinfivebar.load_robot(path, gravity=(0.0, -9.81, 0.0))
+    record = RobotRecord.of(robot)
+    assert record.file_name == "dextar.xml" and record.sidecar_text == ""
+    shutil.rmtree(tmp_path / "a")
+    rebuilt = record.build(tmp_path / "b")
+    left, right = rebuilt.legs
+    assert (left.proximal, left.distal) == pytest.approx(
+        (geometry.proximal_left.length, geometry.distal_left.length), abs=1e-12)
+    np.testing.assert_array_equal(rebuilt.model.gravity.linear, [0.0, -9.81, 0.0])
+    q = robot.inverse_kinematics([0.02, 0.2])
+    np.testing.assert_allclose(rebuilt.full_configuration(q), robot.full_configuration(q),
+                               atol=1e-12)

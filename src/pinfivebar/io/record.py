@@ -15,10 +15,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-
-import yaml
 
 from .._io import atomic_write_text
 from ..exceptions import PinFiveBarError, RobotFileError
@@ -74,18 +72,20 @@ class RobotRecord:
         sidecar = ""
         if source.suffix.lower() != ".xml":
             if robot.is_closed:
-                sidecar = yaml.safe_dump({
-                    "closed_loop": [list(robot.closure_frames)], "type": ["3d"],
-                    "name_mot": list(robot.motor_joints), "gravity": list(gravity)},
-                    sort_keys=False)
+                # JSON values are YAML flow values: a valid sidecar, written quickly.
+                sidecar = "".join(f"{key}: {json.dumps(value)}\n" for key, value in (
+                    ("closed_loop", [list(robot.closure_frames)]), ("type", ["3d"]),
+                    ("name_mot", list(robot.motor_joints)), ("gravity", list(gravity))))
             elif list(robot.motor_joints) != [model.names[j] for j in range(1, model.njoints)]:
                 return None
+        settings = {f.name: getattr(robot.settings, f.name) for f in fields(Settings)}
         return cls(source.name, text, sidecar, gravity, robot.working_mode,
-                   robot.assembly_mode, asdict(robot.settings))
+                   robot.assembly_mode, settings)
 
     def to_json(self) -> str:
         """The record as JSON text (what a saved result stores)."""
-        return json.dumps({"format": FORMAT, **asdict(self)})
+        return json.dumps({"format": FORMAT, **{f.name: getattr(self, f.name)
+                                                 for f in fields(self)}})
 
     @classmethod
     def from_json(cls, text: str) -> RobotRecord:
