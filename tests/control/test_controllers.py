@@ -306,3 +306,14 @@ def test_computed_torque_on_the_vertical_robot(vertical_robot):
     assert res.ok
     assert not res.saturated.any()
     assert res.tracking_error().max < 1e-5
+
+
+@pytest.mark.parametrize("cls", sorted(pinfivebar.control.controllers.CONTROLLERS.values(),
+                                       key=lambda c: c.name))
+def test_torque_before_bind_is_refused(cls):
+    """A controller that was never bound says so, instead of an AttributeError."""
+    controller = cls(tutorial_reference(), 0.02, 2.0)
+    with pytest.raises(InvalidInputError, match=re.escape(
+            f"controller {cls.name!r} is not bound to a robot: call bind(robot, times) before "
+            "torque() (simulate binds it)")):
+        controller.torque(0.0, np.zeros(2), np.zeros(2))
