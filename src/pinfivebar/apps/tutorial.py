@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, atomic_write_json
+from .._io import atomic_write, atomic_write_json, check_destination
 from ..control.controllers import FeedforwardPDController, PDController
 from ..control.planner import MinimumJerkPath, minimum_jerk
 from ..control.stability import critical_gain, sampled_loop_stability
@@ -106,6 +106,9 @@ def run_tutorial(
 
     Returns:
         The :class:`TutorialResult`.
+
+    Raises:
+        OutputPathError: If ``out_dir`` is a file, a device or lies under one.
     """
     import matplotlib.figure
 
@@ -117,7 +120,7 @@ def run_tutorial(
     )
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    check_destination(out / "summary.json")  # a folder (or none yet), before the work
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
     ref = tutorial_reference()
     feedback = simulate(robot, PDController.from_tutorial_gains(ref, TUTORIAL_K, TUTORIAL_k))
