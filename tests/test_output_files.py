@@ -331,3 +331,24 @@ def test_slow_write_is_whole_or_absent_for_a_reader(tmp_path):
 
     atomic_write(path, write)
     assert path.read_bytes() == b"x" * 1000 + b"y" * 1000
+
+
+def test_a_name_too_long_is_refused(tmp_path):
+    name_max = os.pathconf(tmp_path, "PC_NAME_MAX")
+    with pytest.raises(OutputPathError, match=r": File name too long$"):
+        atomic_write_text(tmp_path / ("a" * (name_max + 1)), "text")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_longest_name_is_written_despite_the_temporary_s_suffix(tmp_path):
+    name = "a" * (os.pathconf(tmp_path, "PC_NAME_MAX") - 4) + ".txt"
+    atomic_write_text(tmp_path / name, "text")
+    assert [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_a_loop_of_links_is_refused(tmp_path):
+    (tmp_path / "one").symlink_to(tmp_path / "two")
+    (tmp_path / "two").symlink_to(tmp_path / "one")
+    with pytest.raises(OutputPathError, match=r"one: Too many levels of symbolic links$"):
+        atomic_write_text(tmp_path / "one", "text")
+    assert (tmp_path / "one").is_symlink() and (tmp_path / "two").is_symlink()

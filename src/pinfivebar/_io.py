@@ -56,7 +56,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     _make_folder(dest, target.parent)
     with _removed_on_sigterm() as pending:
         # Registered before it exists, so that no SIGTERM can leave it behind.
-        tmp = os.path.join(target.parent, f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+        tmp = os.path.join(target.parent, f".{target.name[:120]}.{uuid.uuid4().hex[:12]}.tmp")
         pending.add(tmp)
         try:
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
@@ -98,9 +98,10 @@ def check_destination(path: str | os.PathLike) -> tuple[Path, Path]:
     if os.fspath(path) in ("", b""):
         raise OutputPathError("an output path must name a file, got an empty path", path)
     dest = Path(path)
-    target = Path(os.path.realpath(dest)) if dest.is_symlink() else dest
+    target = Path(os.path.realpath(dest)) if os.path.islink(dest) else dest
     _check_replaceable(dest, target)
-    blocker = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
+    blocker = next((p for p in target.parents
+                    if os.path.exists(p) and not os.path.isdir(p)), None)
     if blocker is not None:
         raise OutputPathError(
             f"cannot write {dest}: {blocker} is {_kind(blocker)}, not a folder", dest)
@@ -160,10 +161,10 @@ def _check_replaceable(dest: Path, target: Path) -> None:
     """Refuse a destination that exists and is not a regular file."""
     try:
         mode = os.stat(target).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # new, or under a file (named later)
         return
-    except OSError:  # e.g. under a regular file: reported when its folder is made
-        return
+    except OSError as exc:  # a name too long, a loop of links, no permission
+        raise OutputPathError(f"cannot write {dest}: {exc.strerror}", dest) from exc
     if stat.S_ISREG(mode):
         return
     link = f" (a link to {target})" if target != dest else ""
@@ -188,8 +189,8 @@ def _make_folder(dest: Path, folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError) as exc:
-        blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()),
-                       folder)
+        blocker = next((p for p in (folder, *folder.parents)
+                        if os.path.exists(p) and not os.path.isdir(p)), folder)
         raise OutputPathError(
             f"cannot write {dest}: {blocker} is {_kind(blocker)}, not a folder", dest) from exc
     except OSError as exc:

@@ -310,7 +310,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
             or the robot stored in the result does not load.
         ClosureError: If the loop cannot close at ``q``.
     """
-    if isinstance(path, str | os.PathLike) and Path(path).is_dir():
+    if isinstance(path, str | os.PathLike) and os.path.isdir(path):
         raise InvalidInputError(f"export_scene writes an HTML file, but {path} is a directory")
     dest, _ = check_destination(path)
     if isinstance(robot_or_result, Robot):
