@@ -145,9 +145,9 @@ class SimulationResult:
             raise InvalidInputError(
                 f"path must be a file path (str or os.PathLike), got {path!r}")
         path = Path(path)
-        if path.is_dir():
+        if os.path.isdir(path):
             raise RobotFileError(f"{path} is a directory, not a saved result (.npz file)")
-        if not path.is_file():
+        if not os.path.isfile(path):
             raise RobotFileError(f"result file not found: {path}")
         raw = _read_npz(path, [f.name for f in fields(cls)])
         missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING]
