@@ -352,3 +352,31 @@ def test_a_loop_of_links_is_refused(tmp_path):
     with pytest.raises(OutputPathError, match=r"one: Too many levels of symbolic links$"):
         atomic_write_text(tmp_path / "one", "text")
     assert (tmp_path / "one").is_symlink() and (tmp_path / "two").is_symlink()
+
+
+try:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+except ImportError:  # pragma: no cover
+    given = None
+
+if given is not None:
+    json_values = st.recursive(
+        st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
+        lambda inner: st.lists(inner, max_size=4)
+        | st.dictionaries(st.text(max_size=4), inner, max_size=4), max_leaves=20)
+
+    def finite_or_none(value):
+        """The value JSON should hold: non-finite floats as None, tuples as lists."""
+        if isinstance(value, float):
+            return value if math.isfinite(value) else None
+        if isinstance(value, dict):
+            return {k: finite_or_none(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [finite_or_none(v) for v in value]
+        return value
+
+    @settings(max_examples=200, deadline=None)
+    @given(json_values)
+    def test_json_text_is_strict_for_any_content(value):
+        assert json.loads(json_text(value), parse_constant=refuse_json) == finite_or_none(value)

@@ -297,3 +297,38 @@ def test_record_of_an_mjcf_robot_rebuilds_it(tmp_path):
     q = robot.inverse_kinematics([0.02, 0.2])
     np.testing.assert_allclose(rebuilt.full_configuration(q), robot.full_configuration(q),
                                atol=1e-12)
+
+
+try:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+except ImportError:  # pragma: no cover
+    given = None
+
+if given is not None:
+    @settings(max_examples=60, deadline=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(data=st.binary(max_size=2000))
+    def test_load_of_arbitrary_bytes_is_a_robot_file_error(tmp_path, data):
+        path = tmp_path / "any.npz"
+        path.write_bytes(data)
+        with pytest.raises(RobotFileError):
+            SimulationResult.load(path)
+
+    @settings(max_examples=40, deadline=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(cut=st.integers(min_value=0), flips=st.lists(st.integers(min_value=0), max_size=3))
+    def test_damaged_saved_result_is_refused_or_unchanged(saved, tmp_path, cut, flips):
+        result, path = saved
+        data = bytearray(path.read_bytes())
+        for position in flips:
+            data[position % len(data)] ^= 0x5A
+        data = data[: len(data) - cut % len(data)] if cut % 3 else data
+        bad = tmp_path / "damaged.npz"
+        bad.write_bytes(bytes(data))
+        try:
+            back = SimulationResult.load(bad)
+        except RobotFileError:
+            return
+        np.testing.assert_array_equal(back.q_full, result.q_full)
+        np.testing.assert_array_equal(back.t, result.t)
