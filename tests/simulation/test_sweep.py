@@ -41,9 +41,10 @@ def test_rows_cover_every_combination_in_job_order(serial_sweep):
     assert serial_sweep.k == 100.0
     sampled = serial_sweep.select("feedback", 0.01)
     assert [r.gain for r in sampled] == sorted(GAINS)
-    # K = 0.3 breaks the 100 Hz loop only, as the stability analysis predicts (K > 0.091).
+    # K = 0.3 breaks the 100 Hz loop only, as the stability analysis predicts (K > 0.091):
+    # the 5 N m saturation (on by default) holds it in a limit cycle.
     status = {(r.controller, r.gain, r.control_period): r.status for r in rows}
-    assert status[("feedback", 0.3, 0.01)] == "diverged"
+    assert status[("feedback", 0.3, 0.01)] == "unstable"
     assert status[("feedback", 0.3, 0.0)] == "ok"
     assert status[("feedback", 0.02, 0.01)] == "ok"
 

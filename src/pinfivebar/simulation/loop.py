@@ -1,9 +1,10 @@
 """Closed-loop simulation: ``simulate(urdf, controller)``, one loop for every backend.
 
 The plant is integrated in the robot's *tree* coordinates with a classical fixed-step
-RK4 by the robot's backend (:mod:`pinfivebar.backends`): each stage calls Pinocchio's
-``constraintDynamics`` (the loop closure as a bilateral point constraint solved by the
-proximal method), so the loop is exact at the acceleration level; at every step the
+RK4 by the robot's backend (:mod:`pinfivebar.backends`): each stage solves the loop's
+equations of motion with the closure as a bilateral point constraint (Pinocchio's
+``constraintDynamics`` in the Python backend, the same KKT system solved exactly in the
+compiled one), so the loop is exact at the acceleration level; at every step the
 closure residual is checked and the passive joints are projected back onto the loop
 (Newton on the closure Jacobian) if it exceeds ``settings.projection_threshold``, and
 the speed is checked against its bound.
@@ -11,8 +12,9 @@ the speed is checked against its bound.
 This module is the one skeleton around the backend's stepper: the control schedule
 (the controller is called every ``control_period``, a multiple of ``dt``), the
 zero-order hold, the delay, the saturation to the effort limits, the checks after the
-run (tracking error, a fold through a type 2 singularity) and the outcome with its
-reason (:class:`~pinfivebar.backends.Status`). A PD law with measured speeds is affine in
+run (tracking error, a fold through a type 2 singularity, a sustained oscillation of the
+command: :mod:`~pinfivebar.simulation.oscillation`) and the outcome with its reason
+(:class:`~pinfivebar.backends.Status`). A PD law with measured speeds is affine in
 the state: the backend then runs the whole simulation in one call (``run_law``);
 any other controller is called here at each control instant and the backend
 integrates the steps in between (``hold``).
@@ -35,6 +37,7 @@ from ..io.record import record_json
 from ..model.legs import ARRAYS, side
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
+from .oscillation import command_oscillation
 from .result import SimulationResult, TrackingError
 
 __all__ = ["SimulationResult", "TrackingError", "simulate"]
@@ -85,6 +88,7 @@ def simulate(
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
     saturate: bool = True,
+    torque_limit: float | np.ndarray | None = None,
     max_speed: float | None = None,
     max_error: float = 0.5 * math.pi,
 ) -> SimulationResult:
@@ -102,14 +106,20 @@ def simulate(
             arrives the motors give zero torque.
         q0: Initial motor angles [rad]; default: the reference's first point.
         v0: Initial motor speeds [rad/s]; default: the reference's first speed.
-        saturate: Clip torques to the URDF effort limits (a limit of 0 means none).
+        saturate: Clip torques to the motors' limits: ``torque_limit``, or by default the
+            URDF effort limits (a limit of 0 means none).
+        torque_limit: Limit of each motor's torque [N m], one number for all or one per
+            motor (inf: none), instead of the URDF's; needs ``saturate=True``.
         max_speed: Joint speed norm |v| [rad/s] beyond which the run counts as diverged;
             default 10 times the largest URDF velocity limit (1000 rad/s if it has none).
         max_error: Motor tracking error [rad] beyond which the run counts as diverged.
 
     Returns:
-        The :class:`SimulationResult`; an unstable run stops early with status
-        ``"diverged"`` and finite arrays up to that time.
+        The :class:`SimulationResult`. A run that blows up stops early with status
+        ``"diverged"`` and finite arrays up to that time; a run that ends but whose torque
+        command oscillates at the control rate without decaying (a loop above its
+        stability bound, held in a limit cycle by the saturation or growing slowly) has
+        status ``"unstable"``; the reason says which, with its numbers.
 
     Raises:
         InvalidInputError: On bad dt, duration, control period, shapes or values, or a
@@ -135,11 +145,35 @@ def simulate(
         vlim = robot.velocity_limit
         max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
-    lim = np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf) if saturate else None
+    lim = _torque_limit(robot, saturate, torque_limit)
     run = _Run(robot, controller, times, every, delay, lim, max_speed)
     run.states[0] = np.concatenate([robot.full_configuration(q0), robot.full_velocity(q0, v0)])
     status, valid, error = run.integrate()
     return _assemble(run, status, valid, error, dt, max_error)
+
+
+def _torque_limit(robot: Robot, saturate: bool, torque_limit) -> np.ndarray | None:
+    """Per-motor clipping bound [N m] (inf: none), or None without saturation."""
+    if not isinstance(saturate, (bool, np.bool_)):
+        raise InvalidInputError(f"saturate must be True or False, got {saturate!r}")
+    if torque_limit is None:
+        if not saturate:
+            return None
+        return np.where(robot.effort_limit > 0.0, robot.effort_limit, np.inf)
+    if not saturate:
+        raise InvalidInputError(
+            f"torque_limit = {torque_limit!r} needs saturate=True (saturate=False applies "
+            f"no limit)")
+    n = robot.n_motors
+    try:
+        lim = np.array(np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,)))
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            f"torque_limit must be one number or {n} numbers [N m], got {torque_limit!r}"
+        ) from exc
+    if not np.all(lim > 0.0):  # also refuses NaN
+        raise InvalidInputError(f"torque_limit must be > 0 [N m] (inf: none), got {torque_limit!r}")
+    return lim
 
 
 class _Run:
@@ -198,7 +232,12 @@ class _Run:
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 self._log(log)
                 return Status.CONTROLLER, i + 1, str(exc)
-            log.append(_as_torque(out, controller, t_list[i], robot.n_motors))
+            tau = _as_torque(out, controller, t_list[i], robot.n_motors)
+            if not math.isfinite(sum(tau.tolist())):  # NaN or inf in the command
+                self._log(log)
+                return (Status.CONTROLLER, i + 1, f"it returned the non-finite torque "
+                        f"{tau.tolist()} [N m] at t = {t_list[i]:.6g} s")
+            log.append(tau)
             k = len(log) - 1 - self.delay
             tau_tree[iq] = log[k] if k >= 0 else zero
             values = tau_tree.tolist()
@@ -255,6 +294,10 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         tau_c[-1] = tau_c[-2]
     tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
     reason = status.reason(max_speed=run.max_speed, error=error)
+    unstable = None
+    if status == Status.OK:
+        ticks = np.arange(0, len(times) - 1, every)  # the last sample starts no step
+        unstable = command_oscillation(times[ticks], run.tau_cmd[ticks])
     bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
     if np.any(bad):  # the first event ends the run: here the tracking error bound
         first = int(np.argmax(bad)) + 1
@@ -273,13 +316,15 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     else:
         x, residual = np.full((stop, 2), np.nan), np.zeros(stop)
     diverged = bool(reason)
+    if unstable is not None and not diverged:
+        reason = unstable.reason()
     return SimulationResult(
         t=times[:stop].copy(), q=q[:stop].copy(), v=v_full[:stop, midx].copy(),
         tau=tau[:stop].copy(), tau_commanded=tau_c[:stop].copy(),
         saturated=tau[:stop] != tau_c[:stop], x=x[:stop], q_desired=ref.q[:stop].copy(),
         v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(),
         q_full=q_full[:stop].copy(), closure_residual=residual[:stop],
-        status="diverged" if diverged else "ok",
+        status="diverged" if diverged else ("unstable" if reason else "ok"),
         diverged_at=float(times[stop - 1]) if diverged else float("nan"), reason=reason,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),

@@ -53,10 +53,13 @@ class SweepRow(NamedTuple):
         controller: ``"feedback"`` or ``"feedforward"``.
         gain: K [N m/rad] (Kp = K, Kd = k K).
         control_period: Controller period [s]; 0 for control at every integration step.
-        status: ``"ok"`` or ``"diverged"``.
+        status: ``"ok"``, ``"unstable"`` (ran to the end in a sustained oscillation) or
+            ``"diverged"`` (stopped early).
         rms_error: RMS endpoint error [m] (up to divergence).
         max_error: Maximum endpoint error [m] (up to divergence).
         diverged_at: Time of divergence [s] (NaN if none).
+        saturated_fraction: Fraction of the samples at which a motor torque was clipped
+            to its limit [-].
     """
 
     controller: str
@@ -66,6 +69,7 @@ class SweepRow(NamedTuple):
     rms_error: float
     max_error: float
     diverged_at: float
+    saturated_fraction: float = 0.0
 
 
 class SweepResult(NamedTuple):
@@ -119,8 +123,9 @@ def _run(job: _Job) -> SweepRow:
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate)
     err = res.tracking_error()
+    saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
     return SweepRow(job.controller, job.gain, job.control_period, res.status, err.rms,
-                    err.max, res.diverged_at)
+                    err.max, res.diverged_at, saturated)
 
 
 def gain_sweep(
@@ -133,7 +138,7 @@ def gain_sweep(
     control_periods: Iterable[float | None] = (None, 0.01),
     dt: float = 1e-3,
     duration: float | None = None,
-    saturate: bool = False,
+    saturate: bool = True,
     executor: Executor | None = None,
     progress: bool = False,
 ) -> SweepResult:
@@ -150,8 +155,9 @@ def gain_sweep(
         control_periods: Controller periods [s]; None for every integration step.
         dt: Integration step [s].
         duration: Length of each run [s]; default the reference's.
-        saturate: Clip torques to the URDF effort limits (off by default, as in the
-            tutorial, so that an unstable loop shows as growth, not a saturated cycle).
+        saturate: Clip torques to the URDF effort limits, as :func:`~pinfivebar.simulate`
+            does by default (a loop held in a limit cycle by the clipping ends
+            ``"unstable"``); False for the tutorial's unlimited motors.
         executor: Where the jobs run; default a local process pool (one worker per
             core), shut down afterwards. Pass :class:`SerialExecutor` for one process.
         progress: Show a progress bar (tqdm) on stderr.
