@@ -94,8 +94,9 @@ def test_thresholds_present_and_consistent(tutorial_run):
         assert simulated == pytest.approx(predicted, rel=0.02)
     assert sampled["thresholds"]["measured"]["predicted_threshold_K"] == pytest.approx(
         2 * lam_min / (100 * 0.01), rel=1e-3)
-    # No swept gain (<= 0.05) reaches the threshold (~0.09): nothing diverged.
-    assert math.isnan(sampled["smallest_diverging_K_in_reach_sweep"])
+    # No swept gain (<= 0.05) reaches the threshold (~0.09): nothing diverged, and strict
+    # JSON says so with null (no bare NaN).
+    assert sampled["smallest_diverging_K_in_reach_sweep"] is None
     assert all(r.status == "ok" for r in result.sweep.rows)
 
 
@@ -116,3 +117,13 @@ def test_validation_numbers(tutorial_run):
     validation = json.loads((out / "summary.json").read_text())["validation"]
     assert validation["max_abs_H_difference_kg_m2"] < 1e-12
     assert validation["max_abs_coriolis_difference_N_m"] < 1e-11
+
+
+def test_summary_json_is_strict_json(tutorial_run):
+    """summary.json has no bare NaN or Infinity (a browser's JSON.parse refuses them)."""
+    out, _ = tutorial_run
+
+    def refuse(constant):
+        raise ValueError(f"bare {constant} in summary.json")
+
+    json.loads((out / "summary.json").read_text(), parse_constant=refuse)
