@@ -8,10 +8,10 @@
 //     passive angles from a full starting guess made in Python) or set_configuration():
 //     S = d q_tree / d q_motor, H = S^T M S (crba), bias = S^T rnea(q, S v, S_dot v),
 //     a = H^-1 (tau - bias), the endpoint Jacobian J = J_a S and J_dot;
-//   - fixed-step RK4 on the constrained dynamics in tree coordinates, with a torque held or an
-//     affine state-feedback law sampled every few steps, recording the states and the closure
-//     frames' positions, watching the speed and projecting the state back onto the loop when
-//     it drifts. Each stage solves the loop's KKT system exactly by its Schur complement:
+//   - fixed-step RK4 (or explicit / semi-implicit Euler) on the constrained dynamics in tree
+//     coordinates, with a torque held or an affine state-feedback law sampled every few steps,
+//     recording the states and the closure frames' positions, watching the speed and
+//     projecting the state back onto the loop when it drifts. Each stage solves the loop's KKT system exactly by its Schur complement:
 //     M a + b = tau + J_c^T lambda, J_c a = -J_c_dot v, with M from crba, b from rnea and
 //     the planar closure Jacobian J_c (2 rows). It is the system pinocchio::constraintDynamics
 //     solves (the Python backend's reference calls it), without its generality (contact
@@ -55,6 +55,10 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 // projected back onto the loop.
 enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3 };
 
+// Fixed-step integrators (module attributes of the same names): RK4, classical fourth order;
+// EULER, explicit y += h f(y); SEMI_IMPLICIT_EULER, v += h a(q, v) then q += h v (symplectic).
+enum Method : int { RK4 = 0, EULER = 1, SEMI_IMPLICIT_EULER = 2 };
+
 // Failures carrying one number, raised in Python as <Type>(message, value).
 struct ValuedFailure : std::runtime_error {
   double value;
@@ -94,6 +98,7 @@ struct Run {
   double *states = nullptr, *tips = nullptr;
   long long rows = 0, cols = 0, tip_rows = 0, tip_cols = 0, start = 0, stop = 0;
   double h = 0.0, max_speed2 = 0.0;  // step [s], bound on |v_tree|^2
+  int method = RK4;
   bool law = false;
   const double *tau = nullptr, *offsets = nullptr, *gain = nullptr, *lim = nullptr;
   long long off_rows = 0, off_cols = 0, gain_rows = 0, gain_cols = 0;
@@ -665,10 +670,11 @@ namespace {
     stage.tail(s.nv) = s.free_a;
   }
 
-  // One RK4 step of y = (q, v) in place from sample i. Stage 0 also places the closure frames;
+  // One step of y = (q, v) in place from sample i. Stage 0 also places the closure frames;
   // past projection_threshold the state is projected first (and written back to states[i]).
   // False if the projection failed.
-  bool step(State & s, Eigen::VectorXd & y, Eigen::Map<RowMatrix> & st, Eigen::Map<RowMatrix> & tp, int i, double h) {
+  bool step(State & s, Eigen::VectorXd & y, Eigen::Map<RowMatrix> & st, Eigen::Map<RowMatrix> & tp, int i, double h,
+            int method) {
     const int n2 = 2 * s.nv;
     Eigen::VectorXd & s0 = s.stage[0];
     s0.head(n2) = y;
@@ -682,6 +688,16 @@ namespace {
       }
       tp.row(i).head<3>() = s.tip_a.transpose();
       tp.row(i).tail<3>() = s.tip_b.transpose();
+    }
+    // The updates are written as the Python backend evaluates them (the same roundings).
+    if (method == EULER) {
+      y += h * s0.tail(n2);
+      return true;
+    }
+    if (method == SEMI_IMPLICIT_EULER) {
+      y.tail(s.nv) += h * s0.tail(s.nv);
+      y.head(s.nv) += h * y.tail(s.nv);
+      return true;
     }
     // Stage j input: y + c_j k_{j-1}, k = (v, a) = stage.tail(2 nv); the update is written as
     // NumPy evaluates y + (h/6) * (k0 + 2*k1 + 2*k2 + k3).
@@ -717,6 +733,7 @@ void Engine::check(const Run & r) const {
                   + std::to_string(r.rows) + " samples");
   require(r.h > 0.0 && std::isfinite(r.h), "h must be positive and finite");
   require(r.max_speed2 > 0.0, "max_speed2 must be positive");
+  require(r.method == RK4 || r.method == EULER || r.method == SEMI_IMPLICIT_EULER, "method must be 0, 1 or 2");
   if (!r.law) return;
   require(r.off_rows >= r.stop && r.off_cols == nv, "offsets must have shape (>= stop, nv)");
   require(r.gain_rows == nv && r.gain_cols == 2 * nv, "gain must have shape (nv, 2 nv)");
@@ -743,7 +760,7 @@ std::pair<int, int> Engine::run(const Run & r) {
       s.tau.noalias() -= gain * y;
       s.tau = s.tau.cwiseMax(-lim).cwiseMin(lim);
     }
-    if (!step(s, y, st, tp, i, r.h)) return {PROJECTION, i};
+    if (!step(s, y, st, tp, i, r.h, r.method)) return {PROJECTION, i};
     st.row(i + 1) = y.transpose();
     const double vv = y.tail(nv).squaredNorm();
     if (!(vv < r.max_speed2)) return {std::isfinite(vv) ? SPEED : NON_FINITE, i + 1};
@@ -801,6 +818,8 @@ PYBIND11_MODULE(_engine, m) {
   m.doc() = "Compiled engine of pinfivebar on Pinocchio's C++ algorithms (internal).";
   m.attr("OK") = static_cast<int>(OK), m.attr("SPEED") = static_cast<int>(SPEED);
   m.attr("NON_FINITE") = static_cast<int>(NON_FINITE), m.attr("PROJECTION") = static_cast<int>(PROJECTION);
+  m.attr("RK4") = static_cast<int>(RK4), m.attr("EULER") = static_cast<int>(EULER);
+  m.attr("SEMI_IMPLICIT_EULER") = static_cast<int>(SEMI_IMPLICIT_EULER);
 
   // ClosureFailure(message, residual) and SingularFailure(message, det): Exception subclasses.
   PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> closure_type, singular_type;
@@ -863,27 +882,30 @@ PYBIND11_MODULE(_engine, m) {
     .def("constraint_dynamics", &Engine::constraint_dynamics, py::arg("q"), py::arg("v"), py::arg("tau"))
     .def("hold",
          [](Engine & e, py::array states, py::array tips, int start, int n_steps, const InArray & tau, double h,
-            double max_speed2) {
+            double max_speed2, int method) {
            require_index(n_steps >= 0, "n_steps must be >= 0");
            Run r;
            r.start = start, r.stop = static_cast<long long>(start) + n_steps, r.h = h, r.max_speed2 = max_speed2;
+           r.method = method;
            r.tau = vector_in(tau, e.nv(), "tau");
            return run_released(e, states, tips, r);
          },
          py::arg("states"), py::arg("tips"), py::arg("start"), py::arg("n_steps"), py::arg("tau"), py::arg("h"),
-         py::arg("max_speed2"))
+         py::arg("max_speed2"), py::arg("method") = static_cast<int>(RK4))
     .def("run_law",
          [](Engine & e, py::array states, py::array tips, int start, int stop, const InArray & offsets,
-            const InArray & gain, const InArray & lim, int every, double h, double max_speed2) {
+            const InArray & gain, const InArray & lim, int every, double h, double max_speed2, int method) {
            Run r;
            r.start = start, r.stop = stop, r.h = h, r.max_speed2 = max_speed2, r.law = true, r.every = every;
+           r.method = method;
            r.offsets = matrix_in(offsets, "offsets", r.off_rows, r.off_cols);
            r.gain = matrix_in(gain, "gain", r.gain_rows, r.gain_cols);
            r.lim = vector_in(lim, e.nv(), "lim");
            return run_released(e, states, tips, r);
          },
          py::arg("states"), py::arg("tips"), py::arg("start"), py::arg("stop"), py::arg("offsets"), py::arg("gain"),
-         py::arg("lim"), py::arg("every"), py::arg("h"), py::arg("max_speed2"));
+         py::arg("lim"), py::arg("every"), py::arg("h"), py::arg("max_speed2"),
+         py::arg("method") = static_cast<int>(RK4));
 }
 
 #endif

@@ -167,16 +167,17 @@ class CompiledBackend:
         except (_engine.SingularFailure, _engine.ClosureFailure):
             return tuple(self._call(self._engine.motor_dynamics, v))
 
-    def hold(self, states, tips, start, n_steps, tau, h, max_speed2):  # noqa: D102
+    def hold(self, states, tips, start, n_steps, tau, h, max_speed2, method=0):  # noqa: D102
         self.key = None
-        status, valid = self._engine.hold(states, tips, start, n_steps, tau, h, max_speed2)
+        status, valid = self._engine.hold(states, tips, start, n_steps, tau, h, max_speed2,
+                                          method)
         return _STATUS[status], valid
 
     def run_law(self, states, tips, start, stop, offsets, gain, lim, every, h,  # noqa: D102
-                max_speed2):
+                max_speed2, method=0):
         self.key = None
         status, valid = self._engine.run_law(states, tips, start, stop, offsets, gain, lim,
-                                             every, h, max_speed2)
+                                             every, h, max_speed2, method)
         return _STATUS[status], valid
 
 

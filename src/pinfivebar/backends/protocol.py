@@ -8,9 +8,10 @@ and implements, at a *current configuration*:
   ``set_configuration(q_full)`` takes a closed configuration as it is;
 - ``configuration()``, ``null_space()``, ``mass_matrix()``, ``bias_forces(v)``,
   ``forward_dynamics(v, tau)``, ``inverse_dynamics(v, a)``, ``motor_dynamics(v)``;
-- ``hold(...)`` and ``run_law(...)``: fixed-step RK4 in tree coordinates on Pinocchio's
-  ``constraintDynamics``, with a held torque or an affine state-feedback law, checking
-  the closure drift and the speed at every step (see :data:`Status`).
+- ``hold(...)`` and ``run_law(...)``: a fixed-step integrator (:data:`INTEGRATORS`) in
+  tree coordinates on the loop's constrained dynamics, with a held torque or an affine
+  state-feedback law, checking the closure drift and the speed at every step (see
+  :data:`Status`).
 
 :mod:`pinfivebar.backends.python` is the reference; :mod:`pinfivebar.backends.compiled`
 runs the same steps in C++. A serial tree is the same code with no passive joints.
@@ -26,8 +27,15 @@ import numpy as np
 
 from ..exceptions import ClosureError, RobotFileError, SingularityError
 
-__all__ = ["Backend", "Status", "Topology", "closure_failure", "mass_matrix_error",
-           "type2_singularity"]
+__all__ = ["INTEGRATORS", "Backend", "Status", "Topology", "closure_failure",
+           "mass_matrix_error", "type2_singularity"]
+
+#: The fixed-step integrators, by name, with the code the backends take. Each steps
+#: y = (q, v) from the constrained acceleration a(q, v) of the step's start (RK4: of its
+#: four stages): "rk4" classical fourth order; "euler" explicit, q += h v, v += h a (both
+#: from the start); "semi-implicit-euler" v += h a, then q += h v with the new speed
+#: (symplectic Euler: bounded energy error on a free swing).
+INTEGRATORS = {"rk4": 0, "euler": 1, "semi-implicit-euler": 2}
 
 
 class Status(enum.IntEnum):
@@ -104,11 +112,12 @@ class Backend(Protocol):
     def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
 
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,  # noqa: D102
-             tau: np.ndarray, h: float, max_speed2: float) -> tuple[Status, int]: ...
+             tau: np.ndarray, h: float, max_speed2: float, method: int = 0
+             ) -> tuple[Status, int]: ...
 
     def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,  # noqa: D102
                 offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int, h: float,
-                max_speed2: float) -> tuple[Status, int]: ...
+                max_speed2: float, method: int = 0) -> tuple[Status, int]: ...
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

@@ -13,10 +13,11 @@ closed tree configuration ``q_tree``:
 
 A serial tree has no passive joints: ``S = I`` and ``a_0 = 0``, through the same code.
 
-The stepper integrates ``y = (q_tree, v_tree)`` with classical RK4 on
-``constraintDynamics``. The stages live in one buffer whose row ``j`` is ``(q_j, v_j,
-a_j)``, so the stage state and its derivative are two overlapping views and each stage
-is one dynamics call plus two in-place NumPy operations.
+The stepper integrates ``y = (q_tree, v_tree)`` on ``constraintDynamics`` with classical
+RK4 (or explicit or semi-implicit Euler, :data:`~.protocol.INTEGRATORS`). The stages live
+in one buffer whose row ``j`` is ``(q_j, v_j, a_j)``, so the stage state and its
+derivative are two overlapping views and each stage is one dynamics call plus two
+in-place NumPy operations.
 """
 
 from __future__ import annotations
@@ -251,28 +252,30 @@ class PythonBackend:
         return True
 
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
-             tau: np.ndarray, h: float, max_speed2: float) -> tuple[Status, int]:
+             tau: np.ndarray, h: float, max_speed2: float, method: int = 0
+             ) -> tuple[Status, int]:
         """Integrate ``n_steps`` steps from ``states[start]`` with tree torques ``tau`` held."""
         return self._integrate(states, tips, start, start + n_steps, np.asarray(tau, float),
-                               None, None, None, 1, h, max_speed2)
+                               None, None, None, 1, h, max_speed2, method)
 
     def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,
                 offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int,
-                h: float, max_speed2: float) -> tuple[Status, int]:
+                h: float, max_speed2: float, method: int = 0) -> tuple[Status, int]:
         """Integrate steps start..stop-1 under an affine law of the tree state.
 
         ``tau_i = clip(offsets[i] - gain y_i, -lim, lim)`` (tree torques [N m]) is sampled
         every ``every`` steps from ``start`` and held in between.
         """
         return self._integrate(states, tips, start, stop, np.zeros(self._model.nv), offsets,
-                               gain, np.asarray(lim, float), every, h, max_speed2)
+                               gain, np.asarray(lim, float), every, h, max_speed2, method)
 
     def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,
-                   max_speed2) -> tuple[Status, int]:
+                   max_speed2, method) -> tuple[Status, int]:
         """The hot loop (see the module docstring); returns (status, valid samples)."""
         self.key = None
         self._forget()
         model, cdata, cms, cds, prox = self._model, self._cdata, self._cms, self._cds, self._prox
+        nq = model.nq
         fd = pin.constraintDynamics
         closed = self._topology.closed
         if closed:  # live views of the closure frames, placed by every dynamics call
@@ -302,6 +305,20 @@ class PythonBackend:
                     _copy(a0, fd(model, cdata, q0, v0, tau, cms, cds, prox))
                 tips[i, :3] = tip_a
                 tips[i, 3:] = tip_b
+            if method:  # the Euler steps, rounded as the engine rounds them
+                if method == 1:
+                    np.multiply(h, stages[0, nq:], out=tmp)
+                    np.add(y0, tmp, out=y0)
+                else:
+                    np.multiply(h, a0, out=tmp[nq:])
+                    np.add(v0, tmp[nq:], out=v0)
+                    np.multiply(h, v0, out=tmp[:nq])
+                    np.add(q0, tmp[:nq], out=q0)
+                states[i + 1] = y0
+                vv = v0.dot(v0)
+                if not vv < max_speed2:
+                    return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
+                continue
             _dot(c_half, yk0, out=y1)
             _copy(a1, fd(model, cdata, q1, v1, tau, cms, cds, prox))
             _dot(c_half, yk1, out=y2)

@@ -1,7 +1,7 @@
 """Closed-loop simulation: ``simulate(urdf, controller)``, one loop for every backend.
 
-The plant is integrated in the robot's *tree* coordinates with a classical fixed-step
-RK4 by the robot's backend (:mod:`pinfivebar.backends`): each stage solves the loop's
+The plant is integrated in the robot's *tree* coordinates with a fixed-step integrator
+(classical RK4 by default, or explicit or semi-implicit Euler) by the robot's backend (:mod:`pinfivebar.backends`): each stage solves the loop's
 equations of motion with the closure as a bilateral point constraint (Pinocchio's
 ``constraintDynamics`` in the Python backend, the same KKT system solved exactly in the
 compiled one), so the loop is exact at the acceleration level; at every step the
@@ -30,6 +30,7 @@ import numpy as np
 from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Status
+from ..backends.protocol import INTEGRATORS
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
@@ -91,6 +92,7 @@ def simulate(
     torque_limit: float | np.ndarray | None = None,
     max_speed: float | None = None,
     max_error: float = 0.5 * math.pi,
+    integrator: str = "rk4",
 ) -> SimulationResult:
     """Simulate a robot under a controller.
 
@@ -113,6 +115,10 @@ def simulate(
         max_speed: Joint speed norm |v| [rad/s] beyond which the run counts as diverged;
             default 10 times the largest URDF velocity limit (1000 rad/s if it has none).
         max_error: Motor tracking error [rad] beyond which the run counts as diverged.
+        integrator: The plant's fixed-step integrator: ``"rk4"`` (fourth order),
+            ``"euler"`` (explicit, first order) or ``"semi-implicit-euler"`` (first order,
+            symplectic). Each keeps the loop closed at the acceleration level and projects
+            the drift back onto the loop.
 
     Returns:
         The :class:`SimulationResult`. A run that blows up stops early with status
@@ -132,6 +138,9 @@ def simulate(
         raise InvalidInputError(
             f"controller must be a pinfivebar Controller (PDController, FeedforwardPDController, "
             f"ComputedTorqueController, ...), got {type(controller).__name__}")
+    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+        raise InvalidInputError(
+            f"unknown integrator {integrator!r}; valid: {', '.join(map(repr, INTEGRATORS))}")
     check_simulation_memory(robot, controller, duration, dt)
     times, dt, every, delay, max_error = _schedule(controller, duration, dt, control_period,
                                                    control_delay, max_error)
@@ -146,7 +155,7 @@ def simulate(
         max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
     lim = _torque_limit(robot, saturate, torque_limit)
-    run = _Run(robot, controller, times, every, delay, lim, max_speed)
+    run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator])
     run.states[0] = np.concatenate([robot.full_configuration(q0), robot.full_velocity(q0, v0)])
     status, valid, error = run.integrate()
     return _assemble(run, status, valid, error, dt, max_error)
@@ -180,9 +189,10 @@ class _Run:
     """The arrays of one run and the control schedule that fills them."""
 
     def __init__(self, robot: Robot, controller: Controller, times: np.ndarray, every: int,
-                 delay: int, lim: np.ndarray | None, max_speed: float) -> None:
+                 delay: int, lim: np.ndarray | None, max_speed: float, method: int) -> None:
         self.robot, self.controller, self.times = robot, controller, times
         self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
+        self.method = method
         self.impl = robot.implementation
         nv = robot.model.nv
         n_samples = len(times)
@@ -209,7 +219,8 @@ class _Run:
             gain_tree = np.zeros((robot.model.nv, 2 * nq))
             gain_tree[np.ix_(iq, iqv)] = gain
             status, valid = self.impl.run_law(self.states, self.tips, 0, n_steps, offsets_tree,
-                                              gain_tree, lim_tree, every, self.h, max2)
+                                              gain_tree, lim_tree, every, self.h, max2,
+                                              self.method)
             valid = n_steps + 1 if status == Status.OK else valid
             ticks = np.arange(0, valid, every)
             self.tau_cmd[ticks] = offsets[ticks] - self.states[ticks][:, iqv] @ gain.T
@@ -244,7 +255,7 @@ class _Run:
             if not -bound <= min(values) <= max(values) <= bound:
                 np.minimum(np.maximum(tau_tree, lo), hi, out=tau_tree)
             status, valid = self.impl.hold(self.states, self.tips, i, min(every, n_steps - i),
-                                           tau_tree, self.h, max2)
+                                           tau_tree, self.h, max2, self.method)
             if status != Status.OK:
                 break
         self._log(log)

@@ -34,7 +34,7 @@ __all__ = ["AMPLITUDE_RATIO", "MIN_TICKS", "SUSTAIN_RATIO", "Oscillation",
 #: Tick-rate amplitude, relative to the largest command, from which a loop is unstable.
 AMPLITUDE_RATIO = 0.1
 #: Second half over first half of the window: below this the oscillation is decaying.
-SUSTAIN_RATIO = 0.5
+SUSTAIN_RATIO = 0.8
 #: Fewest ticks in the window (shorter runs are not judged).
 MIN_TICKS = 8
 

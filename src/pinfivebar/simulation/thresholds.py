@@ -61,7 +61,7 @@ def is_sampled_loop_unstable(robot: Robot, q: np.ndarray, gain: float, period: f
     v0 = perturbation * np.linspace(1.0, -0.5, robot.n_motors)
     res = simulate(robot, controller, duration=hold, dt=dt, control_period=period,
                    v0=v0, saturate=False, control_delay=delay)
-    if not res.ok:
+    if res.status == "diverged":  # "unstable" is judged below, by this function's own rule
         return True
     speed = np.max(np.abs(res.v), axis=1)
     late = speed[res.t >= 0.9 * hold]
