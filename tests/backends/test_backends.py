@@ -212,12 +212,14 @@ class FailingController(PDController):
 
 
 class NanController(PDController):
-    """A PD law that returns NaN torques from t = 0.2 s (a list, not an array)."""
+    """A PD law that returns 1e308 N m from t = 0.2 s (a list, not an array): finite, but
+    the accelerations it gives overflow, so the state becomes infinite. (A NaN torque is
+    stopped before the plant: tests/simulation/test_controller_output.py.)"""
 
     name = "nan"
 
     def torque(self, t, q, v):  # noqa: D102
-        return [math.nan, math.nan] if t >= 0.2 else list(super().torque(t, q, v))
+        return [1e308, -1e308] if t >= 0.2 else list(super().torque(t, q, v))
 
 
 CASES = {
@@ -236,7 +238,8 @@ CASES = {
     "speed bound": (lambda ref: PDController.from_tutorial_gains(ref, 0.3, 100),
                     {"control_period": 0.01, "saturate": False, "max_speed": 5.0,
                      "max_error": 100.0}, Status.SPEED),
-    "non-finite": (lambda ref: NanController(ref, 0.02, 2.0), {}, Status.NON_FINITE),
+    "non-finite": (lambda ref: NanController(ref, 0.02, 2.0), {"saturate": False},
+                   Status.NON_FINITE),
     "controller failure": (lambda ref: FailingController(ref, 0.02, 2.0),
                            {"control_period": 0.01}, Status.CONTROLLER),
 }
