@@ -344,6 +344,27 @@ def test_endpoint_outside_one_legs_reach(general_robot):
         general_robot.inverse_kinematics([-0.35, 0.0])
 
 
+@pytest.mark.parametrize("closed", [True, False], ids=["five-bar", "serial"])
+def test_forward_dynamics_of_a_massless_robot(tutorial_robot, backend, closed):
+    """A model built in code with every inertia zero (no file check on that path): H = 0,
+    and forward dynamics raises the package's error on both backends, not LinAlgError."""
+    import pinocchio as pin
+
+    model = pin.Model(tutorial_robot.model)
+    for j in range(1, model.njoints):
+        model.inertias[j] = pin.Inertia.Zero()
+    motors = tutorial_robot.motor_joints if closed else tuple(model.names[1:])
+    robot = pinfivebar.Robot(model, motors, tutorial_robot.closure_frames if closed else None)
+    assert robot.backend == backend
+    q = [1.0, 0.3] + ([] if closed else [0.2, -0.4])
+    np.testing.assert_array_equal(robot.mass_matrix(q), 0.0)
+    with pytest.raises(RobotFileError, match=re.escape(
+            f"the mass matrix at q = {q} rad is not positive definite: the robot's inertial "
+            "parameters are not physical (valid: every body a joint moves has a mass > 0 and "
+            "a positive definite rotational inertia)")):
+        robot.forward_dynamics(q, np.zeros(len(q)), np.ones(len(q)))
+
+
 # --------------------------------------------------------------------- arrays
 BAD_CALLS = {
     "full_configuration shape": (lambda r: r.full_configuration([0.1, 0.2, 0.3]),

@@ -346,7 +346,12 @@ class Robot:
 
     @property
     def singular_tolerance(self) -> float:
-        """|det| [m^2] below which J or J_p counts as singular (type 1 or type 2)."""
+        """|det J_p| [m^2] below which the loop is at a type 2 singularity.
+
+        ``settings.singular_tolerance`` times the product of the distal lengths: the sine
+        of the angle between the distal links is below ``settings.singular_tolerance``
+        (0 for a serial tree, which has no loop).
+        """
         return self._topology.det_tolerance
 
     # ----------------------------------------------------------------- closure
@@ -446,7 +451,9 @@ def _read_topology(model: pin.Model, motor_joints: tuple[str, ...],
     legs = read_legs(model, (ids[0], ids[1]), tuple(motor_joints), settings.planarity_tolerance)
     # Passive indices in leg order (the closure frames' order), which need not be the tree's.
     passive_idx = tuple(int(model.joints[model.frames[f].parentJoint].idx_v) for f in ids)
-    det_tolerance = settings.singular_tolerance * legs.length_scale**2
+    # |det J_p| = l2_L l2_R |sin(angle between the distal links)| (J_p's columns have the
+    # distal lengths as norms): the same relative test on both backends and at any scale.
+    det_tolerance = settings.singular_tolerance * legs.left.distal * legs.right.distal
     return Topology(motor_idx, passive_idx, (ids[0], ids[1]), ids[0], det_tolerance), legs
 
 

@@ -190,6 +190,64 @@ def test_aligned_distal_links_approach_a_type2_singularity(tmp_path):
         assert not is_singular(robot, q, tol=expected / 2)
 
 
+def stretched_type2_poses(g: FiveBarGeometry, n: int, rng) -> np.ndarray:
+    """n motor angles [rad] at which the distal links are aligned, stretched across P.
+
+    The left elbow is anywhere on its circle; the right elbow is where the circle of
+    radius l1_R around the right motor meets the circle of radius l2_L + l2_R around
+    the left elbow (so P, at l2_L from E_L on the segment, is on both distal circles).
+    """
+    ref = Planar(g)
+    a_r, l1r = ref.a[1], ref.l1[1]
+    reach = ref.l2[0] + ref.l2[1]
+    out = []
+    while len(out) < n:
+        el = ref.elbows([rng.uniform(-math.pi, math.pi), 0.0])[0]
+        gap = el - a_r
+        d = float(np.linalg.norm(gap))
+        cos_t = (l1r**2 + d**2 - reach**2) / (2 * l1r * d)
+        if abs(cos_t) < 0.99:  # away from a right leg that is also stretched or folded
+            q_l = math.atan2(el[1] - ref.a[0][1], el[0] - ref.a[0][0])
+            side = rng.choice([-1.0, 1.0])
+            out.append((q_l, math.atan2(gap[1], gap[0]) + side * math.acos(cos_t)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1000.0])
+def test_every_exact_type2_pose_raises_and_poses_1e_3_rad_away_do_not(tmp_path, rng, scale):
+    """200 DexTAR-like poses with aligned distal links (built here): mass_matrix and
+    jacobian all raise SingularityError (12 of 200 used to return entries ~1e12 / ~1e6:
+    the loop's fold turns a round-off of q into a sine of ~4e-8). 1e-3 rad of the left
+    motor towards the workspace, the loop closes with a sine >= ~1e-3 and nothing
+    raises. The same at 1000 x the size: the test is relative to the link lengths."""
+    base = FiveBarGeometry.dextar()
+    g = FiveBarGeometry(
+        base.base_separation * scale, *(Link(k.length * scale, k.mass, k.com_distance * scale,
+                                             k.inertia * scale**2)
+                                        for k in (base.proximal_left, base.distal_left,
+                                                  base.proximal_right, base.distal_right)),
+        name="dextar_like")
+    ref = Planar(g)
+    robot = load(g, tmp_path)
+    for q in stretched_type2_poses(g, 200, rng):
+        el, er = ref.elbows(q)
+        assert np.linalg.norm(er - el) == pytest.approx(ref.l2[0] + ref.l2[1], rel=1e-14)
+        for method in (robot.mass_matrix, robot.jacobian):
+            with pytest.raises(SingularityError, match=r"parallel \(type 2\) singularity") as info:
+                method(q)
+            assert info.value.kind == "type 2"
+        # the left elbow moved 1e-3 rad towards the right one: the loop closes again
+        near = next(q + [dq, 0.0] for dq in (1e-3, -1e-3)
+                    if np.linalg.norm(np.subtract(*ref.elbows(q + [dq, 0.0])))
+                    < ref.l2[0] + ref.l2[1])
+        sine = abs(ref.measures(near)[2])
+        assert sine > 3e-4
+        h = robot.mass_matrix(near)
+        j = robot.jacobian(near)
+        assert np.all(np.isfinite(h)) and np.all(np.isfinite(j))
+        np.testing.assert_allclose(robot.endpoint(near), ref.endpoint(near), atol=1e-12 * scale)
+
+
 # ---------------------------------------------------------------- paths
 def dextar_axis_path(y0: float, y1: float, n: int):
     t = np.linspace(0.0, 1.0, n)

@@ -81,7 +81,8 @@ class Topology:
             serial tree).
         frame_ids: The two closure frames (None for a serial tree).
         endpoint_id: The frame whose position is the endpoint.
-        det_tolerance: |det J_p| below which the loop is at a type 2 singularity [m^2].
+        det_tolerance: |det J_p| below which the loop is at a type 2 singularity [m^2]
+            (the robot's ``settings.singular_tolerance`` times the distal lengths).
     """
 
     motor_idx: tuple[int, ...]
@@ -142,4 +143,5 @@ def mass_matrix_error(q: np.ndarray) -> RobotFileError:
     q = np.asarray(q, dtype=float)
     return RobotFileError(
         f"the mass matrix at q = {q.tolist()} rad is not positive definite: the robot's "
-        "inertial parameters are not physical")
+        "inertial parameters are not physical (valid: every body a joint moves has a mass "
+        "> 0 and a positive definite rotational inertia)")

@@ -166,7 +166,8 @@ def solve_jacobian(robot: Robot, q: np.ndarray, rhs: np.ndarray,
         jacobian: J(q) if already known.
 
     Raises:
-        SingularityError: If |det J| is below the tolerance.
+        SingularityError: If ``|det J| / (l1_L l1_R)`` is below
+            ``settings.singular_tolerance`` (a leg stretched or folded).
     """
     q = as_vector(q, robot.n_motors, "q")
     rhs = np.asarray(rhs, dtype=float) if np.ndim(rhs) == 2 else as_vector(rhs, 2, "rhs")
@@ -175,7 +176,10 @@ def solve_jacobian(robot: Robot, q: np.ndarray, rhs: np.ndarray,
             f"rhs must be finite with shape (2,) or (2, k), got {rhs.tolist()}")
     j = robot.jacobian(q) if jacobian is None else jacobian
     det = float(np.linalg.det(j))
-    if abs(det) < robot.singular_tolerance:
+    legs = robot.legs  # det J = l1_L l1_R sin(elbow_L) sin(elbow_R) / sin(distal angle)
+    tolerance = 0.0 if legs is None else (
+        robot.settings.singular_tolerance * legs.left.proximal * legs.right.proximal)
+    if abs(det) < tolerance:
         raise SingularityError(
             f"serial (type 1) singularity at q = {q.tolist()} rad: det J = "
             f"{det:.3e} m^2 (a leg is stretched or folded)", q=q, kind="type 1", measure=det)

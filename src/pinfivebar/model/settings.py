@@ -24,8 +24,13 @@ class Settings:
         closure_tolerance: Closure residual [m] at which the Newton solve of the passive
             angles stops.
         closure_max_iterations: Newton iterations allowed for that solve.
-        singular_tolerance: |det J_p| and |det J| below ``singular_tolerance *
-            length_scale^2`` count as singular (type 2 and type 1) [-].
+        singular_tolerance: A configuration is singular when ``|det J_p| / (l2_L
+            l2_R)``, the sine of the angle between the distal links (type 2), or ``|det
+            J| / (l1_L l1_R)`` (type 1) is below this [-]. The norms of ``J_p``'s columns
+            are the distal lengths, so the test does not depend on the robot's size; at
+            an exact type 2 pose in floating point the sine is round-off amplified by
+            the square root of the loop's fold, up to ~4e-8, and 1e-3 rad away it is
+            ~1e-3 or more.
         coincidence_tolerance: Elbows closer than ``coincidence_tolerance * length_scale``
             coincide, and distal circles that far apart touch [-].
         planarity_tolerance: Largest deviation of a joint axis from the plane's normal
@@ -54,7 +59,7 @@ class Settings:
 
     closure_tolerance: float = 1e-13
     closure_max_iterations: int = 20
-    singular_tolerance: float = 1e-9
+    singular_tolerance: float = 1e-6
     coincidence_tolerance: float = 1e-12
     planarity_tolerance: float = 1e-9
     rank_tolerance: float = 1e-9
