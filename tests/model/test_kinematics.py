@@ -297,6 +297,26 @@ def test_targets_outside_the_workspace(tutorial_urdf_path, target, side, distanc
     np.testing.assert_array_equal(info.value.point, target)
 
 
+def test_path_through_a_motor_axis_names_the_singular_point(tutorial_urdf_path):
+    """A straight minimum-jerk path from (0.1, 0.1) to (-0.1, -0.1) m over 2 s is at the
+    motors' common axis (0, 0) at t = 1 s, where both 0.2 + 0.2 m legs fold back: the
+    message says so instead of "0 m from the left motor, which reaches only between 0
+    and 0.4 m"."""
+    from pinfivebar.model.kinematics import task_to_joint
+
+    robot = pinfivebar.load_robot(tutorial_urdf_path)
+    t = np.linspace(0.0, 2.0, 201)
+    sample = pinfivebar.minimum_jerk([0.1, 0.1], [-0.1, -0.1], 2.0).sample(t)
+    with pytest.raises(WorkspaceError, match=_escape(
+            "the path leaves the workspace at t = 1 s, endpoint [0.0, 0.0] m is outside the "
+            "workspace: it is 0 m from the left motor at [0.0, 0.0] m, on the motor axis, "
+            "where the leg is folded (a type 1 singularity): the leg reaches only the open "
+            "annulus 0 < r < 0.4 m around its motor")) as info:
+        task_to_joint(robot, sample.position, sample.velocity, sample.acceleration, times=t)
+    assert info.value.time == 1.0
+    np.testing.assert_array_equal(info.value.point, [0.0, 0.0])
+
+
 def test_target_in_the_other_assembly_mode(tmp_path):
     robot = pinfivebar.load_robot(FiveBarGeometry.dextar().write_urdf(tmp_path / "d.urdf"))
     # below the type 2 curve on the axis, "+-" reaches only in assembly mode "-"
