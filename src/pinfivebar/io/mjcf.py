@@ -18,7 +18,6 @@ Pinocchio's MJCF parser ignores ``<option gravity>`` and joint velocity limits, 
 from __future__ import annotations
 
 import os
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ from ..model.legs import Legs
 from ..model.settings import Settings
 from ..model.workspace import five_bar_solution
 from ..robot import Robot
-from .validation import check_moving_bodies, require_file
+from .validation import check_moving_bodies, parse_xml, require_file
 
 __all__ = ["load_mjcf", "mjcf_string", "write_mjcf"]
 
@@ -191,10 +190,7 @@ def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
 
 def _read_xml_extras(path: Path) -> tuple[list[str], np.ndarray, float | None]:
     """Actuated joints, gravity [m/s^2] and the pinfivebar speed limit [rad/s] of an MJCF."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise RobotFileError(f"malformed XML in {path}: {exc}") from exc
+    root = parse_xml(path)
     if root.tag != "mujoco":
         raise RobotFileError(f"{path} is not an MJCF file: its root element is <{root.tag}>, "
                              "expected <mujoco>")

@@ -22,9 +22,9 @@ link a joint moves must carry mass.
 
 Linear time: expat re-scans an unfinished token each time it is fed more text, so
 feeding a file in fixed-size pieces is quadratic in its longest token (a 300 MB
-comment took 758 s). :func:`scan_urdf` reads the file once and hands expat each
-comment as only its line breaks (comments carry no data; the line numbers of errors
-stay right) and everything else in whole pieces.
+comment took 758 s). :func:`parse_xml` (the URDF and MJCF loaders' XML reader) reads
+the file once and hands expat each comment as only its line breaks (comments carry no
+data; the line numbers of errors stay right) and everything else in whole pieces.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ import pinocchio as pin
 
 from ..exceptions import RobotFileError
 
-__all__ = ["LinkInertial", "check_link_inertials", "check_moving_bodies", "require_file",
-           "scan_urdf"]
+__all__ = ["LinkInertial", "check_link_inertials", "check_moving_bodies", "parse_xml",
+           "require_file", "scan_urdf"]
 
 #: The joint types of the URDF specification.
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -116,7 +116,13 @@ def _pieces(data: bytes):
     yield view[pos:]
 
 
-def _parse_xml(path: Path) -> ET.Element:
+def parse_xml(path: Path) -> ET.Element:
+    """The root element of an XML file, read in linear time (see the module docstring).
+
+    Raises:
+        RobotFileError: If the file cannot be read or is not well-formed XML (with the
+            parser's line and column).
+    """
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -196,7 +202,7 @@ def scan_urdf(path: Path) -> list[LinkInertial]:
             a missing ``<mass>`` or ``<inertia>`` attribute, duplicate link names, or a
             joint of an unknown type or between links that do not exist.
     """
-    root = _parse_xml(path)
+    root = parse_xml(path)
     if root.tag != "robot":
         raise RobotFileError(f"{path} is not a URDF: its root element is <{root.tag}>, "
                              "expected <robot>")
