@@ -14,7 +14,10 @@ import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, RobotFileError
@@ -207,6 +210,44 @@ def test_number_that_does_not_parse_names_the_element(tmp_path, element, attribu
         holder.find(inner).set(attribute, value)
     path = write(tmp_path, edit)
     refused(path, f"{path}: {message}")
+
+
+PENDULUM = """<robot name="pendulum">
+  <link name="base"/>
+  <link name="arm">
+    <inertial><mass value="1"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <joint name="hinge" type="revolute"><parent link="base"/><child link="arm"/>
+    <origin xyz="{x} 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(st.text(alphabet="0123456789.+-eE", min_size=1, max_size=7),
+                 st.sampled_from(["0x10", "1d5", "1_0", "inf", "nan", "1e400", "1e-400",
+                                  "\u0661", "0.1f", "+.5", "5.", "-0"]),
+                 st.floats(allow_nan=False, allow_infinity=False).map(repr)))
+def test_numbers_are_read_as_pinocchio_reads_them(tmp_path_factory, text):
+    """Pinocchio (urdfdom) is the reference, on a one-joint serial URDF: a component it
+    reads loads with its value; one it refuses, or reads as a non-finite number, is
+    refused by name (never read as 0)."""
+    urdf = PENDULUM.format(x=text)
+    try:
+        model = pin.buildModelFromXML(urdf)
+    except (RuntimeError, ValueError):
+        expected = None
+    else:
+        expected = float(model.jointPlacements[1].translation[0])
+    path = tmp_path_factory.mktemp("number") / "pendulum.urdf"
+    path.write_text(urdf, encoding="utf-8")
+    if expected is None or not math.isfinite(expected):
+        refused(path, f"""<origin xyz="{text} 0 0"> of joint 'hinge': {text!r} is not""")
+    else:
+        robot = pinfivebar.load_robot(path, backend="python")
+        assert robot.model.jointPlacements[1].translation[0] == expected
 
 
 def test_missing_mass_attribute(tmp_path):

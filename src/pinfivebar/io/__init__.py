@@ -2,7 +2,8 @@
 
 :func:`~pinfivebar.load_robot` reads a URDF of the tree and its sidecar into a
 :class:`~pinfivebar.Robot`; :mod:`~pinfivebar.io.mjcf` writes and reads the MuJoCo XML
-of a five-bar. I/O may import model, backends and robot, and nothing above them (layers
+of a five-bar; :mod:`~pinfivebar.io.validation` checks a file's text (in linear time) and
+its links' inertias before and after Pinocchio reads it. I/O may import model, backends and robot, and nothing above them (layers
 import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
 -> apps).
 """
