@@ -26,6 +26,7 @@ DOCUMENTED = {
     "pinfivebar.cli": ("main", "pinfivebar.apps.cli"),
     "pinfivebar.simulation": ("simulate", "pinfivebar.simulation.loop"),
     "pinfivebar.robot": ("Robot", "pinfivebar.robot"),
+    "pinfivebar.worked_solution": ("replay", "pinfivebar.simulation.replay"),
 }
 
 
@@ -43,5 +44,6 @@ def test_documented_module_paths_still_work(path):
     name, home = DOCUMENTED[path]
     module = importlib.import_module(path)
     assert getattr(module, name) is getattr(importlib.import_module(home), name)
+    assert getattr(module, "__all__", []) == sorted(getattr(module, "__all__", []))
     for exported in getattr(module, "__all__", []):
         assert hasattr(module, exported), f"{path}.{exported}"

@@ -18,8 +18,16 @@ import numpy as np
 
 from .._io import atomic_write, atomic_write_json, check_destination
 from ..control.controllers import FeedforwardPDController, PDController
-from ..control.planner import MinimumJerkPath, minimum_jerk
 from ..control.stability import critical_gain, sampled_loop_stability
+from ..control.tutorial_reach import (
+    SAMPLED_PERIOD,
+    TUTORIAL_DISPLACEMENT,
+    TUTORIAL_DURATION,
+    TUTORIAL_K,
+    TUTORIAL_START,
+    TUTORIAL_k,
+    tutorial_reference,
+)
 from ..io.loading import load_robot
 from ..oracles.analytic import TutorialModel
 from ..robot import Robot
@@ -27,23 +35,13 @@ from ..simulation.loop import SimulationResult, simulate
 from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
 from ..simulation.thresholds import simulated_critical_gain
 
-__all__ = ["TutorialResult", "run_tutorial", "tutorial_reference"]
+__all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_K",
+           "TUTORIAL_START", "TUTORIAL_k", "TutorialResult", "run_tutorial",
+           "tutorial_reference"]
 
-TUTORIAL_START = (0.273, 0.273)
-TUTORIAL_DISPLACEMENT = (-0.2, -0.1)
-TUTORIAL_DURATION = 2.0
-TUTORIAL_K = 0.02
-TUTORIAL_k = 100.0
-SAMPLED_PERIOD = 0.01
 #: K values of the gain sweep [N m/rad]: the tutorial's 0.01..0.08 and on to 0.12, past
 #: the 100 Hz loop's threshold.
 SWEEP_GAINS = tuple(np.round(np.arange(0.01, 0.1201, 0.005), 4).tolist())
-
-
-def tutorial_reference() -> MinimumJerkPath:
-    """The tutorial's reach: minimum jerk from (0.273, 0.273) m by (-0.2, -0.1) m in 2 s."""
-    start = np.array(TUTORIAL_START)
-    return minimum_jerk(start, start + np.array(TUTORIAL_DISPLACEMENT), TUTORIAL_DURATION)
 
 
 @dataclass(frozen=True)
