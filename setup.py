@@ -36,6 +36,9 @@ ENGINE_PARTS = (4, 3, 2, 1)
 # -O3: the RK4 loop runs ~12% faster than with -O2, which saves no measurable build time
 # (the compiler's front end dominates) and ~0.1 GB of memory in the largest part.
 UNIX_FLAGS = ["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]
+# The parts off the hot path (1: the bindings, 2: construction) at -O1: ~8 s less
+# compiling (measured 13 -> 10 s and 22 -> 17 s), no measurable run-time cost.
+PART_FLAGS = {1: ["-O1"], 2: ["-O1"]}
 
 
 def _cmeel_include() -> list[str]:
@@ -74,7 +77,8 @@ class BuildEngine(build_ext):
             return self.compiler.compile(
                 ext.sources, output_dir=os.path.join(self.build_temp, f"part{part}"),
                 macros=[*ext.define_macros, ("PINFIVEBAR_PART", str(part))],
-                include_dirs=ext.include_dirs, extra_postargs=ext.extra_compile_args,
+                include_dirs=ext.include_dirs,
+                extra_postargs=[*ext.extra_compile_args, *PART_FLAGS.get(part, [])],
                 depends=ext.depends)
 
         with ThreadPoolExecutor(max(1, min(jobs, len(ENGINE_PARTS)))) as pool:

@@ -47,7 +47,7 @@ from .model.settings import Settings
 from .model.singularities import SingularityMeasures, check_path, singularity_measures
 from .model.workspace import Workspace, compute_workspace
 from .robot import MotorDynamics, Robot
-from .simulation import SimulationResult, TrackingError, simulate
+from .simulation import SimulationResult, TrackingError, simulate, simulate_batch
 from .viz.scene import export_scene
 
 __version__ = "0.1.0"
@@ -90,6 +90,7 @@ __all__ = [
     "minimum_jerk",
     "minimum_jerk_path",
     "simulate",
+    "simulate_batch",
     "singularity_measures",
     "write_mjcf",
 ]

@@ -53,7 +53,16 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 // Integration outcome codes (module attributes of the same names): SPEED, |v_tree|^2 reached
 // max_speed2; NON_FINITE, the state is NaN or infinite; PROJECTION, the state could not be
 // projected back onto the loop.
-enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3 };
+enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3, CONTROLLER = 4 };
+
+// Model-based control laws the engine evaluates at each control tick, in motor coordinates
+// (q, v the motor angles and speeds, H, b, J, J_dot the motor terms at the tick's state,
+// pd = pd_off[i] - kp q - kd v, ref[i] a row of the reference):
+//   GRAVITY_PD        tau = pd + b(q, 0)
+//   FEEDFORWARD_TASK  tau = H J^-1 (ref[i] - J_dot v) + b(q, v) + pd   (ref: endpoint accelerations)
+//   FEEDFORWARD_JOINT tau = H ref[i] + b(q, v) + pd                    (ref: motor accelerations)
+//   COMPUTED_TORQUE   tau = H (ref[i] - kd v - kp q) + b(q, v)         (ref: a_d + kd v_d + kp q_d)
+enum LawKind : int { GRAVITY_PD = 1, FEEDFORWARD_TASK = 2, FEEDFORWARD_JOINT = 3, COMPUTED_TORQUE = 4 };
 
 // Fixed-step integrators (module attributes of the same names): RK4, classical fourth order;
 // EULER, explicit y += h f(y); SEMI_IMPLICIT_EULER, v += h a(q, v) then q += h v (symplectic).
@@ -103,6 +112,13 @@ struct Run {
   const double *tau = nullptr, *offsets = nullptr, *gain = nullptr, *lim = nullptr;
   long long off_rows = 0, off_cols = 0, gain_rows = 0, gain_cols = 0;
   int every = 1;
+  // Model-based law (kind != 0, see LawKind): pd_off (off_rows x n_motors), ref (ref_rows x
+  // ref_cols), kp, kd (n_motors), lim (nv, tree order); the commanded motor torques of each
+  // tick (before clipping) are written to commands (cmd_rows x n_motors).
+  int kind = 0;
+  const double *pd_off = nullptr, *ref = nullptr, *kp = nullptr, *kd = nullptr;
+  long long ref_rows = 0, ref_cols = 0, cmd_rows = 0, cmd_cols = 0;
+  double *commands = nullptr;
 };
 
 // Motor-coordinate dynamics at the current configuration (jac, jac_dot unset if serial).
@@ -129,6 +145,7 @@ public:
                    const Eigen::Matrix4d & placement_b, const std::vector<int> & passive_idx,
                    double det_tolerance);
   int nv() const;
+  int n_motors() const;
   // Part 3: configuration and kinematic terms.
   void close(const Eigen::VectorXd & guess);
   void set_configuration(const Eigen::VectorXd & q_full);
@@ -147,6 +164,7 @@ public:
                                       const Eigen::VectorXd & tau);
   void check(const Run & run) const;         // shapes (invalid_argument) and indices (out_of_range)
   std::pair<int, int> run(const Run & run);  // (status, number of valid samples); no Python
+  void model_law(const Run & run, int i, const Eigen::VectorXd & y);
 
 private:
   std::unique_ptr<State> s_;
@@ -350,6 +368,7 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
 
 Engine::~Engine() = default;
 int Engine::nv() const { return s_->nv; }
+int Engine::n_motors() const { return s_->n_motors(); }
 
 // The origins of two frames, given by their parent joint ids and placements, coincide: a planar
 // loop (x, y) closed by two passive joints. |det J_p| < det_tolerance [m^2/rad^2 for revolute
@@ -553,6 +572,44 @@ Eigen::MatrixXd Engine::tree_mass_matrix(const Eigen::VectorXd & q) {
   return m;
 }
 
+// (Part 3 holds it to keep part 4, the largest, under ~1.45 GB of compiler memory.)
+// The motor torques of a model-based law at sample i, state y (tree), into commands[i]; the
+// tree torque s.tau (unclipped). The state becomes the current configuration.
+void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
+  State & s = *s_;
+  const int n = s.n_motors();
+  Eigen::VectorXd qm(n), vm(n);
+  for (int k = 0; k < n; ++k) {
+    const int j = s.motor_idx[static_cast<std::size_t>(k)];
+    qm[k] = y[j], vm[k] = y[s.nv + j];
+  }
+  s.q = y.head(s.nv), s.have_q = true;
+  s.forget();
+  const Eigen::Map<const Eigen::VectorXd> kp(r.kp, n), kd(r.kd, n);
+  const Eigen::Map<const RowMatrix> pd_off(r.pd_off, r.off_rows, n), ref(r.ref, r.ref_rows, r.ref_cols);
+  Eigen::VectorXd tau_m;
+  if (r.kind == GRAVITY_PD) {
+    s.compute_s();
+    tau_m = pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm) + s.bias(Eigen::VectorXd::Zero(n));
+  } else if (r.kind == FEEDFORWARD_TASK) {
+    const MotorDynamics d = motor_dynamics(vm);
+    const Eigen::Vector2d rhs = ref.row(i).transpose() - d.jac_dot * vm;
+    const Eigen::VectorXd a_ff = d.jac.partialPivLu().solve(rhs);
+    tau_m = d.h * a_ff + d.bias + (pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm));
+  } else {
+    s.compute_h();
+    const Eigen::VectorXd b = s.bias(vm);
+    if (r.kind == FEEDFORWARD_JOINT) {
+      tau_m = s.h * ref.row(i).transpose() + b + (pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm));
+    } else {
+      tau_m = s.h * (ref.row(i).transpose() - kd.cwiseProduct(vm) - kp.cwiseProduct(qm)) + b;
+    }
+  }
+  Eigen::Map<RowMatrix>(r.commands, r.cmd_rows, n).row(i) = tau_m.transpose();
+  s.tau.setZero(s.nv);
+  for (int k = 0; k < n; ++k) s.tau[s.motor_idx[static_cast<std::size_t>(k)]] = tau_m[k];
+}
+
 #endif
 
 // ============================================================================ part 4: dynamic terms
@@ -734,6 +791,18 @@ void Engine::check(const Run & r) const {
   require(r.h > 0.0 && std::isfinite(r.h), "h must be positive and finite");
   require(r.max_speed2 > 0.0, "max_speed2 must be positive");
   require(r.method == RK4 || r.method == EULER || r.method == SEMI_IMPLICIT_EULER, "method must be 0, 1 or 2");
+  if (r.kind != 0) {
+    const long long n = s_->n_motors();
+    require(r.kind >= GRAVITY_PD && r.kind <= COMPUTED_TORQUE, "kind must be 1, 2, 3 or 4");
+    require(r.off_rows >= r.stop && r.off_cols == n, "pd_off must have shape (>= stop, n_motors)");
+    require(r.ref_rows >= r.stop && r.ref_cols == (r.kind == FEEDFORWARD_TASK ? 2 : n),
+            "ref must have shape (>= stop, 2) for a task-space feedforward, (>= stop, n_motors) otherwise");
+    require(r.kind != FEEDFORWARD_TASK || s_->closed, "a task-space feedforward needs a closed robot");
+    require(r.cmd_rows >= r.stop && r.cmd_cols == n, "commands must have shape (>= stop, n_motors)");
+    require((Eigen::Map<const Eigen::VectorXd>(r.lim, nv).array() >= 0.0).all(), "lim must be >= 0 (inf: no limit)");
+    require(r.every >= 1, "every must be >= 1");
+    return;
+  }
   if (!r.law) return;
   require(r.off_rows >= r.stop && r.off_cols == nv, "offsets must have shape (>= stop, nv)");
   require(r.gain_rows == nv && r.gain_cols == 2 * nv, "gain must have shape (nv, 2 nv)");
@@ -752,13 +821,22 @@ std::pair<int, int> Engine::run(const Run & r) {
   Eigen::Map<RowMatrix> st(r.states, r.rows, r.cols), tp(r.tips, r.tip_rows, r.tip_cols);
   const Eigen::Map<const RowMatrix> off(r.offsets, r.law ? r.off_rows : 0, nv), gain(r.gain, r.law ? nv : 0, 2 * nv);
   const Eigen::Map<const Eigen::VectorXd> lim(r.lim, r.law ? nv : 0);
-  if (!r.law) s.tau = Eigen::Map<const Eigen::VectorXd>(r.tau, nv);
+  if (!r.law && r.kind == 0) s.tau = Eigen::Map<const Eigen::VectorXd>(r.tau, nv);
+  const Eigen::Map<const Eigen::VectorXd> mlim(r.lim, r.kind != 0 ? nv : 0);
   Eigen::VectorXd y = st.row(start).transpose();
   for (int i = start; i < stop; ++i) {
     if (r.law && (i - start) % r.every == 0) {
       s.tau = off.row(i).transpose();
       s.tau.noalias() -= gain * y;
       s.tau = s.tau.cwiseMax(-lim).cwiseMin(lim);
+    }
+    if (r.kind != 0 && (i - start) % r.every == 0) {
+      try {
+        model_law(r, i, y);
+      } catch (const SingularFailure &) {  // the Python side reports it as the controller's error
+        return {CONTROLLER, i + 1};
+      }
+      s.tau = s.tau.cwiseMax(-mlim).cwiseMin(mlim);
     }
     if (!step(s, y, st, tp, i, r.h, r.method)) return {PROJECTION, i};
     st.row(i + 1) = y.transpose();
@@ -818,6 +896,7 @@ PYBIND11_MODULE(_engine, m) {
   m.doc() = "Compiled engine of pinfivebar on Pinocchio's C++ algorithms (internal).";
   m.attr("OK") = static_cast<int>(OK), m.attr("SPEED") = static_cast<int>(SPEED);
   m.attr("NON_FINITE") = static_cast<int>(NON_FINITE), m.attr("PROJECTION") = static_cast<int>(PROJECTION);
+  m.attr("CONTROLLER") = static_cast<int>(CONTROLLER);
   m.attr("RK4") = static_cast<int>(RK4), m.attr("EULER") = static_cast<int>(EULER);
   m.attr("SEMI_IMPLICIT_EULER") = static_cast<int>(SEMI_IMPLICIT_EULER);
 
@@ -905,7 +984,24 @@ PYBIND11_MODULE(_engine, m) {
          },
          py::arg("states"), py::arg("tips"), py::arg("start"), py::arg("stop"), py::arg("offsets"), py::arg("gain"),
          py::arg("lim"), py::arg("every"), py::arg("h"), py::arg("max_speed2"),
-         py::arg("method") = static_cast<int>(RK4));
+         py::arg("method") = static_cast<int>(RK4))
+    .def("run_model_law",
+         [](Engine & e, py::array states, py::array tips, py::array commands, int start, int stop, int kind,
+            const InArray & pd_off, const InArray & ref, const InArray & kp, const InArray & kd, const InArray & lim,
+            int every, double h, double max_speed2, int method) {
+           Run r;
+           r.start = start, r.stop = stop, r.h = h, r.max_speed2 = max_speed2, r.every = every, r.method = method;
+           r.kind = kind;
+           r.pd_off = matrix_in(pd_off, "pd_off", r.off_rows, r.off_cols);
+           r.ref = matrix_in(ref, "ref", r.ref_rows, r.ref_cols);
+           r.kp = vector_in(kp, e.n_motors(), "kp"), r.kd = vector_in(kd, e.n_motors(), "kd");
+           r.lim = vector_in(lim, e.nv(), "lim");
+           r.commands = writable(commands, "commands", r.cmd_rows, r.cmd_cols);
+           return run_released(e, states, tips, r);
+         },
+         py::arg("states"), py::arg("tips"), py::arg("commands"), py::arg("start"), py::arg("stop"),
+         py::arg("kind"), py::arg("pd_off"), py::arg("ref"), py::arg("kp"), py::arg("kd"), py::arg("lim"),
+         py::arg("every"), py::arg("h"), py::arg("max_speed2"), py::arg("method") = static_cast<int>(RK4));
 }
 
 #endif

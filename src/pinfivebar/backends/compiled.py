@@ -39,7 +39,7 @@ _KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
 #: Engine outcome codes to the one Status enum.
 _STATUS = {} if _engine is None else {
     _engine.OK: Status.OK, _engine.SPEED: Status.SPEED, _engine.NON_FINITE: Status.NON_FINITE,
-    _engine.PROJECTION: Status.PROJECTION}
+    _engine.PROJECTION: Status.PROJECTION, _engine.CONTROLLER: Status.CONTROLLER}
 
 
 def built() -> bool:
@@ -178,6 +178,14 @@ class CompiledBackend:
         self.key = None
         status, valid = self._engine.run_law(states, tips, start, stop, offsets, gain, lim,
                                              every, h, max_speed2, method)
+        return _STATUS[status], valid
+
+    def run_model_law(self, states, tips, commands, start, stop, kind, pd_off, ref,  # noqa: D102
+                      kp, kd, lim, every, h, max_speed2, method=0):
+        self.key = None
+        status, valid = self._engine.run_model_law(states, tips, commands, start, stop, kind,
+                                                   pd_off, ref, kp, kd, lim, every, h,
+                                                   max_speed2, method)
         return _STATUS[status], valid
 
 

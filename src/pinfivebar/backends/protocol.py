@@ -27,7 +27,7 @@ import numpy as np
 
 from ..exceptions import ClosureError, RobotFileError, SingularityError
 
-__all__ = ["INTEGRATORS", "Backend", "Status", "Topology", "closure_failure",
+__all__ = ["INTEGRATORS", "LAWS", "Backend", "Status", "Topology", "closure_failure",
            "mass_matrix_error", "type2_singularity"]
 
 #: The fixed-step integrators, by name, with the code the backends take. Each steps
@@ -36,6 +36,16 @@ __all__ = ["INTEGRATORS", "Backend", "Status", "Topology", "closure_failure",
 #: from the start); "semi-implicit-euler" v += h a, then q += h v with the new speed
 #: (symplectic Euler: bounded energy error on a free swing).
 INTEGRATORS = {"rk4": 0, "euler": 1, "semi-implicit-euler": 2}
+
+#: Model-based control laws a backend evaluates at each control tick in one call
+#: (``run_model_law``), by name, with their codes. In motor coordinates, with H, b, J,
+#: J_dot the motor terms at the tick's state, ``pd = pd_off[i] - kp q - kd v`` and
+#: ``ref[i]`` one row of a reference array:
+#: "gravity-pd" ``pd + b(q, 0)``; "feedforward-task" ``H J^-1 (ref[i] - J_dot v) + b + pd``
+#: (ref: endpoint accelerations [m/s^2]); "feedforward-joint" ``H ref[i] + b + pd`` (ref:
+#: motor accelerations); "computed-torque" ``H (ref[i] - kd v - kp q) + b`` (ref:
+#: ``a_d + kd v_d + kp q_d``).
+LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "computed-torque": 4}
 
 
 class Status(enum.IntEnum):
@@ -119,6 +129,12 @@ class Backend(Protocol):
     def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,  # noqa: D102
                 offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int, h: float,
                 max_speed2: float, method: int = 0) -> tuple[Status, int]: ...
+
+    def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
+                      commands: np.ndarray, start: int, stop: int, kind: int,
+                      pd_off: np.ndarray, ref: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+                      lim: np.ndarray, every: int, h: float, max_speed2: float,
+                      method: int = 0) -> tuple[Status, int]: ...
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

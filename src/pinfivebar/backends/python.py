@@ -28,8 +28,10 @@ import sys
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import SingularityError
 from ..model.settings import Settings
-from .protocol import Status, Topology, closure_failure, mass_matrix_error, type2_singularity
+from .protocol import (LAWS, Status, Topology, closure_failure, mass_matrix_error,
+                       type2_singularity)
 
 __all__ = ["PythonBackend"]
 
@@ -268,6 +270,52 @@ class PythonBackend:
         """
         return self._integrate(states, tips, start, stop, np.zeros(self._model.nv), offsets,
                                gain, np.asarray(lim, float), every, h, max_speed2, method)
+
+    def run_model_law(self, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
+                      start: int, stop: int, kind: int, pd_off: np.ndarray, ref: np.ndarray,
+                      kp: np.ndarray, kd: np.ndarray, lim: np.ndarray, every: int, h: float,
+                      max_speed2: float, method: int = 0) -> tuple[Status, int]:
+        """Integrate steps start..stop-1 under a model-based law (:data:`~.protocol.LAWS`).
+
+        At each tick the law's motor torques are written to ``commands[i]`` and the tree
+        torque, clipped to ``lim`` (tree order [N m]), is held until the next tick. A
+        singular state at a tick ends the run with ``Status.CONTROLLER``.
+        """
+        nq, m = self._model.nq, self._m
+        tau_tree = np.zeros(self._model.nv)
+        lim = np.asarray(lim, float)
+        zero = np.zeros(self._n)
+        for i in range(start, stop, every):
+            y = states[i]
+            q, v = y[m], y[nq + m]
+            self.set_configuration(y[:nq])
+            try:
+                tau = self._law(kind, i, q, v, pd_off, ref, kp, kd, zero)
+            except SingularityError:
+                self.key = None
+                return Status.CONTROLLER, i + 1
+            commands[i] = tau
+            tau_tree[m] = tau
+            np.minimum(np.maximum(tau_tree, -lim), lim, out=tau_tree)
+            status, valid = self._integrate(states, tips, i, min(i + every, stop), tau_tree, None,
+                                            None, None, 1, h, max_speed2, method)
+            if status != Status.OK:
+                return status, valid
+        return Status.OK, stop
+
+    def _law(self, kind, i, q, v, pd_off, ref, kp, kd, zero) -> np.ndarray:
+        """One tick of a model-based law at the current configuration [N m]."""
+        pd = pd_off[i] - kp * q - kd * v
+        if kind == LAWS["gravity-pd"]:
+            return pd + self.bias_forces(zero)
+        if kind == LAWS["feedforward-task"]:
+            hm, bias, jac, jac_dot = self.motor_dynamics(v)
+            a_ff = np.linalg.solve(jac, ref[i] - jac_dot @ v)
+            return hm @ a_ff + bias + pd
+        hm, bias = self.mass_matrix(), self.bias_forces(v)
+        if kind == LAWS["feedforward-joint"]:
+            return hm @ ref[i] + bias + pd
+        return hm @ (ref[i] - kd * v - kp * q) + bias
 
     def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,
                    max_speed2, method) -> tuple[Status, int]:

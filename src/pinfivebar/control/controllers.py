@@ -29,12 +29,37 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
+    "ModelLaw",
     "PDController",
     "ReferenceSamples",
     "controller_class",
 ]
 
 _VELOCITY_ESTIMATES = ("measured", "backward_difference")
+
+
+class ModelLaw(NamedTuple):
+    """A model-based law as data, for a simulator to evaluate without calling ``torque``.
+
+    In motor coordinates at grid sample i, with H, b, J, J_dot the motor terms at the
+    state and ``pd = pd_offset[i] - kp q - kd v`` (see
+    :data:`pinfivebar.backends.protocol.LAWS` for the formula of each kind).
+
+    Attributes:
+        kind: ``"gravity-pd"``, ``"feedforward-task"``, ``"feedforward-joint"`` or
+            ``"computed-torque"``.
+        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
+        reference: The law's reference on the grid, shape (N, 2) [m/s^2] (endpoint
+            accelerations) or (N, n).
+        kp: Proportional gains, shape (n,).
+        kd: Derivative gains, shape (n,).
+    """
+
+    kind: str
+    pd_offset: np.ndarray
+    reference: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
 
 
 class ReferenceSamples(NamedTuple):
@@ -254,6 +279,20 @@ class Controller:
         """
         return None
 
+    def model_law(self) -> ModelLaw | None:
+        """The law as a :class:`ModelLaw` on the bound grid, or None.
+
+        Built-in model-based controllers return their law when it depends on the current
+        state alone (measured speeds) and :meth:`torque` is theirs (a subclass that
+        overrides it is called at each tick instead).
+        """
+        return None
+
+    def _law_is_own(self, cls: type) -> bool:
+        """Measured speeds, bound, and ``torque`` not overridden below ``cls``."""
+        return (self.velocity_estimate == "measured" and self.samples is not None
+                and type(self).torque is cls.torque)
+
 
 class PDController(Controller):
     """Feedback only: tau = Kp (q_d - q) + Kd (v_d - v).
@@ -293,6 +332,12 @@ class GravityCompensatedPDController(Controller):
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._pd(t, q, v) + self.robot.gravity_forces(q)
 
+    def model_law(self) -> ModelLaw | None:  # noqa: D102
+        if not self._law_is_own(GravityCompensatedPDController):
+            return None
+        return ModelLaw("gravity-pd", self._pd_offset, np.zeros_like(self._pd_offset),
+                        self.kp, self.kd)
+
 
 class FeedforwardPDController(Controller):
     r"""The tutorial's feedforward controller plus the same PD terms.
@@ -322,6 +367,14 @@ class FeedforwardPDController(Controller):
         pd = self._pd(t, q, v)
         return terms.mass_matrix @ a_ff + terms.bias_forces + pd
 
+    def model_law(self) -> ModelLaw | None:  # noqa: D102
+        if not self._law_is_own(FeedforwardPDController):
+            return None
+        if self.robot.is_closed and self.reference.space == "task":
+            return ModelLaw("feedforward-task", self._pd_offset, self.samples.xdd, self.kp,
+                            self.kd)
+        return ModelLaw("feedforward-joint", self._pd_offset, self.samples.a, self.kp, self.kd)
+
 
 class ComputedTorqueController(Controller):
     """Computed torque: tau = H(q) (a_d + Kd e_dot + Kp e) + b(q, q_dot).
@@ -336,6 +389,13 @@ class ComputedTorqueController(Controller):
         terms = self.robot.motor_dynamics(q, v)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
         return terms.mass_matrix @ a + terms.bias_forces
+
+    def model_law(self) -> ModelLaw | None:  # noqa: D102
+        if not self._law_is_own(ComputedTorqueController):
+            return None
+        s = self.samples
+        return ModelLaw("computed-torque", np.zeros_like(s.a), s.a + self.kd * s.v + self.kp * s.q,
+                        self.kp, self.kd)
 
 
 #: Every built-in controller by its name: the one registry (the command line, sweeps and

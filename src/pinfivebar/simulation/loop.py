@@ -15,9 +15,11 @@ zero-order hold, the delay, the saturation to the effort limits, the checks afte
 run (tracking error, a fold through a type 2 singularity, a sustained oscillation of the
 command: :mod:`~pinfivebar.simulation.oscillation`) and the outcome with its reason
 (:class:`~pinfivebar.backends.Status`). A PD law with measured speeds is affine in
-the state: the backend then runs the whole simulation in one call (``run_law``);
-any other controller is called here at each control instant and the backend
-integrates the steps in between (``hold``).
+the state: the backend then runs the whole simulation in one call (``run_law``); the
+built-in model-based laws (feedforward, computed torque, gravity-compensated PD, with
+measured speeds) are data the backend evaluates at each tick, also in one call
+(``run_model_law``); any other controller is called here at each control instant and the
+backend integrates the steps in between (``hold``).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Status
-from ..backends.protocol import INTEGRATORS
+from ..backends.protocol import INTEGRATORS, LAWS
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
@@ -225,6 +227,15 @@ class _Run:
             ticks = np.arange(0, valid, every)
             self.tau_cmd[ticks] = offsets[ticks] - self.states[ticks][:, iqv] @ gain.T
             return status, valid, ""
+        law = controller.model_law() if self.delay == 0 else None
+        if law is not None:
+            status, valid = self.impl.run_model_law(
+                self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
+                law.pd_offset, law.reference, law.kp, law.kd, lim_tree, every, self.h, max2,
+                self.method)
+            if status == Status.OK:
+                return status, n_steps + 1, ""
+            return status, valid, self._law_error(status, valid)
         uses_model = robot.is_closed and getattr(controller, "uses_model", True)
         log: list[np.ndarray] = []
         zero = np.zeros(robot.n_motors)
@@ -260,6 +271,19 @@ class _Run:
                 break
         self._log(log)
         return status, n_steps + 1 if status == Status.OK else valid, ""
+
+    def _law_error(self, status: Status, valid: int) -> str:
+        """Why a model-based law failed at sample valid - 1: the motor terms' error there."""
+        if status != Status.CONTROLLER:
+            return ""
+        robot, nq, iq = self.robot, self.robot.model.nq, self.robot.motor_v_idx
+        y = self.states[valid - 1]
+        try:
+            robot.use_configuration(y[:nq])
+            robot.motor_dynamics(y[iq], y[nq + iq])
+        except PinFiveBarError as exc:
+            return str(exc)
+        return "the motor terms could not be evaluated"
 
     def _log(self, log: list[np.ndarray]) -> None:
         """Store the commands of the control instants reached."""

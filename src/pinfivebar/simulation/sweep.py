@@ -2,13 +2,14 @@
 
 A sweep is a list of independent jobs (controller, gain, controller period). Each job is
 a small picklable description that carries the robot itself (pickled once per sweep, with
-its Pinocchio model: gravity, inertias, armature, modes, settings and backend request), so
-a worker on another machine, without the robot's files, runs the very robot the caller
-loaded; a worker unpickles it once per process and runs :func:`~pinfivebar.simulate`. The jobs go through a standard
-:class:`concurrent.futures.Executor`: a local process pool by default, the
-:class:`SerialExecutor` for a single process, or an existing engine's executor to run
-on a cluster — Dask's ``distributed.Client.get_executor()`` or Ray's
-``ray.util.multiprocessing``-style pools — since only ``submit`` is used.
+its Pinocchio model: gravity, inertias, armature, modes, settings and backend), so a
+worker on another machine, without the robot's files, runs the very robot the caller
+loaded; a worker thread unpickles it once and runs :func:`~pinfivebar.simulate`. The jobs
+go through a standard :class:`concurrent.futures.Executor`: by default threads of this
+process on the compiled backend (it integrates without the GIL) or a local process pool
+on the Python one, the :class:`SerialExecutor` for one thread, or an existing engine's
+executor to run on a cluster -- Dask's ``distributed.Client.get_executor()`` or Ray's
+``ray.util.multiprocessing``-style pools -- since only ``submit`` is used.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import math
 import os
 import pickle
 from collections.abc import Iterable
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +30,7 @@ from ..control.planner import MinimumJerkPath
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
+from .batch import thread_robot
 
 __all__ = ["SerialExecutor", "SweepResult", "SweepRow", "gain_sweep"]
 
@@ -103,22 +105,12 @@ class _Job(NamedTuple):
     saturate: bool
 
 
-_ROBOTS: dict[str, Robot] = {}  # a worker's robots, by key (the last few sweeps)
-
-
-def _robot(key: str, blob: bytes) -> Robot:
-    robot = _ROBOTS.get(key)
-    if robot is None:
-        if len(_ROBOTS) >= 8:
-            _ROBOTS.pop(next(iter(_ROBOTS)))
-        robot = _ROBOTS[key] = pickle.loads(blob)  # noqa: S301 - our own bytes
-    return robot
 
 
 def _run(job: _Job) -> SweepRow:
     from .loop import simulate
 
-    robot = _robot(job.robot_key, job.robot_blob)
+    robot = thread_robot(job.robot_key, job.robot_blob)
     controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate)
@@ -158,8 +150,12 @@ def gain_sweep(
         saturate: Clip torques to the URDF effort limits, as :func:`~pinfivebar.simulate`
             does by default (a loop held in a limit cycle by the clipping ends
             ``"unstable"``); False for the tutorial's unlimited motors.
-        executor: Where the jobs run; default a local process pool (one worker per
-            core), shut down afterwards. Pass :class:`SerialExecutor` for one process.
+        executor: Where the jobs run. Default: threads of this process (one per core,
+            each with its own copy of the robot) when the robot runs on the compiled
+            backend, which integrates without holding the GIL; a local process pool on
+            the Python backend. Pass :class:`SerialExecutor` for one thread, or any
+            :class:`concurrent.futures.Executor` (a process pool, Dask's
+            ``Client.get_executor()``) to run elsewhere.
         progress: Show a progress bar (tqdm) on stderr.
 
     Returns:
@@ -195,7 +191,12 @@ def gain_sweep(
     jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
                  bool(saturate)) for c in controllers for p in periods for g in gains]
     own = executor is None
-    pool = ProcessPoolExecutor(max_workers=os.cpu_count() or 1) if own else executor
+    if own:
+        workers = os.cpu_count() or 1
+        pool = (ThreadPoolExecutor(workers) if robot.backend == "compiled"
+                else ProcessPoolExecutor(workers))
+    else:
+        pool = executor
     try:
         futures = [pool.submit(_run, job) for job in jobs]
         if progress:

@@ -1,0 +1,107 @@
+"""Many simulations of one robot at once, on threads: ``simulate_batch``.
+
+The compiled backend integrates with Python's GIL released, so simulations on threads
+run in parallel on the cores; only the Python parts of each run (binding the reference,
+assembling the result) take turns. Each thread works on its own copy of the robot (a
+robot's backend and caches are not shared between threads), made once per thread. On
+the Python backend the threads take turns for everything: use a process pool (e.g.
+:func:`~pinfivebar.simulation.sweep.gain_sweep` with a ``ProcessPoolExecutor``) there.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import threading
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+from ..control.controllers import Controller
+from ..exceptions import InvalidInputError
+from ..robot import Robot
+from .loop import simulate
+from .result import SimulationResult
+
+__all__ = ["simulate_batch", "thread_robot"]
+
+_LOCAL = threading.local()  # this thread's robot copies, by key
+
+
+def thread_robot(key: str, blob: bytes) -> Robot:
+    """This thread's copy of the pickled robot ``blob`` (unpickled once per thread).
+
+    Args:
+        key: A digest of ``blob`` (the cache key).
+        blob: ``pickle.dumps(robot)``.
+    """
+    robots = getattr(_LOCAL, "robots", None)
+    if robots is None:
+        robots = _LOCAL.robots = {}
+    robot = robots.get(key)
+    if robot is None:
+        if len(robots) >= 8:
+            robots.pop(next(iter(robots)))
+        robot = robots[key] = pickle.loads(blob)  # noqa: S301 - our own bytes
+    return robot
+
+
+def simulate_batch(robot: Robot, controllers: Iterable[Controller], *,
+                   threads: int | None = None,
+                   options: Sequence[Mapping] | None = None,
+                   **common) -> list[SimulationResult]:
+    """Simulate the robot under each controller, on threads.
+
+    Args:
+        robot: The robot (each thread simulates a copy of it).
+        controllers: One controller per run (each is bound to the copy that runs it).
+        threads: Number of threads; default the number of CPUs (at most one per run).
+        options: Optional per-run keyword arguments of :func:`~pinfivebar.simulate`
+            (one mapping per controller), on top of ``common``.
+        **common: Keyword arguments of :func:`~pinfivebar.simulate` for every run.
+
+    Returns:
+        The results, in the order of ``controllers`` (the same as running
+        :func:`~pinfivebar.simulate` on each in turn).
+
+    Raises:
+        InvalidInputError: On a bad robot, thread count or options; and the first error
+            a run raised, as :func:`~pinfivebar.simulate` raises it.
+    """
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(
+            f"simulate_batch needs a loaded Robot, got {type(robot).__name__}")
+    controllers = list(controllers)
+    options = [{}] * len(controllers) if options is None else [dict(o) for o in options]
+    if len(options) != len(controllers):
+        raise InvalidInputError(
+            f"options has {len(options)} entries for {len(controllers)} controllers; "
+            "give one mapping per controller")
+    if not controllers:
+        return []
+    n_threads = (os.cpu_count() or 1) if threads is None else threads
+    if isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
+        raise InvalidInputError(f"threads must be a whole number >= 1, got {threads!r}")
+    n_threads = min(n_threads, len(controllers))
+    if n_threads == 1:
+        return [simulate(robot, c, **{**common, **o})
+                for c, o in zip(controllers, options, strict=True)]
+    blob = pickle.dumps(robot)
+    key = f"batch-{id(blob)}"
+    jobs = iter(range(len(controllers)))
+    lock = threading.Lock()
+    results: list[SimulationResult | None] = [None] * len(controllers)
+
+    def work(first: bool) -> None:
+        mine = robot if first else thread_robot(key, blob)
+        while True:
+            with lock:
+                i = next(jobs, None)
+            if i is None:
+                return
+            results[i] = simulate(mine, controllers[i], **{**common, **options[i]})
+
+    with ThreadPoolExecutor(n_threads) as pool:
+        futures = [pool.submit(work, k == 0) for k in range(n_threads)]
+        for future in futures:
+            future.result()
+    return results  # type: ignore[return-value]
