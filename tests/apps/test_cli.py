@@ -76,7 +76,7 @@ def test_simulate_feedforward(tmp_path, capsys):
     np.testing.assert_allclose(result.x_desired[0], [0.273, 0.273], atol=1e-15)
     np.testing.assert_allclose(result.x_desired[-1], [0.073, 0.173], atol=1e-15)
     stdout = capsys.readouterr().out
-    assert stdout.startswith("ok: RMS error") and str(out) in stdout
+    assert stdout.startswith("ok; torque saturated at 0% of the samples: RMS error") and str(out) in stdout
 
 
 def test_simulate_options(tmp_path):

@@ -165,3 +165,17 @@ def test_damaged_result_in_a_real_process_is_one_line_and_exit_2(files, tmp_path
     assert lines[0].startswith(f"pinfivebar export-scene: error: {files['damaged']} (")
     assert "is not a readable .npz archive (truncated, corrupted or of another format)" in lines[0]
     assert not Path(tmp_path / "scene.html").exists()
+
+
+def test_simulate_prints_status_reason_and_saturation(tmp_path, capsys):
+    """The one-line outcome names the status, its reason and the saturated fraction."""
+    from pinfivebar.apps.cli import main
+
+    assert main(["simulate", "--kp", "0.3", "--kd", "30", "--control-period", "0.01",
+                 "--out", str(tmp_path / "a")]) == 0
+    line = capsys.readouterr().out
+    assert line.startswith("unstable (the torque command of motor ")
+    assert "; torque saturated at 9" in line  # 90 %+ of the samples at 5 N m
+    assert main(["simulate", "--torque-limit", "0.01", "--integrator", "euler",
+                 "--out", str(tmp_path / "b")]) == 0
+    assert capsys.readouterr().out.startswith("ok; torque saturated at 99% of the samples")

@@ -26,7 +26,7 @@ def test_saturated_limit_cycle_above_the_bound_is_unstable(tutorial_robot, gain)
     """K = 0.2, 0.3 at 100 Hz with the URDF's 5 N m: a limit cycle, no longer "ok"."""
     res = simulate(tutorial_robot, pd(gain), control_period=0.01)
     assert res.status == "unstable" and not res.ok
-    assert res.reason.startswith("unstable: the torque command of motor")
+    assert res.reason.startswith("the torque command of motor")
     assert res.t[-1] == pytest.approx(2.0)  # it ran to the end
     assert np.isnan(res.diverged_at)
     assert res.summary()["saturated_fraction"] > 0.9

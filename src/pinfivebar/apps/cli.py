@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..backends.protocol import INTEGRATORS
 from ..control.controllers import CONTROLLERS
 from ..exceptions import PinFiveBarError
 
@@ -78,6 +79,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="controller period [s] (a multiple of dt; default dt)")
     p.add_argument("--control-delay", type=int, default=0,
                    help="control periods between sampling and applying a torque")
+    _saturation_args(p)
+    p.add_argument("--torque-limit", type=float, nargs="+", default=None, metavar="TAU",
+                   help="motor torque limit [N m], one for all or one per motor "
+                        "(default: the URDF effort limits)")
+    p.add_argument("--integrator", choices=sorted(INTEGRATORS), default="rk4",
+                   help="the plant's fixed-step integrator")
     p.add_argument("--out", type=Path, required=True, help="output folder")
 
     p = sub.add_parser("sweep", help="gain sweep of the tutorial reach",
@@ -89,6 +96,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--control-period", type=float, default=0.01,
                    help="sampled controller period [s]")
     p.add_argument("--serial", action="store_true", help="run in this process")
+    _saturation_args(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
 
     p = sub.add_parser("export-scene", help="write a MeshCat HTML scene",
@@ -129,6 +137,19 @@ def _tutorial(args: argparse.Namespace) -> None:
     print(f"wrote {len(res.files)} files to {args.out}")
 
 
+def _saturation_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-saturate", dest="saturate", action="store_false",
+                   help="do not clip the torques to the motor limits (the default clips, "
+                        "as simulate() and gain_sweep() do)")
+
+
+def _status_line(res) -> str:
+    """Status, reason and the saturated fraction of a run, in words."""
+    saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
+    why = f" ({res.reason})" if res.reason else ""
+    return f"{res.status}{why}; torque saturated at {saturated:.0%} of the samples"
+
+
 def _simulate(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
@@ -147,8 +168,11 @@ def _simulate(args: argparse.Namespace) -> None:
             else start + np.array(TUTORIAL_DISPLACEMENT))
     ref = minimum_jerk(start, goal, args.duration)
     cls = c.controller_class(args.controller)
+    limit = None if args.torque_limit is None else (
+        args.torque_limit[0] if len(args.torque_limit) == 1 else args.torque_limit)
     res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
-                   control_period=args.control_period, control_delay=args.control_delay)
+                   control_period=args.control_period, control_delay=args.control_delay,
+                   saturate=args.saturate, torque_limit=limit, integrator=args.integrator)
     out = args.out
     res.save(out / "result.npz")
     atomic_write_json(out / "summary.json", res.summary())
@@ -157,8 +181,8 @@ def _simulate(args: argparse.Namespace) -> None:
         plot(fig.add_subplot(), {args.controller: res})
         atomic_write(out / f"{name}.png", lambda tmp, f=fig: f.savefig(tmp, format="png"))
     err = res.tracking_error()
-    print(f"{res.status}: RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} mm, "
-          f"max closure residual {np.max(res.closure_residual):.2e} m -> {out}")
+    print(f"{_status_line(res)}: RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} "
+          f"mm, max closure residual {np.max(res.closure_residual):.2e} m -> {out}")
 
 
 def _sweep(args: argparse.Namespace) -> None:
@@ -176,7 +200,8 @@ def _sweep(args: argparse.Namespace) -> None:
     ref = tutorial_reference()
     gains = args.gains or SWEEP_GAINS
     sweep = gain_sweep(robot, ref, gains, k=args.k, control_periods=(None, args.control_period),
-                       executor=SerialExecutor() if args.serial else None, progress=True)
+                       executor=SerialExecutor() if args.serial else None, progress=True,
+                       saturate=args.saturate)
     q0 = robot.inverse_kinematics(ref.start)
     threshold = critical_gain(robot, q0, args.control_period, args.k)
     out = args.out
@@ -186,7 +211,11 @@ def _sweep(args: argparse.Namespace) -> None:
     rows = [r._asdict() for r in sweep.rows]
     atomic_write_json(out / "sweep.json",
                       {"k": args.k, "predicted_threshold_K": threshold, "rows": rows})
-    print(f"{len(rows)} runs; sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
+    counts = ", ".join(f"{sum(r.status == s for r in sweep.rows)} {s}"
+                       for s in ("ok", "unstable", "diverged"))
+    saturated = max((r.saturated_fraction for r in sweep.rows), default=0.0)
+    print(f"{len(rows)} runs ({counts}; torque saturated at up to {saturated:.0%} of a "
+          f"run's samples); sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
 
 
 def _export_scene(args: argparse.Namespace) -> None:

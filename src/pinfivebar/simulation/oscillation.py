@@ -58,7 +58,7 @@ class Oscillation(NamedTuple):
 
     def reason(self) -> str:
         """The criterion and its numbers, in words."""
-        return (f"unstable: the torque command of motor {self.motor} oscillates at the "
+        return (f"the torque command of motor {self.motor} oscillates at the "
                 f"control rate without decaying since t = {self.since:.6g} s (tick-to-tick "
                 f"second difference {self.amplitude:.3g} N m RMS, {self.relative:.0%} of the "
                 f"largest command; {self.sustain:.2f} of its level half a window before)")
