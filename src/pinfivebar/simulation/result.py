@@ -47,7 +47,10 @@ class SimulationResult:
         x_desired: Reference endpoint [m], shape (N, 2).
         q_full: Tree configurations [rad], shape (N, nq).
         closure_residual: Distance between the closure frames [m], shape (N,).
-        status: ``"ok"`` or ``"diverged"``.
+        status: ``"ok"``; ``"unstable"`` (ran to the end, but the torque command
+            oscillates at the control rate without decaying: the loop is above its
+            stability bound, see :mod:`pinfivebar.simulation.oscillation`); or
+            ``"diverged"`` (stopped early, see ``reason``).
         diverged_at: Time the run diverged [s] (NaN if it did not).
         reason: Why it diverged ("" if it did not).
         controller: Name of the controller.
@@ -186,6 +189,8 @@ _VECTORS = {"t": (), "closure_residual": ()}
 _MATRICES = {"q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n",
              "q_desired": "n", "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
 _TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
+#: The outcomes a result can have.
+STATUSES = ("ok", "unstable", "diverged")
 _NUMBERS = ("diverged_at", "dt", "control_period")
 
 
@@ -208,6 +213,8 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
             if raw[name].shape != () or raw[name].dtype.kind != "U":
                 raise fail(name, "a string")
             values[name] = str(raw[name][()])
+    if values.get("status") not in STATUSES:
+        raise fail("status", f"one of {list(STATUSES)}")
     for name in _NUMBERS:
         if raw[name].shape != () or raw[name].dtype.kind not in "iuf":
             raise fail(name, "a real number")
