@@ -14,8 +14,10 @@ from a joint reference ``q_d, v_d`` precomputed by the caller (outside any timed
 - :class:`TreeRK4`: ``pin.constraintDynamics`` on the tree, RK4 written out plainly —
   what a user would write with Pinocchio alone.
 - :func:`reference_analytic` / :func:`reference_reduced`: tight-tolerance ``solve_ivp``
-  (DOP853) solutions, one call per control interval with the torque held, on the
-  analytic model and on ``Robot.forward_dynamics`` respectively.
+  (DOP853) solutions, one call per control interval, on the analytic model and on
+  ``Robot.forward_dynamics`` respectively, for any law (:func:`pd_law`,
+  :func:`controller_law`): sampled and held (the engines' law), or evaluated
+  continuously within each interval (MuJoCo's in-model PD).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from pinfivebar import Robot
+from pinfivebar import Controller, Robot
 from pinfivebar.model.description import CLOSURE_FRAMES, MOTOR_JOINTS
 from pinfivebar.oracles.analytic import TutorialModel
 
@@ -177,20 +179,47 @@ class TreeRK4:
         return out
 
 
+#: A control law at tick i: ``law(i, q, v)`` -> motor torques [N m].
+Law = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
+
+
+def pd_law(kp: float, kd: float, q_des: np.ndarray, v_des: np.ndarray, limit: float) -> Law:
+    """The clipped PD on the reference sample of tick i (the engines' law)."""
+    return lambda i, q, v: _pd(kp, kd, q_des[i], v_des[i], q, v, limit)
+
+
+def controller_law(controller: Controller, times: np.ndarray, limit: float) -> Law:
+    """A bound controller's ``torque(times[i], q, v)``, clipped to the effort limit.
+
+    The controller must be bound to ``times``; ticks are visited in order.
+    """
+    controller.reset()
+    return lambda i, q, v: np.clip(controller.torque(float(times[i]), q, v), -limit, limit)
+
+
 def _reference(accel: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
-               q0: np.ndarray, v0: np.ndarray, q_des: np.ndarray, v_des: np.ndarray,
-               kp: float, kd: float, h: float, limit: float, rtol: float, atol: float
-               ) -> np.ndarray:
-    """DOP853 over each control interval separately, the sampled torque held on it."""
-    n = len(q_des)
+               q0: np.ndarray, v0: np.ndarray, law: Law, n: int, h: float, rtol: float,
+               atol: float, continuous: bool) -> np.ndarray:
+    """DOP853 over each step separately; motor angles at the n samples.
+
+    ``continuous=False``: the torque of tick i is evaluated at the start of step i and
+    held over it (zero-order hold, the sampled-data system of ``simulate``).
+    ``continuous=True``: the law of tick i (its reference sample held) is evaluated at
+    every state inside step i (what a PD inside a MuJoCo model does, its actuators being
+    evaluated at each RK4 stage).
+    """
     out = np.empty((n, 2))
     y = np.concatenate([q0, v0]).astype(float)
     out[0] = y[:2]
     for i in range(n - 1):
-        tau = _pd(kp, kd, q_des[i], v_des[i], y[:2], y[2:], limit)
+        if continuous:
+            def rhs(_t: float, s: np.ndarray, i: int = i) -> np.ndarray:
+                return np.concatenate([s[2:], accel(s[:2], s[2:], law(i, s[:2], s[2:]))])
+        else:
+            tau = law(i, y[:2], y[2:])
 
-        def rhs(_t: float, s: np.ndarray, tau: np.ndarray = tau) -> np.ndarray:
-            return np.concatenate([s[2:], accel(s[:2], s[2:], tau)])
+            def rhs(_t: float, s: np.ndarray, tau: np.ndarray = tau) -> np.ndarray:
+                return np.concatenate([s[2:], accel(s[:2], s[2:], tau)])
 
         sol = solve_ivp(rhs, (0.0, h), y, method="DOP853", rtol=rtol, atol=atol)
         if not sol.success:
@@ -200,17 +229,14 @@ def _reference(accel: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
     return out
 
 
-def reference_analytic(model: TutorialModel, q0: np.ndarray, v0: np.ndarray,
-                       q_des: np.ndarray, v_des: np.ndarray, kp: float, kd: float, h: float,
-                       limit: float, tol: float = 1e-12) -> np.ndarray:
-    """Reference motor angles (N, 2) on the analytic model, rtol = atol = ``tol``."""
-    return _reference(model.forward_dynamics, q0, v0, q_des, v_des, kp, kd, h, limit, tol,
-                      tol)
+def reference_analytic(model: TutorialModel, q0: np.ndarray, v0: np.ndarray, law: Law,
+                       n: int, h: float, tol: float = 1e-12,
+                       continuous: bool = False) -> np.ndarray:
+    """Reference motor angles (n, 2) on the analytic model, rtol = atol = ``tol``."""
+    return _reference(model.forward_dynamics, q0, v0, law, n, h, tol, tol, continuous)
 
 
-def reference_reduced(robot: Robot, q0: np.ndarray, v0: np.ndarray, q_des: np.ndarray,
-                      v_des: np.ndarray, kp: float, kd: float, h: float, limit: float,
-                      tol: float = 1e-11) -> np.ndarray:
-    """Reference motor angles (N, 2) on ``robot.forward_dynamics`` (motor coordinates)."""
-    return _reference(robot.forward_dynamics, q0, v0, q_des, v_des, kp, kd, h, limit, tol,
-                      tol)
+def reference_reduced(robot: Robot, q0: np.ndarray, v0: np.ndarray, law: Law, n: int,
+                      h: float, tol: float = 1e-11, continuous: bool = False) -> np.ndarray:
+    """Reference motor angles (n, 2) on ``robot.forward_dynamics`` (motor coordinates)."""
+    return _reference(robot.forward_dynamics, q0, v0, law, n, h, tol, tol, continuous)

@@ -1,4 +1,4 @@
-"""MuJoCo side of the benchmark: an MJCF of a five-bar and a sampled PD loop on it.
+"""MuJoCo side of the benchmark: an MJCF of a five-bar, a PD loop on it and its rollout.
 
 The MJCF is written here from a :class:`pinfivebar.FiveBarGeometry`, on purpose
 independently of any MJCF writer inside the package, so that the comparison does not
@@ -13,7 +13,20 @@ depend on code under test. It mirrors the URDF writer (``pinfivebar.model.descri
   stiff settings ``solref="0.002 1"`` (time constant 0.002 s = 2 timesteps, the smallest
   MuJoCo accepts at dt = 1 ms) and ``solimp="0.9999 0.9999 0.001"``;
 - ``integrator="RK4"``, ``timestep=0.001``, the geometry's gravity;
-- one ``<motor>`` actuator per motor, clamped to the geometry's effort limit.
+- one ``<motor>`` actuator per motor, clamped to the geometry's effort limit (the PD law
+  then runs in Python, :meth:`MujocoFiveBar.run_pd`); or, with ``pd=(kp, kd)``, the PD
+  inside the model, as a MuJoCo user writes it for ``mujoco.rollout``: one ``<general>``
+  actuator per motor with ``gainprm="kp"``, ``biastype="affine"``,
+  ``biasprm="0 -kp -kd"``, i.e. force = kp ctrl - kp q - kd qdot, and the control
+  ctrl = q_d + (kd / kp) qdot_d, clamped to the effort limit by ``forcerange``
+  (:meth:`MujocoFiveBar.pd_control`, :meth:`MujocoFiveBar.rollout`).
+
+The two PD forms apply the same law but not at the same instants: MuJoCo's RK4 evaluates
+the actuators at each of its four stages, so the in-model PD acts on the stage states
+(a PD continuous within each step, the reference held), while the PD in Python is
+sampled once per step and held (zero-order hold, as ``pinfivebar.simulate`` does). With
+``integrator="Euler"`` (one evaluation per step) the two coincide to round-off, which
+:func:`check_in_model_pd` uses to check the actuator parameters.
 
 :meth:`MujocoFiveBar.check_against` compares MuJoCo's joint-space mass matrix and gravity
 torques with Pinocchio's on the same tree configurations, so a wrong MJCF fails loudly
@@ -22,7 +35,10 @@ instead of producing a flattering benchmark.
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
+import mujoco.rollout
 import numpy as np
 import pinocchio as pin
 
@@ -46,13 +62,15 @@ def _inertial(link: Link) -> str:
 
 
 def mjcf_xml(geometry: FiveBarGeometry, timestep: float = 1e-3,
-             integrator: str = "RK4") -> str:
+             integrator: str = "RK4", pd: tuple[float, float] | None = None) -> str:
     """MJCF text of a five-bar (tree plus a ``connect`` loop closure).
 
     Args:
         geometry: The five-bar.
         timestep: MuJoCo timestep [s].
         integrator: MuJoCo integrator name.
+        pd: ``(kp [N m/rad], kd [N m s/rad])`` for PD actuators inside the model; None
+            for torque (``<motor>``) actuators.
     """
     effort = _f(geometry.motor_effort_limit)
     legs = (("left", geometry.motor_positions[0], geometry.proximal_left, geometry.distal_left),
@@ -71,8 +89,15 @@ def mjcf_xml(geometry: FiveBarGeometry, timestep: float = 1e-3,
         </body>
       </body>""")
     gx, gy, gz = (_f(g) for g in geometry.gravity)
-    actuators = "\n".join(f'    <motor joint="{m}" gear="1" ctrllimited="true" '
-                          f'ctrlrange="-{effort} {effort}"/>' for m in MOTOR_JOINTS)
+    if pd is None:
+        actuators = "\n".join(f'    <motor joint="{m}" gear="1" ctrllimited="true" '
+                              f'ctrlrange="-{effort} {effort}"/>' for m in MOTOR_JOINTS)
+    else:
+        kp, kd = (_f(x) for x in pd)
+        actuators = "\n".join(
+            f'    <general joint="{m}" gainprm="{kp}" biastype="affine" '
+            f'biasprm="0 -{kp} -{kd}" forcelimited="true" '
+            f'forcerange="-{effort} {effort}"/>' for m in MOTOR_JOINTS)
     return f"""<mujoco model="{geometry.name}_bench">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{_f(timestep)}" integrator="{integrator}" gravity="{gx} {gy} {gz}"/>
@@ -100,11 +125,15 @@ class MujocoFiveBar:
         geometry: The five-bar.
         pin_model: Pinocchio model of the same tree (joint names as in the URDF).
         timestep: MuJoCo timestep [s].
+        pd: ``(kp, kd)`` for the PD inside the model (see :func:`mjcf_xml`), or None.
+        integrator: MuJoCo integrator name.
     """
 
     def __init__(self, geometry: FiveBarGeometry, pin_model: pin.Model,
-                 timestep: float = 1e-3) -> None:
-        self.xml = mjcf_xml(geometry, timestep)
+                 timestep: float = 1e-3, pd: tuple[float, float] | None = None,
+                 integrator: str = "RK4") -> None:
+        self.pd = None if pd is None else (float(pd[0]), float(pd[1]))
+        self.xml = mjcf_xml(geometry, timestep, integrator, self.pd)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         names = [self.model.joint(j).name for j in range(self.model.njnt)]
@@ -174,6 +203,72 @@ class MujocoFiveBar:
             qvel_hist[i + 1] = qvel
         return qpos_hist, qvel_hist
 
+    def initial_state(self, q0_pin: np.ndarray, v0_pin: np.ndarray) -> np.ndarray:
+        """MuJoCo's full physics state (``mjSTATE_FULLPHYSICS``) at tree state (q0, v0)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self.to_mujoco(q0_pin)
+        d.qvel[:] = self.to_mujoco(v0_pin)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        return state
+
+    def pd_control(self, q_des: np.ndarray, v_des: np.ndarray,
+                   kp: float | None = None, kd: float | None = None) -> np.ndarray:
+        """The in-model PD's control per step, ctrl_i = q_d,i + (kd / kp) v_d,i, shape (N-1, 2).
+
+        The reference [rad, rad/s] is given at the N samples; step i starts at sample i.
+        The gains default to the model's; only their ratio matters.
+        """
+        if self.pd is None:
+            raise ValueError("this MJCF has torque actuators (pd=None): no in-model PD")
+        kp = self.pd[0] if kp is None else kp
+        kd = self.pd[1] if kd is None else kd
+        return np.ascontiguousarray(q_des[:-1] + (kd / kp) * v_des[:-1])
+
+    def rollout(self, state0: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+        """One rollout in C (``mujoco.rollout.rollout``); qpos history (N, nq), start included.
+
+        The timed call is the rollout alone; the history is assembled afterwards
+        (:meth:`qpos_history`).
+        """
+        state, _ = mujoco.rollout.rollout(self.model, self.data, state0, ctrl)
+        return state
+
+    def qpos_history(self, state0: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Joint angles (N, nq) of one rollout's output ``state`` (nstep, nstate), start first."""
+        nq = self.model.nq
+        return np.vstack([state0[1:1 + nq], state.reshape(-1, state.shape[-1])[:, 1:1 + nq]])
+
+    def batch_models(self, gains: list[float], k: float) -> list[mujoco.MjModel]:
+        """One copy of the model per gain K, its PD set to kp = K, kd = k K.
+
+        With a common ratio k = kd / kp every copy takes the same control sequence.
+        """
+        if self.pd is None:
+            raise ValueError("this MJCF has torque actuators (pd=None): no in-model PD")
+        models = []
+        for gain in gains:
+            m = copy.copy(self.model)
+            m.actuator_gainprm[:, 0] = gain
+            m.actuator_biasprm[:, 1] = -gain
+            m.actuator_biasprm[:, 2] = -k * gain
+            models.append(m)
+        return models
+
+    def step_control(self, state0: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+        """The same as :meth:`rollout` with ``mj_step`` from Python; qpos history (N, nq)."""
+        m, d = self.model, self.data
+        mujoco.mj_setState(m, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        out = np.empty((len(ctrl) + 1, m.nq))
+        out[0] = d.qpos
+        for i, c in enumerate(ctrl):
+            d.ctrl[:] = c
+            mujoco.mj_step(m, d)
+            out[i + 1] = d.qpos
+        return out
+
     def closure_residuals(self, qpos_hist: np.ndarray) -> np.ndarray:
         """Distance between the two tip sites (``data.site_xpos``) at each stored qpos [m]."""
         m, d = self.model, self.data
@@ -184,3 +279,34 @@ class MujocoFiveBar:
             mujoco.mj_kinematics(m, d)
             out[i] = np.linalg.norm(d.site_xpos[a] - d.site_xpos[b])
         return out
+
+
+def check_in_model_pd(geometry: FiveBarGeometry, pin_model: pin.Model, q0_pin: np.ndarray,
+                      v0_pin: np.ndarray, q_des: np.ndarray, v_des: np.ndarray, kp: float,
+                      kd: float, timestep: float = 1e-3) -> dict[str, float]:
+    """Compare the in-model PD's rollout with the PD in Python, before any timing.
+
+    Returns the largest differences of the MuJoCo joint angles [rad] over the run:
+
+    - ``"euler"``: rollout of the in-model PD vs the Python-PD ``mj_step`` loop, both with
+      ``integrator="Euler"`` (one actuator evaluation per step: the same law at the same
+      instants, so this checks gains, signs, the control and its indexing);
+    - ``"rollout_vs_step"``: RK4 rollout vs ``mj_step`` from Python on the same in-model PD
+      model (``rollout`` is the same stepping, run in C);
+    - ``"rk4"``: RK4 rollout of the in-model PD vs the RK4 Python-PD loop (the law
+      evaluated at every RK4 stage vs sampled once per step and held: not round-off).
+    """
+    out = {}
+    for integrator in ("Euler", "RK4"):
+        torque = MujocoFiveBar(geometry, pin_model, timestep, integrator=integrator)
+        inner = MujocoFiveBar(geometry, pin_model, timestep, (kp, kd), integrator)
+        python_pd, _ = torque.run_pd(q0_pin, v0_pin, q_des, v_des, kp, kd)
+        state0 = inner.initial_state(q0_pin, v0_pin)
+        ctrl = inner.pd_control(q_des, v_des)
+        rolled = inner.qpos_history(state0, inner.rollout(state0, ctrl))
+        out["euler" if integrator == "Euler" else "rk4"] = float(
+            np.max(np.abs(rolled - python_pd)))
+        if integrator == "RK4":
+            out["rollout_vs_step"] = float(
+                np.max(np.abs(rolled - inner.step_control(state0, ctrl))))
+    return out
