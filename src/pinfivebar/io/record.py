@@ -154,7 +154,31 @@ class RobotRecord:
                 f"the stored robot {self.file_name!r} does not load: {exc}") from exc
 
 
+#: Records already written, by what they are made of (the source file's identity and
+#: everything else the record holds): every simulate() stores one, most of the same robot.
+_JSON_CACHE: dict[tuple, str] = {}
+
+
 def record_json(robot: Robot) -> str:
     """JSON of the robot's :class:`RobotRecord`, or "" if it cannot be recorded."""
+    key = None
+    if robot.source is not None:
+        try:
+            st = os.stat(robot.source)
+        except OSError:
+            st = None
+        if st is not None:
+            key = (str(robot.source), st.st_mtime_ns, st.st_size, st.st_ino,
+                   tuple(float(g) for g in robot.model.gravity.linear), robot.working_mode,
+                   robot.assembly_mode, robot.closure_frames, robot.motor_joints,
+                   robot.settings)
+            text = _JSON_CACHE.get(key)
+            if text is not None:
+                return text
     record = RobotRecord.of(robot)
-    return "" if record is None else record.to_json()
+    text = "" if record is None else record.to_json()
+    if key is not None:
+        if len(_JSON_CACHE) >= 32:
+            _JSON_CACHE.pop(next(iter(_JSON_CACHE)))
+        _JSON_CACHE[key] = text
+    return text
