@@ -10,13 +10,10 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -26,9 +23,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from chromium_render import chain_masks, find_chromium, screenshot
 
 import pinfivebar
-from pinfivebar.model.description import COLOURS
 from pinfivebar.exceptions import InvalidInputError, RobotFileError
 from pinfivebar.viz.scene import MAX_FRAMES, export_scene
 
@@ -43,16 +40,20 @@ def robot(tutorial_robot) -> pinfivebar.Robot:
 
 
 def fake_result(robot: pinfivebar.Robot, n: int = 121, duration: float = 2.0,
-                with_robot: bool = True) -> SimpleNamespace:
-    """A simulation-like result: a straight desired line, the actual path bulging off it."""
+                with_robot: bool = True, bulge: float = 0.01) -> SimpleNamespace:
+    """A simulation-like result: a straight desired line, the actual path off it.
+
+    The actual path bulges off the line by up to ``bulge`` [m]; ``q_motor`` holds its
+    motor angles [rad].
+    """
     t = np.linspace(0.0, duration, n)
     s = 0.5 - 0.5 * np.cos(np.pi * t / duration)
     x_desired = START + s[:, None] * (END - START)
     normal = np.array([-(END - START)[1], (END - START)[0]]) / np.linalg.norm(END - START)
-    x = x_desired + 0.01 * np.sin(np.pi * s)[:, None] * normal
+    x = x_desired + bulge * np.sin(np.pi * s)[:, None] * normal
     q = np.array([robot.inverse_kinematics(p) for p in x])
     q_full = np.array([robot.full_configuration(a) for a in q])
-    fields = {"t": t, "q_full": q_full, "x": x, "x_desired": x_desired}
+    fields = {"t": t, "q_full": q_full, "x": x, "x_desired": x_desired, "q_motor": q}
     if with_robot:
         fields["robot"] = robot
     return SimpleNamespace(**fields)
@@ -253,7 +254,12 @@ def test_result_scene_round_trip(robot, tmp_path):
     assert animation["options"]["play"] is True
     assert animation["options"]["repetitions"] >= 1000
     clips = {a["path"]: a["clip"] for a in animation["animations"]}
-    assert set(clips) == {object_path(name) for name in LINKS}  # the base does not move
+    links = {path for path in clips if not path.startswith("/meshcat/markers/")}
+    assert links == {object_path(name) for name in LINKS}  # the base does not move
+    # Markers on the elbows and the endpoint move; those on the motor axes stay.
+    markers = {f"/meshcat/markers/run1/{name}" for name in ("passive_left", "passive_right",
+                                                             "endpoint")}
+    assert set(clips) - links == markers
     for name in LINKS:
         clip = clips[object_path(name)]
         tracks = {track["name"]: track for track in clip["tracks"]}
@@ -383,64 +389,6 @@ def test_robot_without_source(robot, tmp_path):
 
 
 # ------------------------------------------------------------------------- browser
-def find_chromium() -> str | None:
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
-
-
-def screenshot(html: Path, png: Path, size: tuple[int, int] = (1024, 768),
-               timeout: float = 90.0) -> None:
-    """Render ``html`` in headless Chromium (software WebGL, no network) to ``png``.
-
-    Raises:
-        AssertionError: If Chromium fails or writes no screenshot in ``timeout`` [s].
-    """
-    chromium = find_chromium()
-    with tempfile.TemporaryDirectory(prefix="pinfivebar-chromium-",
-                                     ignore_cleanup_errors=True) as profile:
-        args = [chromium, "--headless", "--no-sandbox", "--disable-gpu",
-                "--disable-background-networking", "--disable-component-update",
-                "--disable-sync", "--no-first-run", "--host-resolver-rules=MAP * ~NOTFOUND",
-                f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
-                "--virtual-time-budget=3000", f"--screenshot={png}", html.resolve().as_uri()]
-        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-        try:
-            output, _ = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"chromium did not finish in {timeout} s")
-        finally:
-            try:  # Chromium and the helper processes it started, by their group id.
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait()
-    assert png.is_file(), f"chromium wrote no screenshot:\n{output.decode(errors='replace')}"
-
-
-def chain_masks(png: Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Pixels whose hue is within 12 degrees of a chain's link colours (lighting changes
-    brightness, not hue), and the image (rows, cols, 3) in [0, 1]."""
-    import matplotlib.colors as mcolors
-    import matplotlib.image as mimage
-
-    image = mimage.imread(png)[..., :3]
-    hsv = mcolors.rgb_to_hsv(image)
-    saturated = (hsv[..., 1] > 0.35) & (hsv[..., 2] > 0.25)
-    masks = {}
-    for side in ("left", "right"):
-        mask = np.zeros(image.shape[:2], dtype=bool)
-        for link in ("proximal", "distal"):
-            hue = mcolors.rgb_to_hsv(np.array(COLOURS[f"{link}_{side}"][:3]))[0]
-            distance = np.abs((hsv[..., 0] - hue + 0.5) % 1.0 - 0.5)
-            mask |= saturated & (distance < 12.0 / 360.0)
-        masks[side] = mask
-    return masks, image
-
-
 @pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed")
 @pytest.mark.parametrize("kind", ["robot", "result"])
 def test_browser_renders_the_robot_large(robot, tmp_path, kind):

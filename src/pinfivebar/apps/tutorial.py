@@ -100,7 +100,8 @@ def run_tutorial(
         gains: K values of the sweep [N m/rad].
         executor: Executor of the sweep (default a local process pool).
         progress: Show progress bars.
-        scene: Also export the MeshCat scene of the feedforward reach.
+        scene: Also export the MeshCat scene of both reaches (feedback animated, the
+            feedforward run as a faint second robot).
 
     Returns:
         The :class:`TutorialResult`.
@@ -185,7 +186,8 @@ def run_tutorial(
     if scene:
         from ..viz.scene import export_scene
 
-        files["scene"] = export_scene(feedforward, out / "scene.html", robot=robot)
+        files["scene"] = export_scene(robot, out / "scene.html", results=[feedback, feedforward],
+                                      labels=["feedback", "feedforward"])
     summary["files"] = {k: v.name for k, v in files.items()}
     files["summary"] = atomic_write_json(out / "summary.json", summary)
     return TutorialResult(feedback, feedforward, sweep, summary, files)

@@ -1,28 +1,26 @@
-"""Static MeshCat scenes: one self-contained HTML file of a robot or of a simulation.
+"""Static MeshCat scenes: one self-contained HTML file of a robot or of simulations.
 
 :func:`export_scene` draws the robot's URDF visuals at poses computed by Pinocchio and,
-for a simulation result, the desired and actual endpoint paths and the motion as an
-animation that plays in the page. The file holds MeshCat's viewer (three.js) and the
-scene, so it opens offline in any browser with WebGL; nothing else is needed.
+for simulation results, each run's robot (the first in full colour, the others faint),
+the desired and actual endpoint paths, joint and endpoint markers, and the motion as an
+animation that plays in the page, with a legend naming each run. The file holds
+MeshCat's viewer (three.js) and the scene, so it opens offline in any browser with
+WebGL; nothing else is needed.
 
 The scene is written without MeshCat's server: each command (``set_object``,
 ``set_transform``, ``set_property``, ``set_animation``) is built with MeshCat's own
 command classes (:mod:`pinfivebar.viz.scene_commands`) and encoded with msgpack exactly
-as the server would send it, then embedded in base64 and fed to the viewer's
-``handle_command_bytearray`` when the page loads, in order.
+as the server would send it (:mod:`pinfivebar.viz.scene_page`), then embedded in base64
+and fed to the viewer's ``handle_command_bytearray`` when the page loads, in order.
 """
 
 from __future__ import annotations
 
-import base64
-import html
-import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
-from importlib import resources
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +28,10 @@ import numpy as np
 
 from .._io import atomic_write_text, check_destination
 from .._validation import as_positive_float, as_vector
-from ..exceptions import InvalidInputError, PinFiveBarError, RobotFileError, WorkspaceError
+from ..exceptions import InvalidInputError, RobotFileError, WorkspaceError
 from ..robot import Robot
-from .scene_commands import PATH_COLOURS, scene_commands
+from .scene_commands import DESIRED_COLOUR, GHOST_OPACITY, RUN_COLOURS, SceneRun, scene_commands
+from .scene_page import LegendEntry, legend_html, page
 
 __all__ = ["export_scene"]
 
@@ -44,21 +43,11 @@ MAX_FRAMES = 600
 #: result's configurations may open the loop of the robot they are drawn on (beyond the
 #: result's own residual).
 MISMATCH_TOLERANCE = 1e-6
+#: Legend lines of the joint and endpoint markers.
+_MARKER_ENTRIES = (LegendEntry(0x303030, "joints", swatch="&#9673;"),
+                   LegendEntry(RUN_COLOURS[0], "endpoint", swatch="&#9679;"))
 #: Attributes a simulation result must have to be drawn.
 _RESULT_FIELDS = ("t", "q_full", "x", "x_desired")
-
-
-def _viewer_js() -> str:
-    """MeshCat's bundled viewer script (three.js and the viewer), as text."""
-    try:
-        source = resources.files("meshcat") / "viewer" / "dist" / "main.min.js"
-        text = source.read_text(encoding="utf-8")
-    except (ModuleNotFoundError, OSError) as exc:
-        raise PinFiveBarError(
-            "export_scene needs the MeshCat viewer script meshcat/viewer/dist/main.min.js "
-            "from the meshcat package (pip install 'meshcat>=0.3.2,<0.4')") from exc
-    # A literal "</script" would end the inline <script> element early.
-    return text.replace("</script", "<\\/script")
 
 
 def _default_q(robot: Robot) -> np.ndarray:
@@ -182,100 +171,86 @@ def _check_loop_closes(robot: Robot, result: Any, q_full: np.ndarray, t: np.ndar
             "(robot=None uses the one stored in the result)")
 
 
-def _frame_indices(t: np.ndarray, fps: float) -> tuple[np.ndarray, float]:
-    """Samples to use as keyframes and the keyframe rate [1/s].
+def _frame_indices(t: np.ndarray, rate: float, duration: float) -> tuple[np.ndarray,
+                                                                         np.ndarray]:
+    """Samples to use as keyframes, and their times from the start [s].
 
-    Keyframes are the samples nearest to an even grid of ``fps`` per second (fewer for
-    long motions, at most :data:`MAX_FRAMES`); the first and last samples are kept.
+    Keyframes are the samples nearest to an even grid of ``rate`` per second over
+    ``duration``; the first and last samples are kept. A run shorter than ``duration``
+    holds its last pose until then (a last keyframe at ``duration``), so that the clips of
+    all runs last as long and loop together.
     """
-    duration = float(t[-1] - t[0])
-    if duration <= 0.0:
-        return np.array([0]), fps
-    rate = min(fps, (MAX_FRAMES - 1) / duration)
-    grid = t[0] + np.arange(int(math.floor(duration * rate)) + 1) / rate
-    idx = np.clip(np.searchsorted(t, grid), 1, len(t) - 1)
-    nearest = np.where(grid - t[idx - 1] <= t[idx] - grid, idx - 1, idx)
-    return np.unique(np.append(nearest, len(t) - 1)), rate
+    rel = t - t[0]
+    if len(t) == 1 or rel[-1] <= 0.0:
+        idx = np.array([len(t) - 1])
+    else:
+        grid = np.arange(int(math.floor(min(duration, rel[-1]) * rate)) + 1) / rate
+        after = np.clip(np.searchsorted(rel, grid), 1, len(t) - 1)
+        nearest = np.where(grid - rel[after - 1] <= rel[after] - grid, after - 1, after)
+        idx = np.unique(np.concatenate([[0], nearest, [len(t) - 1]]))
+    times = rel[idx]
+    if duration > times[-1]:
+        idx, times = np.append(idx, idx[-1]), np.append(times, duration)
+    return idx, times
 
 
-def _encode(command: Any) -> bytes:
-    """Msgpack bytes of a MeshCat command, as MeshCat's ZMQ client sends them."""
-    import umsgpack
-
-    return umsgpack.packb(_plain(command.lower()))
-
-
-def _plain(value: Any) -> Any:
-    """Replace numpy scalars by Python numbers so msgpack can pack them."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+def _max_error_text(x: np.ndarray, x_desired: np.ndarray) -> str:
+    """The largest |x - x_desired| of a run, in mm or um ("" if undefined)."""
+    error = np.linalg.norm(x - x_desired, axis=1)
+    if not np.isfinite(error).any():
+        return ""
+    worst = float(np.nanmax(error))
+    return (f", max error {worst * 1e3:.3g} mm" if worst >= 1e-3
+            else f", max error {worst * 1e6:.3g} \u00b5m")
 
 
-_PAGE = """<!DOCTYPE html>
-<html>
-<head>
-<meta charset="utf-8">
-<title>{title}</title>
-<style>
-body {{ margin: 0; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#legend {{ position: absolute; left: 12px; top: 10px; font: 14px sans-serif;
-          color: #222; background: rgba(255, 255, 255, 0.7); padding: 4px 8px; }}
-</style>
-</head>
-<body>
-<div id="meshcat-pane"></div>
-<div id="legend">{legend}</div>
-<script>
-{viewer_js}
-</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var commands = {commands};
-for (var i = 0; i < commands.length; i++) {{
-  var text = atob(commands[i]);
-  var bytes = new Uint8Array(text.length);
-  for (var j = 0; j < text.length; j++) {{ bytes[j] = text.charCodeAt(j); }}
-  viewer.handle_command_bytearray(bytes);
-}}
-</script>
-</body>
-</html>
-"""
-
-
-def _page(commands: list[Any], title: str, legend: str) -> str:
-    encoded = [base64.b64encode(_encode(c)).decode("ascii") for c in commands]
-    return _PAGE.format(title=html.escape(title), legend=legend, viewer_js=_viewer_js(),
-                        commands=json.dumps(encoded))
-
-
-def _legend(robot: Robot, paths: bool) -> str:
-    text = f"<b>{html.escape(robot.model.name)}</b>"
-    if paths:
-        for name in ("desired", "actual"):
-            text += (f' &nbsp;<span style="color:#{PATH_COLOURS[name]:06x}">&#9473;</span> '
-                     f"{name} path")
-    return text
+def _check_results(results: Any, labels: Any) -> tuple[list[Any], list[str]]:
+    """The results as a list and their labels (default: each one's controller name)."""
+    if isinstance(results, str | bytes) or not isinstance(results, Sequence) or not results:
+        raise InvalidInputError(
+            "export_scene: results must be a non-empty sequence of simulation results, "
+            f"got {type(results).__name__}")
+    results = list(results)
+    for i, result in enumerate(results):
+        if not all(hasattr(result, name) for name in _RESULT_FIELDS):
+            raise InvalidInputError(
+                f"export_scene: results[{i}] is not a simulation result (an object with "
+                f"attributes {', '.join(_RESULT_FIELDS)}), got {type(result).__name__}")
+    if labels is None:
+        labels = [str(getattr(r, "controller", "") or ("actual" if len(results) == 1
+                                                       else f"run {i + 1}"))
+                  for i, r in enumerate(results)]
+    elif isinstance(labels, str) or not isinstance(labels, Sequence) \
+            or len(labels) != len(results) or not all(isinstance(x, str) for x in labels):
+        raise InvalidInputError(
+            f"export_scene: labels must be {len(results)} strings, one per result, got "
+            f"{labels!r}")
+    return results, list(labels)
 
 
 def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None,
-                 robot: Robot | None = None, fps: float | None = None) -> Path:
-    """Write a static, self-contained MeshCat scene of a robot or a simulation to HTML.
+                 robot: Robot | None = None, fps: float | None = None,
+                 results: Sequence[Any] | None = None,
+                 labels: Sequence[str] | None = None) -> Path:
+    """Write a static, self-contained MeshCat scene of a robot or of simulations to HTML.
 
     The links are the URDF's visuals (boxes, cylinders, spheres and STL, OBJ or COLLADA
-    meshes) in their URDF colours, placed by Pinocchio (``updateGeometryPlacements``).
-    For a simulation result the page also draws the desired (grey) and the actual
-    (green) endpoint paths, as lines on flat bands, and plays the motion in a loop
-    (pause and scrub it under "Animations" in the viewer's controls). The camera is set
-    so that the robot and the paths fill the view, seen from the front and above. The
-    file embeds the viewer script, so it needs neither a server nor a network
-    connection; it takes well under a second to write.
+    meshes) in their URDF colours, placed by Pinocchio (``updateGeometryPlacements``),
+    with a marker on every joint (a white disc with a dark rim) and on the endpoint.
+    For simulation results the page plays the motion in a loop (pause and scrub it under
+    "Animations" in the viewer's controls): the first result's robot in full colour,
+    each later one's as a faint robot moving with it, and every robot's endpoint marker
+    and endpoint path in a colour of its own over the desired path (grey, the first
+    result's), as lines on flat bands. A legend over the view names the robot and each
+    result (its label, its largest endpoint error) with its colour. At any window size
+    the camera frames the robots and paths in the part of the view under the legend,
+    seen from the front and above (until you move it). The file embeds the viewer
+    script, so it needs neither a server nor a network connection; it takes well under
+    a second to write.
+
+    Call it as ``export_scene(robot, path)`` (a still robot), ``export_scene(result,
+    path)`` (one run) or ``export_scene(robot, path, results=[...], labels=[...])``
+    (several runs on ``robot``, the first one animated in full colour).
 
     Args:
         robot_or_result: A :class:`~pinfivebar.Robot`, or a simulation result: an
@@ -285,14 +260,19 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         path: Destination HTML file; missing parent directories are created.
         q: Motor angles [rad], shape (n,), at which to draw a robot; None puts the
             endpoint in the middle of the workspace (q = 0 for a tree robot). Only for a
-            robot.
+            robot drawn still.
         robot: The robot of a simulation result; None uses ``result.robot`` if present,
             else the robot stored in the result (``result.robot_record``: the text of
             its URDF and sidecar, so the result draws where its files do not exist),
             else loads the URDF named by ``result.robot_source`` (results saved before
-            records existed). The result's configurations must close its loop.
+            records existed). The result's configurations must close its loop. Only
+            with a result as ``robot_or_result``.
         fps: Highest keyframe rate of the animation [1/s] (default 60); long motions
-            get fewer, at most 600 keyframes. Only for a simulation result.
+            get fewer, at most 600 keyframes. Only for simulation results.
+        results: Simulation results to draw on the robot ``robot_or_result``, in order
+            of importance; each one's configurations must close its loop.
+        labels: Names of the results in the legend, one per result; default each
+            result's ``controller`` (``"actual"`` for one result without it).
 
     Returns:
         The path of the written file.
@@ -300,10 +280,10 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
     Raises:
         InvalidInputError: If ``robot_or_result`` is neither a robot nor a result, a
             result has no robot, its arrays have wrong shapes or non-finite times or
-            configurations (non-finite endpoints are left out of the paths), ``q`` or
-            ``fps`` is invalid or given for the wrong kind of scene, ``path`` is a
-            directory, or the result's configurations leave the loop of ``robot`` open
-            (it is not the robot that was simulated).
+            configurations (non-finite endpoints are left out of the paths), ``q``,
+            ``fps``, ``results`` or ``labels`` are invalid or given for the wrong kind of
+            scene, ``path`` is a directory, or a result's configurations leave the loop
+            of its robot open (it is not the robot that was simulated).
         OutputPathError: If ``path`` is a device, a FIFO or a socket, lies under a
             regular file, or is not a path.
         RobotFileError: If the robot's URDF (``robot.source``) is missing or unreadable,
@@ -313,38 +293,64 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
     if isinstance(path, str | os.PathLike) and os.path.isdir(path):
         raise InvalidInputError(f"export_scene writes an HTML file, but {path} is a directory")
     dest, _ = check_destination(path)
-    if isinstance(robot_or_result, Robot):
-        if robot is not None and robot is not robot_or_result:
-            raise InvalidInputError(
-                "export_scene: robot= is the robot of a simulation result; it cannot be "
-                "given with a robot to draw")
+    is_robot = isinstance(robot_or_result, Robot)
+    if results is not None and not is_robot:
+        raise InvalidInputError(
+            "export_scene: results= are drawn on the robot given first, "
+            f"export_scene(robot, path, results=[...]); got a {type(robot_or_result).__name__}"
+            " first")
+    if labels is not None and results is None and is_robot:
+        raise InvalidInputError("export_scene: labels name the results; give results=[...]")
+    if is_robot and robot is not None and robot is not robot_or_result:
+        raise InvalidInputError(
+            "export_scene: robot= is the robot of a simulation result; it cannot be "
+            "given with a robot to draw")
+    if is_robot and results is None:
         if fps is not None:
             raise InvalidInputError(
                 "export_scene: fps is the keyframe rate of a simulation result's "
                 "animation; a robot is drawn still")
         bot = robot_or_result
         q_motor = _default_q(bot) if q is None else as_vector(q, bot.n_motors, "q")
-        q_full = bot.full_configuration(q_motor)[None, :]
-        commands = scene_commands(bot, q_full, None, DEFAULT_FPS, {})
-        title = f"{bot.model.name} (pinfivebar)"
-        legend = _legend(bot, paths=False)
-    elif all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
-        if q is not None:
-            raise InvalidInputError(
-                "export_scene: q is the pose of a robot drawn still; a simulation result's "
-                "poses come from result.q_full")
-        rate = DEFAULT_FPS if fps is None else as_positive_float(fps, "fps [1/s]")
-        with _result_robot(robot_or_result, robot) as bot:
-            t, q_full, x, x_desired = _result_arrays(robot_or_result, bot)
-            idx, rate = _frame_indices(t, rate)
-            _check_loop_closes(bot, robot_or_result, q_full, t, idx)
-            commands = scene_commands(bot, q_full[idx], t[idx] - t[0], rate,
-                                      {"desired": x_desired, "actual": x})
-            title = f"{bot.model.name} simulation (pinfivebar)"
-            legend = _legend(bot, paths=True)
-    else:
+        still = SceneRun(bot.full_configuration(q_motor)[None, :], None, None, RUN_COLOURS[0])
+        commands, frame = scene_commands(bot, [still], DEFAULT_FPS)
+        entries = list(_MARKER_ENTRIES)
+        return atomic_write_text(dest, page(commands, f"{bot.model.name} (pinfivebar)",
+                                            legend_html(bot.model.name, entries), frame))
+    if not is_robot and not all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
         raise InvalidInputError(
             "export_scene draws a pinfivebar.Robot or a simulation result (an object with "
             f"attributes {', '.join(_RESULT_FIELDS)}, such as pinfivebar.SimulationResult); "
             f"got {type(robot_or_result).__name__}")
-    return atomic_write_text(dest, _page(commands, title, legend))
+    if q is not None:
+        raise InvalidInputError(
+            "export_scene: q is the pose of a robot drawn still; a simulation result's "
+            "poses come from result.q_full")
+    rate = DEFAULT_FPS if fps is None else as_positive_float(fps, "fps [1/s]")
+    runs, names = _check_results([robot_or_result] if results is None else results, labels)
+    with ExitStack() as stack:
+        bot = (robot_or_result if is_robot
+               else stack.enter_context(_result_robot(robot_or_result, robot)))
+        arrays = [_result_arrays(result, bot) for result in runs]
+        duration = max(float(t[-1] - t[0]) for t, *_ in arrays)
+        if duration > 0.0:
+            rate = min(rate, (MAX_FRAMES - 1) / duration)
+        scene_runs, entries = [], []
+        for i, (result, (t, q_full, x, x_desired)) in enumerate(zip(runs, arrays, strict=True)):
+            idx, times = _frame_indices(t, rate, duration)
+            _check_loop_closes(bot, result, q_full, t, np.unique(idx))
+            colour = RUN_COLOURS[i % len(RUN_COLOURS)]
+            scene_runs.append(SceneRun(q_full[idx], times, x, colour,
+                                       1.0 if i == 0 else GHOST_OPACITY))
+            look = "robot" if i == 0 else "faint robot"
+            entries.append(LegendEntry(colour, f"{names[i]}: {look} and endpoint path"
+                                       f"{_max_error_text(x, x_desired)}", faint=i > 0))
+        desired = arrays[0][3]
+        commands, frame = scene_commands(bot, scene_runs, rate, desired)
+        if np.isfinite(desired).all(axis=1).sum() >= 2:
+            entries.append(LegendEntry(DESIRED_COLOUR, "desired endpoint path"))
+        entries += [_MARKER_ENTRIES[0],
+                    _MARKER_ENTRIES[1]._replace(text="endpoint, in its run's colour")]
+        title = f"{bot.model.name} simulation (pinfivebar)"
+        legend = legend_html(bot.model.name, entries)
+    return atomic_write_text(dest, page(commands, title, legend, frame))

@@ -12,51 +12,74 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import RobotFileError
+from .scene_camera import FOV_DEG, Framing, camera_distance, framing
 
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["PATH_COLOURS", "scene_commands"]
+__all__ = ["DESIRED_COLOUR", "GHOST_OPACITY", "RUN_COLOURS", "SceneRun", "scene_commands"]
 
 #: Most points per endpoint path; longer paths are thinned evenly.
 MAX_PATH_POINTS = 20000
 #: Times the animation loops before it stops (about 11 days for a 1 s motion).
 _REPETITIONS = 1_000_000
 
-#: Camera: vertical field of view [deg], elevation above the plane of motion [deg],
-#: azimuth from the -y axis towards +x [deg], margin around the scene (fraction) and the
-#: aspect ratio (width / height) assumed when fitting the scene in the view.
-_CAMERA_FOV_DEG = 40.0
-_CAMERA_ELEVATION_DEG = 60.0
-_CAMERA_AZIMUTH_DEG = 0.0
-_CAMERA_MARGIN = 0.08
-_CAMERA_ASPECT = 4.0 / 3.0
-
-#: RGB colours of the endpoint paths.
-PATH_COLOURS = {"desired": 0x8C8C8C, "actual": 0x2CA02C}
+#: RGB colour of the desired endpoint path, and of each run's path and endpoint marker
+#: in turn (hues away from the links' blues and oranges).
+DESIRED_COLOUR = 0x8C8C8C
+RUN_COLOURS = (0x2CA02C, 0x9467BD, 0xE377C2, 0xBCBD22)
+#: Opacity of the robots of the second and later runs (the first is drawn opaque).
+GHOST_OPACITY = 0.35
 #: Widths of the bands under the path lines, as fractions of the scene's extent in the
-#: plane (WebGL draws lines one pixel wide). The desired band is wider, so that it still
-#: shows around the actual path where the two coincide.
-_BAND_WIDTHS = {"desired": 0.011, "actual": 0.004}
-#: Height step of the paths above the highest visual [m], so that they are drawn on top.
+#: plane (WebGL draws lines one pixel wide): the desired path's, then each run's. Each is
+#: narrower than the one drawn before it, so that paths that coincide all show.
+_BAND_WIDTHS = (0.012, 0.007, 0.004, 0.0025, 0.0015)
+#: Height step of the paths and markers above the highest visual [m], so that they are
+#: drawn on top.
 _PATH_LIFT = 2e-4
+#: Colours of the markers: their rim, and the centre of a joint marker.
+_MARKER_RIM, _JOINT_CENTRE = 0x303030, 0xFFFFFF
+#: Marker radii as fractions of the links' width: joints, endpoint; centre / rim.
+_JOINT_RADIUS, _ENDPOINT_RADIUS, _CENTRE = 0.55, 0.75, 0.6
 #: Background gradient (top, bottom), RGB in [0, 1].
 _BACKGROUND = ((1.0, 1.0, 1.0), (0.86, 0.87, 0.89))
+
+
+@dataclass(frozen=True)
+class SceneRun:
+    """One robot of a scene: its keyframes, its endpoint path and how it is drawn.
+
+    Attributes:
+        q_full: Tree configurations of the keyframes [rad], shape (frames, nq).
+        times: Keyframe times from the start [s], shape (frames,); None for a still pose.
+        path: Endpoint path (x, y) [m], shape (N, 2), or None; non-finite rows are left
+            out, and a path of fewer than 2 points is not drawn.
+        colour: Colour of its path and endpoint marker (0xRRGGBB).
+        opacity: Opacity of its links and markers (1 for the main robot).
+    """
+
+    q_full: np.ndarray
+    times: np.ndarray | None
+    path: np.ndarray | None
+    colour: int
+    opacity: float = 1.0
+
 
 @dataclass(frozen=True)
 class _Visual:
     """One URDF visual as a MeshCat object.
 
     Attributes:
-        path: Scene path, e.g. ``/meshcat/fivebar/proximal_left_0``.
+        name: Scene path element under the robot's root, e.g. ``proximal_left_0``.
         index: Index of the geometry object in the Pinocchio geometry model.
         shape: MeshCat geometry.
         rgba: Colour and opacity from the URDF, each in [0, 1].
@@ -68,7 +91,7 @@ class _Visual:
         moves: True if the visual is not attached to the universe (it is animated).
     """
 
-    path: str
+    name: str
     index: int
     shape: Any
     rgba: tuple[float, float, float, float]
@@ -117,7 +140,6 @@ def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]
 
     loaders = {".stl": mg.StlMeshGeometry.from_file, ".obj": mg.ObjMeshGeometry.from_file,
                ".dae": mg.DaeMeshGeometry.from_file}
-    root = f"/meshcat/{_path_name(robot.model.name)}"
     visuals = []
     skipped = []
     for index, obj in enumerate(geom_model.geometryObjects):
@@ -148,7 +170,7 @@ def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]
         if half is not None:
             bounds = np.array([-half, half])
         rgba = tuple(float(c) for c in obj.meshColor)
-        visuals.append(_Visual(f"{root}/{_path_name(obj.name)}", index, mc_shape, rgba,
+        visuals.append(_Visual(_path_name(obj.name), index, mc_shape, rgba,
                                offset, scale, bounds, obj.parentJoint != 0))
     if skipped:
         warnings.warn(
@@ -162,9 +184,24 @@ def _path_name(name: str) -> str:
     return name.replace("/", "_") or "_"
 
 
+class _Poses(NamedTuple):
+    """World poses of a robot's drawn parts at its keyframes.
+
+    Attributes:
+        visuals: Geometry frames of the visuals, shape (frames, visuals, 4, 4).
+        joints: Positions of the tree's joints [m], shape (frames, joints, 3).
+        endpoint: Position of the first closure frame [m], shape (frames, 3), or None for
+            a tree robot.
+    """
+
+    visuals: np.ndarray
+    joints: np.ndarray
+    endpoint: np.ndarray | None
+
+
 def _placements(robot: Robot, geom_model: pin.GeometryModel, visuals: list[_Visual],
-                q_full: np.ndarray) -> np.ndarray:
-    """World poses of the visuals' geometry frames, shape (frames, visuals, 4, 4).
+                q_full: np.ndarray) -> _Poses:
+    """World poses of the visuals, joints and endpoint, by Pinocchio's kinematics.
 
     Args:
         robot: The robot.
@@ -174,12 +211,19 @@ def _placements(robot: Robot, geom_model: pin.GeometryModel, visuals: list[_Visu
     """
     model, data = robot.model, robot.model.createData()
     geom_data = geom_model.createData()
+    frame = (model.getFrameId(robot.closure_frames[0]) if robot.closure_frames is not None
+             else None)
     out = np.empty((len(q_full), len(visuals), 4, 4))
+    joints = np.empty((len(q_full), model.njoints - 1, 3))
+    endpoint = None if frame is None else np.empty((len(q_full), 3))
     for k, q in enumerate(q_full):
         pin.updateGeometryPlacements(model, data, geom_model, geom_data, q)
         for j, visual in enumerate(visuals):
             out[k, j] = geom_data.oMg[visual.index].homogeneous
-    return out
+        joints[k] = [data.oMi[j].translation for j in range(1, model.njoints)]
+        if endpoint is not None:
+            endpoint[k] = pin.updateFramePlacement(model, data, frame).translation
+    return _Poses(out, joints, endpoint)
 
 
 def _corners(visuals: list[_Visual], poses: np.ndarray) -> np.ndarray:
@@ -204,35 +248,6 @@ def _thin(points: np.ndarray) -> np.ndarray:
         return points
     keep = np.unique(np.linspace(0, len(points) - 1, MAX_PATH_POINTS).round().astype(int))
     return points[keep]
-
-
-def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orbit target [m] and camera offset from it [m] so that ``points`` fill the view.
-
-    The camera looks down on the plane of motion from the front (-y) side at
-    ``_CAMERA_ELEVATION_DEG``. For each point at offset p from the target, with the
-    camera at distance d along the unit vector w, the point is in view if its lateral
-    coordinates u (right) and v (up) satisfy ``|v| <= (d - p.w) tan(fov/2)`` and
-    ``|u| <= (d - p.w) tan(fov/2) aspect``; d is the smallest distance for which all are.
-    With no points (nothing drawn), the camera is 1 m away from the origin.
-    """
-    if len(points) == 0:
-        points = np.zeros((1, 3))
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    target = (lo + hi) / 2.0
-    elevation = math.radians(_CAMERA_ELEVATION_DEG)
-    azimuth = math.radians(_CAMERA_AZIMUTH_DEG)
-    w = np.array([math.sin(azimuth) * math.cos(elevation),
-                  -math.cos(azimuth) * math.cos(elevation), math.sin(elevation)])
-    right = np.cross(-w, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, -w)
-    rel = points - target
-    tan_half = math.tan(math.radians(_CAMERA_FOV_DEG) / 2.0) / (1.0 + _CAMERA_MARGIN)
-    needed = rel @ w + np.maximum(np.abs(rel @ up) / tan_half,
-                                  np.abs(rel @ right) / (tan_half * _CAMERA_ASPECT))
-    distance = max(float(needed.max()), 1.0 if np.ptp(points) == 0.0 else 1e-3)
-    return target, distance * w
 
 
 def _rgb_int(rgba: tuple[float, ...]) -> int:
@@ -273,72 +288,154 @@ def _band(points: np.ndarray, width: float, colour: int) -> Any | None:
                    mg.MeshBasicMaterial(color=colour))
 
 
-def scene_commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | None,
-                   rate: float, paths: dict[str, np.ndarray]) -> list[Any]:
-    """MeshCat commands drawing the robot at ``q_full[0]``, its animation and the paths.
+def _material(colour: int, opacity: float, lit: bool = True) -> Any:
+    """A MeshCat material; a faint one is drawn behind coplanar opaque faces.
+
+    A faint (transparent) material writes no depth and is pushed back in depth by a
+    polygon offset, so that a faint robot lying on the opaque one hides behind it
+    instead of flickering through it.
+    """
+    import meshcat.geometry as mg
+
+    kind = mg.MeshLambertMaterial if lit else mg.MeshBasicMaterial
+    if opacity >= 1.0:
+        return kind(color=colour)
+    return kind(color=colour, opacity=opacity, depthWrite=False, polygonOffset=True,
+                polygonOffsetFactor=1.0, polygonOffsetUnits=4.0)
+
+
+def _disc(radius: float, colour: int, opacity: float) -> Any:
+    """A flat disc of ``radius`` [m] facing +z (a thin cylinder), for a marker."""
+    import meshcat.geometry as mg
+
+    return mg.Mesh(mg.Cylinder(0.5 * _PATH_LIFT, radius), _material(colour, opacity, False))
+
+
+def _link_width(visuals: list[_Visual]) -> float:
+    """Typical width of the moving links [m]: the median middle size of their boxes."""
+    sizes = [np.sort(np.diff(v.bounds, axis=0).ravel())[1] for v in visuals if v.moves]
+    return float(np.median(sizes)) if sizes else 0.0
+
+
+def scene_commands(robot: Robot, runs: Sequence[SceneRun], rate: float,
+                   desired: np.ndarray | None = None) -> tuple[list[Any], Framing]:
+    """MeshCat commands drawing one robot per run, its markers, animation and paths.
+
+    The first run's robot is drawn under ``/meshcat/<robot name>`` in the URDF's
+    colours, each later one under ``/meshcat/<robot name>_run<i>`` at
+    :data:`GHOST_OPACITY`. Every robot carries markers (``/meshcat/markers/run<i>/``): a
+    white disc with a dark rim on each joint (named as the joint) and a disc of its
+    run's colour on its endpoint (``endpoint``, the first closure frame).
+    The paths (``/meshcat/paths``: ``desired``, then ``actual`` for the first run and
+    ``actual_run<i>`` for the others) are lines on flat bands, each band narrower than
+    the ones under it.
 
     Args:
         robot: The robot.
-        q_full: Tree configurations of the keyframes [rad], shape (frames, nq).
-        frame_times: Keyframe times from the start [s], shape (frames,), or None for a
-            still scene.
+        runs: The robots to draw; each one's ``q_full[0]`` is its still pose.
         rate: Keyframe rate [1/s] (MeshCat clip times are in frames of 1 / rate).
-        paths: Endpoint paths (x, y) [m] to draw as lines, by name in PATH_COLOURS;
-            non-finite rows are left out, and a path of fewer than 2 points is not drawn.
+        desired: Desired endpoint path (x, y) [m], shape (N, 2), or None.
+
+    Returns:
+        The commands, and the framing of everything drawn (for the page's camera).
     """
     _import_meshcat()
     import meshcat.animation as ma
-    import meshcat.geometry as mg
     from meshcat.commands import SetAnimation, SetObject, SetProperty, SetTransform
     from meshcat.path import Path as ScenePath
 
     def scene_path(text: str) -> ScenePath:
         return ScenePath(tuple(p for p in text.split("/") if p))
 
+    def lifted(z: float) -> np.ndarray:
+        """A disc's pose in its marker: raised by z [m], its axis (three.js y) along z."""
+        pose = np.eye(4)
+        pose[:3, :3] = pin.utils.rotate("x", math.pi / 2.0)
+        pose[2, 3] = z
+        return pose
+
     geom_model = _visual_model(robot)
     visuals = _scene_visuals(robot, geom_model)
-    poses = _placements(robot, geom_model, visuals, q_full)
-    corners = _corners(visuals, poses)
+    poses = [_placements(robot, geom_model, visuals, run.q_full) for run in runs]
+    corners = np.concatenate([_corners(visuals, p.visuals) for p in poses])
     top = float(corners[:, 2].max()) if len(corners) else 0.0
+    named = [("desired", desired, DESIRED_COLOUR)] + [
+        ("actual" if i == 0 else f"actual_run{i + 1}", run.path, run.colour)
+        for i, run in enumerate(runs)]
+    paths = [(name, _thin(xy[np.isfinite(xy).all(axis=1)]), colour, width)
+             for (name, xy, colour), width in zip(named, _BAND_WIDTHS * 2, strict=False)
+             if xy is not None]
+    paths = [entry for entry in paths if len(entry[1]) >= 2]
+    joints = np.concatenate([p.joints.reshape(-1, 3) for p in poses])
+    planar = np.concatenate([corners[:, :2], joints[:, :2], *[xy for _, xy, _, _ in paths]])
+    extent = float(np.ptp(planar, axis=0).max()) if len(planar) else 0.0
+    width = _link_width(visuals) or 0.02 * extent
+    radii = (_JOINT_RADIUS * width, _ENDPOINT_RADIUS * width)
+    marker_z = top + (2 * len(paths) + 1) * _PATH_LIFT
 
-    # Poses of the MeshCat objects; a mesh's scale is set once, under the animation.
-    if visuals:
-        poses = poses @ np.stack([visual.offset for visual in visuals])[None]
     commands: list[Any] = []
-    for j, visual in enumerate(visuals):
-        material = mg.MeshLambertMaterial(color=_rgb_int(visual.rgba), opacity=visual.rgba[3])
-        commands.append(SetObject(visual.shape, material, scene_path(visual.path)))
-        scaled = poses[0, j] @ np.diag([*visual.scale, 1.0])
-        commands.append(SetTransform(scaled, scene_path(visual.path)))
-    paths = {name: _thin(xy[np.isfinite(xy).all(axis=1)]) for name, xy in paths.items()}
-    paths = {name: xy for name, xy in paths.items() if len(xy) >= 2}
-    lines = [np.column_stack([xy, np.zeros(len(xy))]) for xy in paths.values()]
-    everything = np.concatenate([corners, *lines]) if lines else corners
-    extent = float(np.ptp(everything[:, :2], axis=0).max()) if len(everything) else 0.0
-    for level, (name, xyz) in enumerate(zip(paths, lines, strict=True)):
-        xyz[:, 2] = top + (2 * level + 1) * _PATH_LIFT
-        band = _band(xyz - [0.0, 0.0, 0.5 * _PATH_LIFT], _BAND_WIDTHS[name] * extent,
-                     PATH_COLOURS[name])
+    animation = ma.Animation(default_framerate=rate)
+    animated = False
+    root = _path_name(robot.model.name)
+    for i, (run, pose) in enumerate(zip(runs, poses, strict=True)):
+        prefix = f"/meshcat/{root}" if i == 0 else f"/meshcat/{root}_run{i + 1}"
+        # Poses of the MeshCat objects; a mesh's scale is set once, under the animation.
+        objects = (pose.visuals @ np.stack([v.offset for v in visuals])[None] if visuals
+                   else pose.visuals)
+        tracks: list[tuple[str, np.ndarray]] = []
+        for j, visual in enumerate(visuals):
+            name = f"{prefix}/{visual.name}"
+            material = _material(_rgb_int(visual.rgba), visual.rgba[3] * run.opacity)
+            commands.append(SetObject(visual.shape, material, scene_path(name)))
+            commands.append(SetTransform(objects[0, j] @ np.diag([*visual.scale, 1.0]),
+                                         scene_path(name)))
+            if visual.moves:
+                tracks.append((name, objects[:, j]))
+        markers = [(_path_name(joint), pose.joints[:, j], radii[0], _JOINT_CENTRE)
+                   for j, joint in enumerate(list(robot.model.names)[1:])]
+        if pose.endpoint is not None:
+            markers.append(("endpoint", pose.endpoint, radii[1], run.colour))
+        for k, (label, points, radius, centre) in enumerate(markers):
+            name = f"/meshcat/markers/run{i + 1}/{label}"
+            # One height step per marker, the first run's on top of the others'.
+            z = marker_z + ((len(runs) - 1 - i) * len(markers) + k) * _PATH_LIFT
+            for part, size, colour, dz in (("rim", radius, _MARKER_RIM, 0.0),
+                                           ("centre", _CENTRE * radius, centre, 0.5)):
+                commands.append(SetObject(_disc(size, colour, run.opacity),
+                                          path=scene_path(f"{name}/{part}")))
+                commands.append(SetTransform(lifted(dz * _PATH_LIFT),
+                                             scene_path(f"{name}/{part}")))
+            frames = np.repeat(np.eye(4)[None], len(points), axis=0)
+            frames[:, :2, 3], frames[:, 2, 3] = points[:, :2], z
+            commands.append(SetTransform(frames[0], scene_path(name)))
+            if np.ptp(points, axis=0).max() > 0.0:
+                tracks.append((name, frames))
+        if run.times is not None and len(run.times) > 1:
+            for name, frames in tracks:
+                for time, frame in zip(run.times, frames, strict=True):
+                    ma.AnimationFrameVisualizer(animation, scene_path(name),
+                                                float(time * rate)).set_transform(frame)
+                animated = True
+    for level, (name, xy, colour, band_width) in enumerate(paths):
+        xyz = np.column_stack([xy, np.full(len(xy), top + (2 * level + 1) * _PATH_LIFT)])
+        band = _band(xyz - [0.0, 0.0, 0.5 * _PATH_LIFT], band_width * extent, colour)
         if band is not None:
             commands.append(SetObject(band, path=scene_path(f"/meshcat/paths/{name}/band")))
-        commands.append(SetObject(_line(xyz, PATH_COLOURS[name]),
+        commands.append(SetObject(_line(xyz, colour),
                                   path=scene_path(f"/meshcat/paths/{name}/line")))
-    if frame_times is not None and len(frame_times) > 1:
-        animation = ma.Animation(default_framerate=rate)
-        for j, visual in enumerate(visuals):
-            if not visual.moves:
-                continue
-            for k, time in enumerate(frame_times):
-                frame = ma.AnimationFrameVisualizer(animation, scene_path(visual.path),
-                                                    float(time * rate))
-                frame.set_transform(poses[k, j])
+    if animated:
         commands.append(SetAnimation(animation, play=True, repetitions=_REPETITIONS))
 
     # The viewer's orbit controls look at the world origin whatever the transform of
     # /Cameras/default, so the scene is moved to put its centre there instead.
-    target, offset = _camera(everything)
+    disc_edges = (radii[1] * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]]))
+    drawn = [corners, *[np.column_stack([xy, np.full(len(xy), top)]) for _, xy, _, _ in paths]]
+    drawn += [np.column_stack([(joints[:, None, :2] + disc_edges[None]).reshape(-1, 2),
+                               np.full(4 * len(joints), marker_z)])]
+    frame = framing(np.concatenate(drawn))
+    offset = camera_distance(frame) * frame.direction
     centring = np.eye(4)
-    centring[:3, 3] = -target
+    centring[:3, 3] = -frame.target
     camera = ScenePath(("Cameras", "default", "rotated", "<object>"))
     commands += [
         SetProperty("visible", False, scene_path("/Grid")),
@@ -348,6 +445,6 @@ def scene_commands(robot: Robot, q_full: np.ndarray, frame_times: np.ndarray | N
         SetTransform(centring, scene_path("/meshcat")),
         # The camera's frame is y-up: world (x, y, z) is (x, -z, y) there.
         SetProperty("position", [float(offset[0]), float(offset[2]), float(-offset[1])], camera),
-        SetProperty("fov", _CAMERA_FOV_DEG, camera),
+        SetProperty("fov", FOV_DEG, camera),
     ]
-    return commands
+    return commands, frame
