@@ -52,6 +52,14 @@ def set_inertia(root, name, matrix):
         inertia.set(key, repr(float(matrix[i][j])))
 
 
+def add_inertial(root, name, mass, moments=(0.0, 0.0, 0.0)):
+    """Give link ``name`` an <inertial> of ``mass`` [kg] and diagonal ``moments`` [kg m^2]."""
+    inertial = ET.SubElement(link(root, name), "inertial")
+    ET.SubElement(inertial, "mass", value=mass)
+    ixx, iyy, izz = (repr(float(m)) for m in moments)
+    ET.SubElement(inertial, "inertia", ixx=ixx, ixy="0", ixz="0", iyy=iyy, iyz="0", izz=izz)
+
+
 def refused(path, message):
     with pytest.raises(RobotFileError, match=re.escape(message)):
         pinfivebar.load_robot(path)
@@ -77,13 +85,7 @@ def test_negative_mass_on_a_moving_link(tmp_path):
 
 def test_negative_mass_on_a_fixed_leaf(tmp_path):
     """A link fixed to a moving one cannot have a negative mass either."""
-    def edit(root):
-        tip = link(root, "tip_left")
-        inertial = ET.SubElement(tip, "inertial")
-        ET.SubElement(inertial, "mass", value="-0.1")
-        ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0",
-                      izz="0")
-    path = write(tmp_path, edit)
+    path = write(tmp_path, lambda r: add_inertial(r, "tip_left", "-0.1"))
     refused(path, "link 'tip_left' is not physical: mass -0.1 kg")
 
 
@@ -115,6 +117,33 @@ def test_inertia_breaking_the_triangle_inequality(tmp_path):
                   "0.001 + 0.001 < 0.003")
 
 
+def test_the_tolerance_of_the_triangle_inequality_is_a_setting(tmp_path, backend):
+    """Moments (1, 2, 3.006) g m^2 break the inequality by 0.2 %: refused by default (1e-4),
+    loaded with Settings(inertia_tolerance=0.01)."""
+    path = write(tmp_path, lambda r: set_inertia(r, "distal_left",
+                                                 np.diag([1e-3, 2e-3, 3.006e-3])))
+    refused(path, "0.001 + 0.002 < 0.003006; valid: each moment <= the sum of the other two "
+                  "(within Settings.inertia_tolerance = 0.0001 of the largest)")
+    robot = pinfivebar.load_robot(path, settings=pinfivebar.Settings(inertia_tolerance=0.01))
+    assert robot.backend == backend
+
+
+def test_links_fixed_to_the_world_are_not_checked(tmp_path, backend):
+    """The base takes no part in the dynamics: a placeholder inertia (1, 1, 10) g m^2 and a
+    negative mass on it load, and the mass matrix is the one without them."""
+    robot = pinfivebar.load_robot(write(tmp_path, lambda r: add_inertial(
+        r, "base", "-1", (0.001, 0.001, 0.01))))
+    plain = pinfivebar.load_robot(write(tmp_path, name="plain"))
+    q = plain.inverse_kinematics([0.02, 0.25])
+    np.testing.assert_array_equal(robot.mass_matrix(q), plain.mass_matrix(q))
+
+
+def test_robot_without_a_name(tmp_path):
+    """urdfdom says only "No name given for the robot" on stderr."""
+    path = write(tmp_path, lambda r: r.attrib.pop("name"))
+    refused(path, f'{path}: the <robot> element needs a name="..." attribute')
+
+
 def test_rotated_valid_inertia_and_a_flat_plate_within_rounding_load(tmp_path, backend):
     """A full rotated inertia (off-diagonal terms) of moments (1, 2, 2.5) g m^2 loads, and so
     does a flat plate I_3 = I_1 + I_2 written 1e-6 too large (the rounding of a file)."""
@@ -140,8 +169,29 @@ def test_massless_moving_body(tmp_path):
         set_inertia(root, "distal_left", np.zeros((3, 3)))
     path = write(tmp_path, edit)
     refused(path, f"{path}: the body that joint 'passive_left' moves (links ['distal_left', "
-                  "'tip_left']) is not physical: mass 0 kg; valid: a finite mass > 0 (a joint "
-                  "moves it)")
+                  "'tip_left']) is not physical: mass 0 kg, and nothing it carries has mass; "
+                  "valid: a mass > 0 on this body or on a body it carries")
+
+
+def test_massless_virtual_link_between_two_joints_loads(tmp_path, backend):
+    """A massless link between two joints, whose child carries the mass, is a modelling
+    idiom (example-robot-data's human.urdf composes its hips so): the serial chain
+    base -(hinge_a)- virtual -(hinge_b)- arm loads, and H(0) is the arm's inertia
+    about the common axis, 2 x 2 with every entry I_zz + m d^2 (written out here)."""
+    text = '''<robot name="chain"><link name="base"/><link name="virtual"/>
+      <link name="arm"><inertial><origin xyz="0.3 0 0" rpy="0 0 0"/><mass value="2"/>
+        <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+      <joint name="hinge_a" type="revolute"><parent link="base"/><child link="virtual"/>
+        <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="hinge_b" type="revolute"><parent link="virtual"/><child link="arm"/>
+        <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+    </robot>'''
+    path = tmp_path / "chain.urdf"
+    path.write_text(text, encoding="utf-8")
+    robot = pinfivebar.load_robot(path)
+    assert robot.backend == backend
+    np.testing.assert_allclose(robot.mass_matrix(np.zeros(2)),
+                               np.full((2, 2), 0.02 + 2.0 * 0.3**2), rtol=1e-14)
 
 
 def test_point_mass_on_a_moving_leaf(tmp_path):
@@ -149,18 +199,14 @@ def test_point_mass_on_a_moving_leaf(tmp_path):
     path = write(tmp_path, lambda r: set_inertia(r, "distal_right", np.zeros((3, 3))))
     refused(path, "the body that joint 'passive_right' moves (links ['distal_right', "
                   "'tip_right']) is not physical: rotational inertia is not positive definite "
-                  "(principal moments [0, 0, 0] kg m^2); valid: all principal moments > 0")
+                  "(principal moments [0, 0, 0] kg m^2); valid: all principal moments > 0 for "
+                  "a moving body with mass")
 
 
 def test_point_mass_fixed_to_a_moving_link_loads(tmp_path, backend):
     """A 50 g point mass (no inertia) fixed at the left tip: the moving body is physical,
     and its mass is the link's 0.25 kg plus the tip's."""
-    def edit(root):
-        inertial = ET.SubElement(link(root, "tip_left"), "inertial")
-        ET.SubElement(inertial, "mass", value="0.05")
-        ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0",
-                      izz="0")
-    robot = pinfivebar.load_robot(write(tmp_path, edit))
+    robot = pinfivebar.load_robot(write(tmp_path, lambda r: add_inertial(r, "tip_left", "0.05")))
     assert robot.model.inertias[robot.model.getJointId("passive_left")].mass == \
         pytest.approx(0.3, rel=1e-15)
 
@@ -318,9 +364,9 @@ def test_mjcf_gravity_argument_that_is_not_numbers(tmp_path):
         pinfivebar.load_robot(path, gravity="down")
 
 
-def test_mjcf_with_a_massless_moving_body(tmp_path):
-    """The proximal_left body's mass set to 0 (the first mass in the file is the fixed
-    base's). Pinocchio's MJCF parser reads a negative mass as 0 too."""
+def test_mjcf_body_with_inertia_but_no_mass(tmp_path):
+    """The proximal_left body's mass set to 0, its diaginertia kept (the first mass in the
+    file is the fixed base's). Pinocchio's MJCF parser reads a negative mass as 0 too."""
     text = mjcf_string(GEOMETRY)
     mass = re.compile(r'mass="[^"]+"').search(text, text.index('<body name="proximal_left"'))
     for value in ("0", "-0.4"):
@@ -329,8 +375,20 @@ def test_mjcf_with_a_massless_moving_body(tmp_path):
                         encoding="utf-8")
         with pytest.raises(RobotFileError, match=re.escape(
                 f"{path}: the body that joint 'motor_left' moves (links ['proximal_left']) is "
-                "not physical: mass 0 kg; valid: a finite mass > 0 (a joint moves it)")):
+                "not physical: mass 0 kg with rotational inertia [[")) as info:
             pinfivebar.load_robot(path)
+        assert str(info.value).endswith("kg m^2; valid: a massless body has no inertia (all "
+                                        "zeros), a body with inertia a mass > 0")
+
+
+def test_massless_link_with_inertia(tmp_path):
+    path = write(tmp_path, lambda r: link(r, "distal_left").find("inertial/mass")
+                 .set("value", "0"))
+    izz = 0.25 * 0.2**2 / 12.0
+    refused(path, f"link 'distal_left' is not physical: mass 0 kg with rotational inertia "
+                  f"[[{izz * 1e-3:.6g}, 0, 0], [0, {izz:.6g}, 0], [0, 0, {izz:.6g}]] kg m^2; "
+                  "valid: a massless body has no inertia (all zeros), a body with inertia a "
+                  "mass > 0")
 
 
 # ------------------------------------------------------------------ linear time

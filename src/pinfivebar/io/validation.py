@@ -8,8 +8,9 @@ URDF model". So a URDF is checked twice here:
 - before Pinocchio, by :func:`scan_urdf`, one linear pass over the text: well-formed
   XML whose root is ``<robot>``, every number of ``<origin>``, ``<mass>``,
   ``<inertia>``, ``<axis>``, ``<limit>`` and ``<dynamics>`` a finite number, every
-  joint of a known type between links that exist, and every link's own inertial data
-  physically possible (:func:`check_link_inertials`);
+  joint of a known type between links that exist, and the own inertial data of every
+  link that moves physically possible (:func:`check_link_inertials`; the links fixed to
+  the world take no part in the dynamics and are not checked);
 - after Pinocchio, by :func:`check_moving_bodies`, on the model's inertias (the MJCF
   loader uses it too): each body a joint moves -- a link with the links fixed to it --
   has a mass > 0 and a positive definite rotational inertia.
@@ -17,8 +18,8 @@ URDF model". So a URDF is checked twice here:
 A rigid body's rotational inertia at its centre of mass is physically possible when it
 is positive semi-definite and its principal moments satisfy the triangle inequality
 ``I_1 + I_2 >= I_3`` (they are sums of squared distances to the axes). A massless link
-(a frame, or a virtual link between two joints) is possible when its inertia is too; a
-link a joint moves must carry mass.
+(a frame, or a virtual link between two joints) is possible when its inertia is too; the
+body a joint moves (its child link and the links fixed to it) must carry mass.
 
 Linear time: expat re-scans an unfinished token each time it is fed more text, so
 feeding a file in fixed-size pieces is quadratic in its longest token (a 300 MB
@@ -194,20 +195,24 @@ def scan_urdf(path: Path) -> list[LinkInertial]:
         path: URDF file (checked to exist by :func:`require_file`).
 
     Returns:
-        One :class:`LinkInertial` per link that has an ``<inertial>`` element.
+        One :class:`LinkInertial` per link that a joint moves (the links fixed to the
+        world -- the root and the links fixed to it -- take no part in the dynamics)
+        and that has an ``<inertial>`` element.
 
     Raises:
-        RobotFileError: On malformed XML, a root other than ``<robot>``, a number that
-            does not parse or is not finite (the element, its owner and the text named),
-            a missing ``<mass>`` or ``<inertia>`` attribute, duplicate link names, or a
-            joint of an unknown type or between links that do not exist.
+        RobotFileError: On malformed XML, a root other than ``<robot>`` or without a
+            name, a number that does not parse or is not finite (the element, its
+            owner and the text named), a missing ``<mass>`` or ``<inertia>`` attribute,
+            duplicate link names, or a joint of an unknown type or between links that
+            do not exist.
     """
     root = parse_xml(path)
     if root.tag != "robot":
         raise RobotFileError(f"{path} is not a URDF: its root element is <{root.tag}>, "
                              "expected <robot>")
-    links: list[str] = []
-    inertials = []
+    if not root.get("name"):
+        raise RobotFileError(f'{path}: the <robot> element needs a name="..." attribute')
+    links: dict[str, LinkInertial | None] = {}
     for link in root.findall("link"):
         name = link.get("name")
         if name is None:
@@ -215,75 +220,102 @@ def scan_urdf(path: Path) -> list[LinkInertial]:
         if name in links:
             raise RobotFileError(f"{path}: two links are named {name!r}; link names must "
                                  "be unique")
-        links.append(name)
-        owner = f"link {name!r}"
-        for part in link:
-            if part.tag in ("visual", "collision"):
-                _check_numbers(path, owner, part, ("origin",))
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        values = _check_numbers(path, owner, inertial, ("origin", "mass", "inertia"))
-        for tag in ("mass", "inertia"):
-            if tag not in values:
-                raise RobotFileError(f"{path}: the <inertial> of {owner} has no <{tag}> "
-                                     "element; an <inertial> needs <mass> and <inertia>")
-        i = {k: v[0] for k, v in values["inertia"].items()}
-        matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
-                           [i["ixz"], i["iyz"], i["izz"]]])
-        inertials.append(LinkInertial(name, values["mass"]["value"][0], matrix))
+        links[name] = _link_inertial(path, name, link)
+    fixed = {}  # child link -> parent link, for fixed joints
+    children = set()
     for joint in root.findall("joint"):
-        _check_joint(path, joint, links)
-    return inertials
+        kind, parent, child = _check_joint(path, joint, links)
+        children.add(child)
+        if kind == "fixed":
+            fixed.setdefault(parent, []).append(child)
+    world = [name for name in links if name not in children]  # the root (urdfdom: one)
+    for name in world:  # grows while it is walked: the links fixed to the world
+        world.extend(fixed.get(name, ()))
+    still = set(world)
+    return [data for name, data in links.items() if data is not None and name not in still]
 
 
-def _check_joint(path: Path, joint: ET.Element, links: list[str]) -> None:
+def _link_inertial(path: Path, name: str, link: ET.Element) -> LinkInertial | None:
+    """Check a link's numbers; its inertial data, or None if it has no <inertial>."""
+    owner = f"link {name!r}"
+    for part in link:
+        if part.tag in ("visual", "collision"):
+            _check_numbers(path, owner, part, ("origin",))
+    inertial = link.find("inertial")
+    if inertial is None:
+        return None
+    values = _check_numbers(path, owner, inertial, ("origin", "mass", "inertia"))
+    for tag in ("mass", "inertia"):
+        if tag not in values:
+            raise RobotFileError(f"{path}: the <inertial> of {owner} has no <{tag}> element; "
+                                 "an <inertial> needs <mass> and <inertia>")
+    i = {k: v[0] for k, v in values["inertia"].items()}
+    matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                       [i["ixz"], i["iyz"], i["izz"]]])
+    return LinkInertial(name, values["mass"]["value"][0], matrix)
+
+
+def _check_joint(path: Path, joint: ET.Element, links: dict) -> tuple[str, str, str]:
+    """Check a joint's type, links and numbers; its (type, parent link, child link)."""
     name = joint.get("name")
     owner = f"joint {name!r}"
     kind = joint.get("type")
     if kind not in JOINT_TYPES:
         raise RobotFileError(f"{path}: {owner} has type {kind!r}; valid types: "
                              f"{list(JOINT_TYPES)}")
+    ends = []
     for end in ("parent", "child"):
         element = joint.find(end)
         link = None if element is None else element.get("link")
         if link is None:
             raise RobotFileError(f'{path}: {owner} needs a <{end} link="..."/> element')
         if link not in links:
+            names = list(links)
+            listed = names if len(names) <= 20 else names[:20] + [f"... ({len(names)} links)"]
             raise RobotFileError(f"{path}: {owner} names {end} link {link!r}, which is not a "
-                                 f"link of the robot; links: {links}")
+                                 f"link of the robot; links: {listed}")
+        ends.append(link)
     _check_numbers(path, owner, joint, ("origin", "axis", "limit", "dynamics"))
+    return kind, ends[0], ends[1]
 
 
 def _principal_moments(inertia: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
 
 
-def _impossible(mass: float, inertia: np.ndarray, moving: bool, tolerance: float) -> str:
-    """Why (mass, inertia) cannot be a rigid body's ("" if it can)."""
-    if not math.isfinite(mass) or mass < 0.0 or (moving and mass == 0.0):
-        valid = "> 0 (a joint moves it)" if moving else ">= 0"
-        return f"mass {mass:.6g} kg; valid: a finite mass {valid}"
+def _impossible(mass: float, inertia: np.ndarray, definite: bool, tolerance: float) -> str:
+    """Why (mass, inertia) cannot be a rigid body's ("" if it can).
+
+    ``definite``: the rotational inertia must be positive definite (a moving body with
+    mass), not only positive semi-definite.
+    """
+    if not (math.isfinite(mass) and mass >= 0.0):
+        return f"mass {mass:.6g} kg; valid: a finite mass >= 0"
     if not np.all(np.isfinite(inertia)):
         return f"rotational inertia {inertia.tolist()} kg m^2 is not finite"
+    if mass == 0.0 and np.any(inertia != 0.0):
+        rows = ", ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in inertia)
+        return (f"mass 0 kg with rotational inertia [{rows}] kg m^2; valid: a massless body "
+                "has no inertia (all zeros), a body with inertia a mass > 0")
     moments = _principal_moments(inertia)
     low, mid, high = moments.tolist()
     listed = f"principal moments [{low:.6g}, {mid:.6g}, {high:.6g}] kg m^2"
-    if moving and not low > 0.0:
+    if definite and not low > 0.0:
         return (f"rotational inertia is not positive definite ({listed}); valid: all "
-                "principal moments > 0")
+                "principal moments > 0 for a moving body with mass")
+    within = f"(within Settings.inertia_tolerance = {tolerance:g} of the largest)"
     if low < -tolerance * abs(high):
         return (f"rotational inertia is not positive semi-definite ({listed}); valid: all "
-                "principal moments >= 0")
+                f"principal moments >= 0 {within}")
     if low + mid < high * (1.0 - tolerance):
         return (f"rotational inertia breaks the triangle inequality: {listed}, "
                 f"{low:.6g} + {mid:.6g} < {high:.6g}; valid: each moment <= the sum of the "
-                "other two")
+                f"other two {within}")
     return ""
 
 
 def check_link_inertials(path: Path, inertials: list[LinkInertial], tolerance: float) -> None:
-    """Refuse a link whose own inertial data no rigid body has (massless links pass).
+    """Refuse a moving link whose own inertial data no rigid body has.
 
     Args:
         path: The file, named in the message.
@@ -295,7 +327,8 @@ def check_link_inertials(path: Path, inertials: list[LinkInertial], tolerance: f
         RobotFileError: Naming the link and the value.
     """
     for link in inertials:
-        problem = _impossible(link.mass, link.inertia, False, tolerance)
+        problem = _impossible(link.mass, link.inertia, False, tolerance)  # may be fixed to
+        # another link (a point mass) or massless (a virtual link between two joints)
         if problem:
             raise RobotFileError(f"{path}: link {link.link!r} is not physical: {problem}")
 
@@ -304,7 +337,9 @@ def check_moving_bodies(model: pin.Model, path: Path, tolerance: float) -> None:
     """Refuse a model in which a body that a joint moves has no mass or a bad inertia.
 
     The body of joint ``j`` is Pinocchio's ``model.inertias[j]``: the joint's child link
-    and every link fixed to it.
+    and every link fixed to it. A body with mass needs a positive definite rotational
+    inertia; a massless one (a virtual link between two joints) is possible only if a
+    body it carries has mass, or the joint's acceleration is undetermined.
 
     Args:
         model: The model Pinocchio built from the file.
@@ -314,9 +349,14 @@ def check_moving_bodies(model: pin.Model, path: Path, tolerance: float) -> None:
     Raises:
         RobotFileError: Naming the joint, its links and the value.
     """
+    masses = [float(i.mass) for i in model.inertias]
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
-        problem = _impossible(float(inertia.mass), np.array(inertia.inertia), True, tolerance)
+        mass = masses[j]
+        problem = _impossible(mass, np.array(inertia.inertia), mass > 0.0, tolerance)
+        if not problem and mass == 0.0 and not any(masses[k] > 0.0 for k in model.subtrees[j]):
+            problem = ("mass 0 kg, and nothing it carries has mass; valid: a mass > 0 on this "
+                       "body or on a body it carries")
         if problem:
             links = [f.name for f in model.frames
                      if f.parentJoint == j and f.type == pin.FrameType.BODY]
