@@ -86,6 +86,10 @@ def test_robot_object_or_path(tutorial_robot):
     ({"gains": [float("nan")]}, "gains must be finite and >= 0, got [nan]"),
     ({"control_periods": [0.0]}, "control_period [s] must be > 0, got 0.0"),
     ({"gains": ["stiff"]}, "gains must be numbers [N m/rad], got ['stiff']"),
+    ({"gains": 0.02}, "gains must be a sequence of numbers [N m/rad] (e.g. [0.02] for one K), "
+                      "got the float 0.02"),
+    ({"gains": "0.02"}, "gains must be a sequence of numbers [N m/rad] (e.g. ['0.02'] for one "
+                        "K), got the str '0.02'"),
     ({"k": float("nan")}, "k [s] must be finite, got nan"),
     ({"k": -100.0}, "k [s] must be >= 0, got -100.0"),
     ({"dt": 0.0}, "dt [s] must be > 0, got 0.0"),

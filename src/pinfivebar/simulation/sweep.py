@@ -167,6 +167,10 @@ def gain_sweep(
     """
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
+    if isinstance(gains, (str, bytes)) or np.ndim(gains) == 0 and not hasattr(gains, "__next__"):
+        raise InvalidInputError(
+            f"gains must be a sequence of numbers [N m/rad] (e.g. [{gains!r}] for one K), got "
+            f"the {type(gains).__name__} {gains!r}")
     blob = pickle.dumps(robot)
     key = hashlib.sha256(blob).hexdigest()
     try:
