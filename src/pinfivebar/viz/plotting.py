@@ -2,6 +2,12 @@
 
 Every function takes a matplotlib ``Axes``, draws on it and returns it; none calls
 ``plt.show()``. Angles are shown in degrees (the edge of the package), lengths in metres.
+
+Colours name the runs, the same in every panel: the i-th label of ``results`` is drawn in
+Matplotlib's colour ``C{i}`` by every function here, so panels and figures drawn from one
+mapping agree; :func:`plot_gain_sweep` colours its controllers in alphabetical order
+(feedback ``C0``, feedforward ``C1``), as the tutorial's mapping does. Desired values are
+black.
 """
 
 from __future__ import annotations
@@ -12,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..exceptions import InvalidInputError
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
@@ -20,58 +28,142 @@ if TYPE_CHECKING:
 
 __all__ = ["plot_endpoint_path", "plot_endpoint_xy", "plot_gain_sweep", "plot_joint_angles"]
 
-_SIDES = ("left", "right")
+#: Line styles of the desired motor angles, one per motor (q_L dashed, q_R dotted, ...).
+DESIRED_STYLES = ("--", ":", "-.", (0, (6, 2, 1, 2, 1, 2)))
+#: Decades shown below the smallest peak error in the error panels of
+#: :func:`plot_joint_angles`, and the factor of headroom above the largest.
+_ERROR_DECADES_BELOW = 2.0
+_ERROR_HEADROOM = 10.0
+
+
+def _colour(i: int) -> str:
+    """The colour of the i-th run: Matplotlib's ``C{i}``."""
+    return f"C{i % 10}"
+
+
+def _motor_names(n: int) -> list[str]:
+    """q_L, q_R for two motors, q_1 ... q_n otherwise."""
+    return ["q_L", "q_R"] if n == 2 else [f"q_{j + 1}" for j in range(n)]
+
+
+def _split(ax: Axes, nrows: int, ncols: int, height_ratios: list[float]) -> np.ndarray:
+    """Divide the grid cell of ``ax`` into panels; ``ax`` becomes the top-left one.
+
+    The other panels share its x axis, so limits set on ``ax`` apply to all.
+
+    Raises:
+        InvalidInputError: If ``ax`` does not sit in a grid (made by ``fig.add_axes``).
+    """
+    spec = ax.get_subplotspec()
+    if spec is None:
+        raise InvalidInputError(
+            "this figure splits its Axes into panels and needs one made on a grid "
+            "(fig.add_subplot() or plt.subplots()), not by fig.add_axes()")
+    grid = spec.subgridspec(nrows, ncols, height_ratios=height_ratios)
+    ax.set_subplotspec(grid[0, 0])
+    panels = np.empty((nrows, ncols), dtype=object)
+    for r in range(nrows):
+        for c in range(ncols):
+            panels[r, c] = ax if r == c == 0 else ax.figure.add_subplot(grid[r, c], sharex=ax)
+    return panels
 
 
 def plot_joint_angles(ax: Axes, results: Mapping[str, SimulationResult]) -> Axes:
-    """Motor angles [deg] against time: the desired ones and each result's.
+    """Motor angles [deg] against time, one column per motor, with the error under each.
+
+    The area of ``ax`` is divided into one column per motor. On top, the desired angle
+    (black, in a line style of its own per motor: q_L dashed, q_R dotted) and each
+    result's angle in its colour; under it the tracking error |q - q_desired| [deg] on a
+    log scale, so that an error of micrometres at the endpoint (thousandths of a degree)
+    shows beside one of millimetres; each error curve is marked with its maximum.
 
     Args:
-        ax: Axes to draw on.
+        ax: Axes to divide and draw on; it becomes the top-left panel (the left motor's
+            angle) and the other panels share its time axis, so ``ax.set_xlim`` applies
+            to all of them.
         results: Label -> result; the first result's reference is drawn as "desired".
+
+    Returns:
+        ``ax``.
+
+    Raises:
+        InvalidInputError: If ``results`` is empty or ``ax`` is not on a grid.
     """
+    if not results:
+        raise InvalidInputError("plot_joint_angles needs at least one result")
     first = next(iter(results.values()))
-    q_d_deg = np.degrees(first.q_desired)
-    for j, side in enumerate(_SIDES[: q_d_deg.shape[1]]):
-        ax.plot(first.t, q_d_deg[:, j], "k--", lw=1.5, label=f"desired q_{side[0].upper()}")
-    styles = ("-", "-.", ":", (0, (5, 1)))
-    for (label, res), style in zip(results.items(), styles, strict=False):
-        q_deg = np.degrees(res.q)
-        for j, side in enumerate(_SIDES[: q_deg.shape[1]]):
-            ax.plot(res.t, q_deg[:, j], linestyle=style, lw=1.2,
-                    label=f"{label} q_{side[0].upper()}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("motor angle [deg]")
-    ax.set_title("Joint angles")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", ncol=2)
+    n = np.asarray(first.q_desired).shape[1]
+    names = _motor_names(n)
+    panels = _split(ax, 2, n, [2.0, 1.0])
+    peaks = []
+    for j, name in enumerate(names):
+        top, bottom = panels[0, j], panels[1, j]
+        for i, (label, res) in enumerate(results.items()):
+            top.plot(res.t, np.degrees(res.q[:, j]), color=_colour(i), lw=1.4, label=label)
+            error = np.abs(np.degrees(np.asarray(res.q[:, j]) - np.asarray(res.q_desired[:, j])))
+            peak = float(np.nanmax(error)) if np.isfinite(error).any() else math.nan
+            peaks.append(peak)
+            bottom.plot(res.t, error, color=_colour(i), lw=1.2, label=label)
+            if math.isfinite(peak) and peak > 0.0:
+                at = int(np.nanargmax(error))
+                bottom.annotate(f"max {peak:.2g}", (res.t[at], peak), textcoords="offset points",
+                                xytext=(0, 2), ha="center", va="bottom", fontsize="x-small",
+                                color=_colour(i))
+        # The desired angle on top of the results, so that a result lying on it still
+        # shows between the dashes.
+        top.plot(first.t, np.degrees(first.q_desired[:, j]), color="k",
+                 ls=DESIRED_STYLES[j % len(DESIRED_STYLES)], lw=1.3, zorder=3,
+                 label=f"desired {name}")
+        top.set_title(f"motor {name}", fontsize="medium")
+        top.set_ylabel(f"{name} [deg]")
+        top.tick_params(labelbottom=False)
+        bottom.set_ylabel(f"|{name} error| [deg]")
+        bottom.set_xlabel("time [s]")
+        for panel in (top, bottom):
+            panel.grid(True, which="major", alpha=0.3)
+        top.legend(fontsize="x-small", loc="best")
+    positive = [p for p in peaks if math.isfinite(p) and p > 0.0]
+    if positive:
+        low = min(positive) / 10.0**_ERROR_DECADES_BELOW
+        for bottom in panels[1]:
+            bottom.set_yscale("log", nonpositive="mask")
+            bottom.set_ylim(low, max(positive) * _ERROR_HEADROOM)
     return ax
 
 
 def plot_endpoint_xy(ax: Axes, results: Mapping[str, SimulationResult]) -> Axes:
-    """Endpoint x and y [m] against time: desired and each result's."""
+    """Endpoint x and y [m] against time: desired (black) and each result's (its colour).
+
+    The desired x is dashed and the desired y dotted, each named at its end; a result's
+    two curves are solid in the result's colour and follow the desired ones.
+    """
     first = next(iter(results.values()))
-    ax.plot(first.t, first.x_desired[:, 0], "k--", lw=1.5, label="desired x")
-    ax.plot(first.t, first.x_desired[:, 1], "k:", lw=1.5, label="desired y")
-    for label, res in results.items():
-        ax.plot(res.t, res.x[:, 0], lw=1.2, label=f"{label} x")
-        ax.plot(res.t, res.x[:, 1], lw=1.2, label=f"{label} y")
+    for i, (label, res) in enumerate(results.items()):
+        ax.plot(res.t, res.x[:, 0], color=_colour(i), lw=1.4, label=label)
+        ax.plot(res.t, res.x[:, 1], color=_colour(i), lw=1.4)
+    for axis, (name, style) in enumerate((("x", "--"), ("y", ":"))):
+        ax.plot(first.t, first.x_desired[:, axis], color="k", ls=style, lw=1.3, zorder=3,
+                label=f"desired {name}")
+        ax.annotate(name, (first.t[-1], first.x_desired[-1, axis]), textcoords="offset points",
+                    xytext=(4, 0), va="center")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("endpoint position [m]")
     ax.set_title("Endpoint x and y")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", ncol=2)
+    ax.legend(fontsize="small")
     return ax
 
 
 def plot_endpoint_path(ax: Axes, results: Mapping[str, SimulationResult]) -> Axes:
-    """Endpoint path in the plane [m]: desired and each result's, equal axes."""
+    """Endpoint path in the plane [m]: desired (black dashed) and each result's, equal axes."""
     first = next(iter(results.values()))
-    ax.plot(first.x_desired[:, 0], first.x_desired[:, 1], "k--", lw=2.0, label="desired")
-    for label, res in results.items():
-        ax.plot(res.x[:, 0], res.x[:, 1], lw=1.2, label=label)
+    for i, (label, res) in enumerate(results.items()):
+        ax.plot(res.x[:, 0], res.x[:, 1], color=_colour(i), lw=1.4, label=label)
+    ax.plot(first.x_desired[:, 0], first.x_desired[:, 1], "k--", lw=1.3, zorder=3,
+            label="desired")
     ax.plot(*first.x_desired[0], "ko", ms=5)
-    ax.annotate("start", first.x_desired[0], textcoords="offset points", xytext=(5, 5))
+    ax.annotate("start", first.x_desired[0], textcoords="offset points", xytext=(-6, 4),
+                ha="right")
     ax.plot(*first.x_desired[-1], "ks", ms=5)
     ax.annotate("goal", first.x_desired[-1], textcoords="offset points", xytext=(5, -12))
     ax.set_xlabel("x [m]")
@@ -83,40 +175,93 @@ def plot_endpoint_path(ax: Axes, results: Mapping[str, SimulationResult]) -> Axe
     return ax
 
 
+def _rate_name(period: float) -> str:
+    """A controller rate in words: 0.001 s -> "1 kHz", 0.01 s -> "100 Hz"."""
+    rate = 1.0 / period
+    if rate >= 1000.0:
+        return f"{rate / 1000.0:.3g} kHz"
+    return f"{rate:.3g} Hz"
+
+
 def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float | None = None,
                     simulated_threshold: float | None = None,
-                    delayed_threshold: float | None = None) -> Axes:
-    """Maximum endpoint error [m] against K for every controller and period.
+                    delayed_threshold: float | None = None, dt: float = 1e-3) -> Axes:
+    """Maximum endpoint error [m] against K for every controller and controller rate.
 
-    Diverged runs are marked with crosses; the sampled loop's stability threshold (as
-    predicted from eigenvalues and as found by simulation) is drawn as vertical lines,
-    with the unstable range shaded; ``delayed_threshold`` marks the threshold of the
-    same loop with a one-sample control delay.
+    Each controller has one colour (alphabetical: feedback ``C0``, feedforward ``C1``)
+    and each rate its line style: solid circles for the controller run at every
+    integration step (at 1/dt: with ``dt`` = 1 ms, "1 kHz"; a sampled loop too, with a
+    threshold of its own ten times higher), dashed hollow squares for a slower sampled
+    loop (the circles show through them where the two coincide).
+    A run whose status is not "ok" (diverged, or unstable: ended in a sustained
+    oscillation) is crossed out, and a run whose torque was clipped at its limit in some
+    samples is ringed; each kind has a legend entry when it occurs. The thresholds of
+    the slower sampled loop at the start pose are vertical lines that stay visible where
+    they coincide: the eigenvalue prediction a wide pale band, the simulated one a thin
+    dashed black line on it, the prediction with a one-sample delay dash-dotted purple.
+
+    Args:
+        ax: Axes to draw on.
+        sweep: The sweep.
+        predicted_threshold: K above which the sampled loop is unstable at the start
+            pose, from the eigenvalues [N m/rad]; None or non-finite: not drawn.
+        simulated_threshold: The same threshold found by simulation [N m/rad].
+        delayed_threshold: The predicted threshold with a one-sample control delay.
+        dt: Integration step of the sweep [s] (``gain_sweep``'s ``dt``): the rate of the
+            runs with control period 0.
+
+    Returns:
+        ``ax``.
     """
-    combos = sorted({(r.controller, r.control_period) for r in sweep.rows})
-    for controller, period in combos:
-        rows = sweep.select(controller, period)
-        gains = np.array([r.gain for r in rows])
-        errs = np.array([r.max_error for r in rows])
-        label = f"{controller}, " + ("continuous" if period == 0.0
-                                     else f"{1.0 / period:.0f} Hz sampled")
-        line, = ax.semilogy(gains, errs, "o-" if period == 0.0 else "s--", ms=4, label=label)
-        bad = np.array([r.status != "ok" for r in rows])
-        if np.any(bad):
-            ax.semilogy(gains[bad], errs[bad], "x", color=line.get_color(), ms=10, mew=2)
-    if predicted_threshold is not None and math.isfinite(predicted_threshold):
-        ax.axvline(predicted_threshold, color="crimson", lw=1.5,
-                   label=f"100 Hz unstable above K = {predicted_threshold:.4f} (eigenvalues)")
-        ax.axvspan(predicted_threshold, ax.get_xlim()[1], color="crimson", alpha=0.08)
-    if simulated_threshold is not None and math.isfinite(simulated_threshold):
-        ax.axvline(simulated_threshold, color="k", ls=":", lw=1.5,
-                   label=f"simulated threshold K = {simulated_threshold:.4f}")
-    if delayed_threshold is not None and math.isfinite(delayed_threshold):
-        ax.axvline(delayed_threshold, color="purple", ls="--", lw=1.2,
-                   label=f"with a one-sample delay: K = {delayed_threshold:.4f}")
+    from matplotlib.lines import Line2D
+
+    controllers = sorted({r.controller for r in sweep.rows})
+    periods = sorted({r.control_period for r in sweep.rows})
+    sampled = [p for p in periods if p > 0.0]
+    crossed = ringed = False
+    for c, controller in enumerate(controllers):
+        for period in periods:
+            rows = sweep.select(controller, period)
+            if not rows:
+                continue
+            gains = np.array([r.gain for r in rows])
+            errs = np.array([r.max_error for r in rows])
+            every_step = period == 0.0
+            ax.semilogy(gains, errs, "o-" if every_step else "s--", color=_colour(c),
+                        ms=4 if every_step else 6, mfc=_colour(c) if every_step else "white",
+                        lw=1.3, label=f"{controller}, {_rate_name(dt if every_step else period)}")
+            bad = np.array([r.status != "ok" for r in rows])
+            clipped = np.array([r.saturated_fraction > 0.0 for r in rows])
+            if bad.any():
+                ax.semilogy(gains[bad], errs[bad], "x", color=_colour(c), ms=11, mew=2.2,
+                            zorder=4)
+                crossed = True
+            if clipped.any():
+                ax.semilogy(gains[clipped], errs[clipped], "o", mfc="none", mec=_colour(c),
+                            ms=11, mew=1.3, zorder=4)
+                ringed = True
+    handles, _ = ax.get_legend_handles_labels()
+    if crossed:
+        handles.append(Line2D([], [], color="0.3", marker="x", ls="", ms=9, mew=2.2,
+                              label="run diverged or unstable"))
+    if ringed:
+        handles.append(Line2D([], [], color="0.3", marker="o", mfc="none", ls="", ms=9,
+                              label="torque clipped at its limit"))
+    loop = f"{_rate_name(sampled[0])} loop" if len(sampled) == 1 else "sampled loop"
+    lines = (
+        (predicted_threshold, dict(color="crimson", lw=7.0, alpha=0.3, solid_capstyle="butt"),
+         f"{loop} unstable above K = {{:.4f}} at the start pose (eigenvalues)"),
+        (simulated_threshold, dict(color="k", ls=(0, (4, 3)), lw=1.2),
+         f"{loop} threshold by simulation: K = {{:.4f}}"),
+        (delayed_threshold, dict(color="purple", ls="-.", lw=1.4),
+         f"{loop} with a one-sample delay: K = {{:.4f}} (eigenvalues)"),
+    )
+    for value, style, text in lines:
+        if value is not None and math.isfinite(value):
+            handles.append(ax.axvline(value, label=text.format(value), **style))
     ax.set_xlabel(f"K [N m/rad]  (Kp = K, Kd = {sweep.k:g} K)")
     ax.set_ylabel("max endpoint error [m]")
-    ax.set_title("Gain sweep")
+    ax.set_title("Gain sweep: maximum endpoint error of the reach")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(handles=handles, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax

@@ -18,10 +18,12 @@ import numpy as np
 from .._io import atomic_write, check_destination
 from ..exceptions import InvalidInputError, OutputPathError
 from ..model.geometry import FiveBarGeometry
+from ..model.modes import check_assembly_mode
 from ..model.workspace import Workspace, compute_workspace
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
+    from matplotlib.path import Path as MplPath
 
     from ..robot import Robot
 
@@ -33,9 +35,13 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
     """Draw a workspace: dexterity map, singularity curves, motors and an optional path.
 
     The reachable region is coloured by the inverse condition number ``1/kappa(J)``
-    (1 = isotropic, 0 = singular); the part of the working mode's region reached only
-    in the other assembly mode is grey. Type 1 curves (a leg stretched or folded) are
-    solid red, type 2 curves (distal links aligned) dashed purple.
+    (1 = isotropic, 0 = singular) on a fixed scale from 0 to 1, so that panels of one
+    figure compare; the part of the working mode's region reached only in the other
+    assembly mode is grey. Type 1 curves (a leg stretched or folded) are solid red, type
+    2 curves (distal links aligned) dashed purple. Each coloured region is clipped to its
+    boundary curve (its grid cells extended under the curve), so no background shows
+    between a region and the curve drawn on its edge. The legend lists only what is
+    drawn.
 
     Args:
         ax: Matplotlib axes to draw on.
@@ -47,44 +53,62 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
     Returns:
         The same axes.
     """
+    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     ws = workspace
-    extent = (ws.x[0], ws.x[-1], ws.y[0], ws.y[-1])
+    extent = (ws.x[0] - 0.5 * (ws.x[1] - ws.x[0]), ws.x[-1] + 0.5 * (ws.x[1] - ws.x[0]),
+              ws.y[0] - 0.5 * (ws.y[1] - ws.y[0]), ws.y[-1] + 0.5 * (ws.y[1] - ws.y[0]))
+    sigma = check_assembly_mode(ws.assembly_mode)
+    margin = np.asarray(ws.serial_margin, dtype=float)
+    legs_meet = np.isfinite(ws.type2)  # the type 2 measure exists where both legs reach
     other = ws.working_reachable & ~ws.reachable
-    ax.imshow(np.where(other, 1.0, np.nan), origin="lower", extent=extent, cmap="Greys",
-              vmin=0.0, vmax=4.0, interpolation="nearest")
     with np.errstate(divide="ignore"):
         dexterity = 1.0 / ws.condition_number
-    image = ax.imshow(dexterity, origin="lower", extent=extent, cmap="viridis", vmin=0.0,
-                      vmax=1.0, interpolation="nearest")
-    if colorbar:
+    handles = []
+    image = None
+    # Each region: its cells, their values, the sign of the type 2 measure on its side.
+    regions = ((ws.reachable, dexterity, sigma, "viridis", 1.0),
+               (other, np.where(other, 1.0, np.nan), -sigma, "Greys", 4.0))
+    for k, (inside, values, sign, cmap, vmax) in enumerate(regions):
+        if not inside.any():
+            continue
+        drawn = ax.imshow(_extended(values), origin="lower", extent=extent, cmap=cmap,
+                          vmin=0.0, vmax=vmax, interpolation="nearest", zorder=1)
+        # Positive inside the region, zero on its type 1 and type 2 curves.
+        field = np.where(legs_meet, np.minimum(margin, sign * ws.type2), margin)
+        drawn.set_clip_path(_region_path(ws.x, ws.y, field), ax.transData)
+        if k == 0:
+            image = drawn
+            handles.append(Patch(color=drawn.cmap(0.75), label=f"reachable ({ws.working_mode}, "
+                                                                f"{ws.assembly_mode})"))
+        else:
+            handles.append(Patch(color=drawn.cmap(1.0 / vmax),
+                                 label="other assembly mode only"))
+    if colorbar and image is not None:
         ax.figure.colorbar(image, ax=ax, label=r"inverse condition number $1/\kappa(J)$")
-    px, py = np.meshgrid(ws.x, ws.y)
-    margin = ws.serial_margin
-    if np.nanmin(margin) < 0.0 < np.nanmax(margin):
-        ax.contour(px, py, margin, levels=[0.0], colors="tab:red", linewidths=1.5)
-    type2 = np.ma.masked_invalid(ws.type2)
-    if type2.count() and type2.min() < 0.0 < type2.max():
-        ax.contour(px, py, type2, levels=[0.0], colors="tab:purple", linewidths=1.5,
-                   linestyles="--")
+    curves = ((margin, dict(colors="tab:red", linestyles="solid"), "type 1 singularity",
+               dict(color="tab:red")),
+              (np.ma.masked_invalid(ws.type2), dict(colors="tab:purple", linestyles="--"),
+               "type 2 singularity", dict(color="tab:purple", ls="--")))
+    for field, style, label, handle in curves:
+        segments = _zero_curves(ws.x, ws.y, field)
+        if segments:
+            ax.add_collection(LineCollection(segments, linewidths=1.5, zorder=2, **style))
+            handles.append(Line2D([], [], label=label, **handle))
     motors = np.array(ws.motors)
-    ax.plot(motors[:, 0], motors[:, 1], "ks", markersize=5)
-    handles = [Patch(color=image.cmap(0.75), label=f"reachable ({ws.working_mode}, "
-                                                      f"{ws.assembly_mode})"),
-               Patch(color="0.85", label="other assembly mode only"),
-               Line2D([], [], color="tab:red", label="type 1 singularity"),
-               Line2D([], [], color="tab:purple", ls="--", label="type 2 singularity"),
-               Line2D([], [], color="k", marker="s", ls="", label="motors")]
+    ax.plot(motors[:, 0], motors[:, 1], "ks", markersize=5, zorder=3)
+    handles.append(Line2D([], [], color="k", marker="s", ls="", label="motors"))
     if path is not None:
         path = np.asarray(path, dtype=float)
         if path.ndim != 2 or path.shape[1] != 2:
             raise InvalidInputError(f"path must have shape (N, 2), got {path.shape}")
-        ax.plot(path[:, 0], path[:, 1], color="tab:orange", linewidth=2.0)
-        ax.plot(*path[0], "o", color="tab:orange")
-        ax.plot(*path[-1], "*", color="tab:orange", markersize=10)
-        handles.append(Line2D([], [], color="tab:orange", marker="o", label="reach path"))
+        ax.plot(path[:, 0], path[:, 1], color="tab:orange", linewidth=2.0, zorder=4)
+        ax.plot(*path[0], "o", color="tab:orange", zorder=4)
+        ax.plot(*path[-1], "*", color="tab:orange", markersize=10, zorder=4)
+        handles.append(Line2D([], [], color="tab:orange", marker="o",
+                              label="reach path (start o, goal *)"))
     ax.legend(handles=handles, loc="lower left", fontsize="small", framealpha=0.9)
     ax.set_xlim(ws.x[0], ws.x[-1])
     ax.set_ylim(ws.y[0], ws.y[-1])
@@ -95,6 +119,54 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
                  f"workspace, working mode {ws.working_mode!r}, assembly mode "
                  f"{ws.assembly_mode!r}")
     return ax
+
+
+def _extended(values: np.ndarray, cells: int = 2) -> np.ndarray:
+    """``values`` with its NaN cells next to finite ones filled, ``cells`` layers deep.
+
+    A filled cell takes the mean of its finite 4-neighbours. The region is then clipped
+    to its boundary curve, which runs between the last cell inside and the first outside:
+    the extension puts colour under all of that gap.
+    """
+    out = np.array(values, dtype=float)
+    for _ in range(cells):
+        padded = np.pad(out, 1, constant_values=np.nan)
+        near = np.stack([padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2],
+                         padded[1:-1, 2:]])
+        count = np.isfinite(near).sum(axis=0)
+        with np.errstate(invalid="ignore"):
+            mean = np.nansum(near, axis=0) / count
+        fill = np.isnan(out) & (count > 0)
+        out[fill] = mean[fill]
+    return out
+
+
+def _region_path(x: np.ndarray, y: np.ndarray, field: np.ndarray) -> MplPath:
+    """The region ``field > 0`` as one path (holes included).
+
+    From contourpy's marching squares: its edge is the field's zero curve, interpolated
+    between grid points.
+    """
+    import contourpy
+    from matplotlib.path import Path as MplPath
+
+    finite = np.where(np.isfinite(field), field, -1.0)
+    generator = contourpy.contour_generator(x, y, finite, fill_type="OuterCode")
+    points, codes = generator.filled(0.0, max(1.0, float(finite.max())) * 2.0)
+    if not points:
+        return MplPath(np.zeros((1, 2)))
+    return MplPath(np.concatenate(points), np.concatenate(codes))
+
+
+def _zero_curves(x: np.ndarray, y: np.ndarray, field: np.ndarray) -> list[np.ndarray]:
+    """The zero curves of ``field`` on the grid, as polylines [m] of two points or more.
+
+    NaN or masked cells are left out.
+    """
+    import contourpy
+
+    lines = contourpy.contour_generator(x, y, field, line_type="Separate").lines(0.0)
+    return [line for line in lines if len(line) >= 2]
 
 
 def save_workspace_figure(source: Robot | FiveBarGeometry, path: str | os.PathLike, *,
