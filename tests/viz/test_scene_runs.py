@@ -162,6 +162,20 @@ def test_default_labels(robot, tmp_path):
     assert "joints" in still and "endpoint" in still
 
 
+def test_tree_robot_has_joint_markers_and_no_endpoint(tmp_path):
+    """The tutorial's URDF without its sidecar is a tree of two chains: no endpoint."""
+    import shutil
+
+    shutil.copy(pinfivebar.default_robot_path(), tmp_path / "tree.urdf")
+    tree = pinfivebar.load_robot(tmp_path / "tree.urdf")
+    assert not tree.is_closed
+    page = export_scene(tree, tmp_path / "tree.html").read_text()
+    markers = {p.split("/")[4] for p in by_type(decode_commands(page), "set_object")
+               if p.startswith("/meshcat/markers/run1/")}
+    assert markers == set(list(tree.model.names)[1:])
+    assert "endpoint" not in legend_text(page) and "joints" in legend_text(page)
+
+
 def test_runs_bad_arguments(robot, tmp_path):
     result = fake_result(robot, n=11)
     out = tmp_path / "x.html"

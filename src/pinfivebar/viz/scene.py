@@ -314,7 +314,7 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         q_motor = _default_q(bot) if q is None else as_vector(q, bot.n_motors, "q")
         still = SceneRun(bot.full_configuration(q_motor)[None, :], None, None, RUN_COLOURS[0])
         commands, frame = scene_commands(bot, [still], DEFAULT_FPS)
-        entries = list(_MARKER_ENTRIES)
+        entries = list(_MARKER_ENTRIES[:2 if bot.is_closed else 1])  # a tree has no endpoint
         return atomic_write_text(dest, page(commands, f"{bot.model.name} (pinfivebar)",
                                             legend_html(bot.model.name, entries), frame))
     if not is_robot and not all(hasattr(robot_or_result, name) for name in _RESULT_FIELDS):
@@ -349,8 +349,9 @@ def export_scene(robot_or_result: Any, path: str | os.PathLike, *, q: Any = None
         commands, frame = scene_commands(bot, scene_runs, rate, desired)
         if np.isfinite(desired).all(axis=1).sum() >= 2:
             entries.append(LegendEntry(DESIRED_COLOUR, "desired endpoint path"))
-        entries += [_MARKER_ENTRIES[0],
-                    _MARKER_ENTRIES[1]._replace(text="endpoint, in its run's colour")]
+        entries.append(_MARKER_ENTRIES[0])
+        if bot.is_closed:
+            entries.append(_MARKER_ENTRIES[1]._replace(text="endpoint, in its run's colour"))
         title = f"{bot.model.name} simulation (pinfivebar)"
         legend = legend_html(bot.model.name, entries)
     return atomic_write_text(dest, page(commands, title, legend, frame))
