@@ -23,18 +23,25 @@ from scenarios import LAWS, Scenario
 
 import pinfivebar as pf
 from pinfivebar.control import controllers as controllers_module
+from pinfivebar.control.planner import MinimumJerkPath
 from pinfivebar.simulation import loop as loop_module
 
 #: Target of issue 13: time outside the integration loop per run [s].
 TARGET_OVERHEAD = 1e-3
 #: The timed stages: label -> (owner, attribute, parent stage or None). ``owner`` is a
 #: module or class, or "robot" for the benchmark robot's own method (an instance
-#: attribute shadowing the class's). Parents are "bind", "assemble" and "other"
-#: (= outside - bind - assemble).
+#: attribute shadowing the class's). The top stages are "bind", "assemble" and "other"
+#: (= outside - bind - assemble, not a function); a stage's parent is the label of the
+#: stage it runs in.
 STAGES = {
     "bind": (controllers_module.Controller, "bind", None),
-    "reference_samples (inverse kinematics of the reference grid)":
+    "reference_samples (the reference on the 2001-sample grid)":
         (controllers_module, "reference_samples", "bind"),
+    "MinimumJerkPath.sample (task-space path)":
+        (MinimumJerkPath, "sample", "reference_samples (the reference on the 2001-sample grid)"),
+    "task_to_joint (closed-form inverse kinematics, speeds, accelerations, checks)":
+        (controllers_module, "task_to_joint",
+         "reference_samples (the reference on the 2001-sample grid)"),
     "assemble": (loop_module, "_assemble", None),
     "record_json (the robot record)": (loop_module, "record_json", "assemble"),
     "command_oscillation": (loop_module, "command_oscillation", "assemble"),

@@ -162,8 +162,9 @@ def _overhead(rows: list[dict], backend: str, lines: list[str]) -> None:
               "that integrates the run (`run_law` for the PD, `run_model_law` for the "
               "model-based laws), timed around the call; *outside* = simulate - inside; "
               "the stages are timed by wrapping the functions `simulate` calls (the "
-              "indented ones are parts of the stage above them; *other* = outside - bind "
-              f"- assemble). Target: outside <= {_ms(TARGET_OVERHEAD)} ms per run.", "",
+              "indented ones are parts of the stage above them, *(rest)* what the stage "
+              "spends outside its listed parts; *other* = outside - bind - assemble). "
+              f"Target: outside <= {_ms(TARGET_OVERHEAD)} ms per run.", "",
               "| stage [ms per run] | " + " | ".join(laws) + " |",
               "|---|" + "---:|" * len(laws)]
 
@@ -175,11 +176,17 @@ def _overhead(rows: list[dict], backend: str, lines: list[str]) -> None:
     line("inside the backend's run call", [m["inside"] for m in med])
     line("**outside** (simulate - inside)", [m["outside"] for m in med])
     line("outside, smallest of the runs", [row["outside_min"] for row in rows])
-    for parent in ("bind", "assemble", "other"):
-        line(parent, [m[parent] for m in med])
-        for label, (_, _, above) in STAGES.items():
-            if above == parent:
-                line(f"&nbsp;&nbsp;{label}", [m[label] for m in med])
+    def stage(label: str, depth: int) -> None:
+        line("&nbsp;&nbsp;" * depth + label, [m[label] for m in med])
+        children = [c for c, (_, _, above) in STAGES.items() if above == label]
+        for child in children:
+            stage(child, depth + 1)
+        if children:
+            line("&nbsp;&nbsp;" * (depth + 1) + "(rest)",
+                 [m[label] - sum(m[c] for c in children) for m in med])
+
+    for top in ("bind", "assemble", "other"):
+        stage(top, 0)
     lines.append("")
 
 
