@@ -9,11 +9,13 @@ tutorial its numbers. The code lives in :mod:`pinfivebar.simulation.replay` and
 """
 
 from .simulation.onset import (
+    CRITERIA,
     CRITERION,
     FeedforwardErrors,
     Onset,
     OnsetRow,
     feedforward_errors,
+    instability,
     instability_onset,
     onset_table,
     simulated_onset,
@@ -21,6 +23,7 @@ from .simulation.onset import (
 from .simulation.replay import FAITHFUL, QUIRK_NAMES, Quirks, replay
 
 __all__ = [
+    "CRITERIA",
     "CRITERION",
     "FAITHFUL",
     "FeedforwardErrors",
@@ -29,6 +32,7 @@ __all__ = [
     "QUIRK_NAMES",
     "Quirks",
     "feedforward_errors",
+    "instability",
     "instability_onset",
     "onset_table",
     "replay",

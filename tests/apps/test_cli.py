@@ -176,7 +176,8 @@ def test_tutorial(tmp_path, capsys):
     assert main(["tutorial", "--out", str(out), "--serial", "--no-scene"]) == 0, \
         capsys.readouterr().err
     for name in ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
-                 "summary.json", "feedback.npz", "feedforward.npz"):
+                 "summary.json", "feedback.npz", "feedforward.npz", "replay_joint_angles.png",
+                 "replay_vs_accurate.png", "onset_table.json", "onset_table.md"):
         assert (out / name).stat().st_size > 0, name
     assert not (out / "scene.html").exists()
     summary = json.loads((out / "summary.json").read_text())
@@ -185,3 +186,6 @@ def test_tutorial(tmp_path, capsys):
     stdout = capsys.readouterr().out
     assert "start angles: 60.16 deg, 29.84 deg" in stdout
     assert "100 Hz loop unstable above K = " in stdout
+    replayed = summary["worked_solution"]["replay"]["feedback"]["max_endpoint_error_m"]
+    assert f"worked solution replayed, feedback: max error {replayed * 1e3:.4f} mm" in stdout
+    assert "  its feedback loop oscillates from K = " in stdout

@@ -13,7 +13,9 @@ from pinfivebar.simulation.sweep import SerialExecutor
 from pinfivebar.apps.tutorial import run_tutorial, tutorial_reference
 
 FILES = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
-         "summary.json", "feedback.npz", "feedforward.npz")
+         "summary.json", "feedback.npz", "feedforward.npz", "replay_joint_angles.png",
+         "replay_endpoint_xy.png", "replay_endpoint_path.png", "replay_vs_accurate.png",
+         "feedforward_errors.png", "onset_table.json", "onset_table.md")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -127,3 +129,62 @@ def test_summary_json_is_strict_json(tutorial_run):
         raise ValueError(f"bare {constant} in summary.json")
 
     json.loads((out / "summary.json").read_text(), parse_constant=refuse)
+
+
+def test_onset_table_against_independent_references(tutorial_run):
+    """The onset table's rows agree with the eigenvalue rule and with one another.
+
+    Independent pairs: the replay with its lag (Euler plant, forward difference) and
+    simulate with a one-sample delay; the replay without the lag and simulate's 100 Hz
+    loop; the eigenvalue rows and the rules 2 lambda_min / (k T), lambda_min / (k T).
+    """
+    out, result = tutorial_run
+    table = json.loads((out / "onset_table.json").read_text())
+    assert table == result.summary["worked_solution"]["onset_table"]
+    rows = {r["key"]: r for r in table["rows"]}
+    alpha = 2 * 1.0 * 0.1**2 + 1.0 * 0.2**2 + 2 * 0.01
+    q_l, q_r = np.radians(tutorial_ik_deg(0.273, 0.273))
+    lam_min = alpha - abs(2 * 1.0 * 0.2 * 0.1 * math.cos(q_r - q_l))
+    assert rows["eigenvalues"]["oscillation_K"] == pytest.approx(2 * lam_min / (100 * 0.01),
+                                                                  rel=1e-3)
+    assert rows["eigenvalues_delay"]["oscillation_K"] == pytest.approx(lam_min / (100 * 0.01),
+                                                                        rel=2e-3)
+    rtol = table["bisection_rtol"]
+    osc = {key: r["oscillation_K"] for key, r in rows.items()}
+    assert osc["replay"] == pytest.approx(osc["simulate_delay"], rel=0.02)
+    assert osc["replay_without_speed_lag"] == pytest.approx(osc["simulate"], rel=0.02)
+    # On the Euler plant the forward difference is the measured speed of its sample.
+    assert osc["replay_without_derivative_one_step_back"] == pytest.approx(osc["replay"],
+                                                                          rel=rtol)
+    # The reach's onsets lie above the start pose's thresholds (larger lambda_min later on).
+    for run, eig in (("simulate", "eigenvalues"), ("simulate_delay", "eigenvalues_delay")):
+        assert 1.0 < osc[run] / osc[eig] < 1.15
+    for r in table["rows"]:
+        if r["method"] == "eigenvalues":
+            assert r["divergence_K"] is None
+        else:
+            assert r["oscillation_K"] <= r["divergence_K"] * (1 + rtol)
+    md = (out / "onset_table.md").read_text()
+    for r in table["rows"]:
+        assert f"| {r['label']} | {r['oscillation_K']:.4f} |" in md
+
+
+def test_feedforward_errors_explain_the_second_observation(tutorial_run):
+    """The replay's feedforward error is one Euler step of the reach, whatever K.
+
+    The reference: ts times the reach's peak speed 1.875 |D| / T, in closed form.
+    """
+    out, result = tutorial_run
+    ff = json.loads((out / "summary.json").read_text())["worked_solution"]["feedforward_errors"]
+    lag = 0.01 * 1.875 * math.hypot(0.2, 0.1) / 2.0
+    assert ff["euler_lag"] == pytest.approx(lag, rel=1e-5)
+    assert ff["replay"] == pytest.approx([lag] * len(ff["gains"]), rel=0.1)
+    assert max(ff["replay"]) / min(ff["replay"]) < 1.15
+    ratio = max(ff["gains"]) / min(ff["gains"])
+    for accurate in (ff["simulate"], ff["simulate_sampled"]):
+        assert accurate[0] / accurate[-1] == pytest.approx(ratio, rel=0.2)
+        assert max(accurate) < 0.1 * min(ff["replay"])
+    replayed = result.summary["worked_solution"]["replay"]
+    assert replayed["feedback"]["status"] == replayed["feedforward"]["status"] == "ok"
+    assert replayed["feedforward"]["max_endpoint_error_m"] == pytest.approx(
+        ff["replay"][ff["gains"].index(0.02)])

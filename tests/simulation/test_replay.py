@@ -22,10 +22,11 @@ import pytest
 from pinfivebar import FeedforwardPDController, InvalidInputError, PDController, simulate
 from pinfivebar.control.tutorial_reach import tutorial_reference
 from pinfivebar.worked_solution import (
-    CRITERION,
+    CRITERIA,
     FAITHFUL,
     QUIRK_NAMES,
     Quirks,
+    instability,
     instability_onset,
     replay,
 )
@@ -184,23 +185,49 @@ def test_speed_lag_alone_is_a_one_sample_delay(tutorial_robot):
     np.testing.assert_allclose(res.tau[:-1], ref.tau[:-1:10], atol=1e-11, rtol=0)
 
 
-def test_onset_brackets(tutorial_robot):
+@pytest.mark.parametrize("criterion", ["oscillation", "divergence"])
+def test_onset_brackets(tutorial_robot, criterion):
     """Just above the replay's onset the run is unstable, just below it is stable."""
-    onset = instability_onset("feedback", robot=tutorial_robot, low=0.03, high=0.2, rtol=2e-3)
+    onset = instability_onset("feedback", robot=tutorial_robot, low=0.03, high=0.2, rtol=2e-3,
+                              criterion=criterion)
     assert onset.stable_gain < onset.gain <= onset.stable_gain * (1 + 2e-3)
-    assert onset.criterion == CRITERION
+    assert (onset.criterion, onset.criterion_text) == (criterion, CRITERIA[criterion])
     above = replay(1.02 * onset.gain, robot=tutorial_robot)
     below = replay(0.98 * onset.gain, robot=tutorial_robot)
-    assert above.status in ("diverged", "unstable") and below.status == "ok"
-    assert onset.reason == replay(onset.gain, robot=tutorial_robot).reason != ""
+    assert instability(above, criterion) and not instability(below, criterion)
+    assert onset.reason == instability(replay(onset.gain, robot=tutorial_robot), criterion)
+    if criterion == "divergence":
+        assert above.status == "diverged" and below.status != "diverged"
+
+
+def test_oscillation_criterion_sees_what_the_end_of_a_run_hides(tutorial_robot):
+    """A run whose command oscillated and then calmed down is unstable by "oscillation".
+
+    simulate's status judges the last quarter of a run only: with a one-sample delay at
+    K = 0.07 the reach oscillates early (its command reaches hundreds of N m for 0.04 of
+    a N m needed) and settles as the arm moves to poses of larger inertia.
+    """
+    res = simulate(tutorial_robot, PDController.from_tutorial_gains(tutorial_reference(), 0.07),
+                   control_period=TS, control_delay=1, saturate=False)
+    calm = simulate(tutorial_robot, PDController.from_tutorial_gains(tutorial_reference(), 0.04),
+                    control_period=TS, control_delay=1, saturate=False)
+    assert np.max(np.abs(res.tau)) > 100 * np.max(np.abs(calm.tau))
+    assert "oscillates at the control rate" in instability(res)
+    assert instability(res, "divergence") == ("" if res.status != "diverged" else res.reason)
+    assert instability(calm) == instability(calm, "divergence") == ""
 
 
 def test_onset_refuses_a_bracket_without_it(tutorial_robot):
     """A low end that is already unstable, or a high end that is stable, is an error."""
-    with pytest.raises(InvalidInputError, match=r"low = 0\.15 N m/rad is already unstable"):
+    with pytest.raises(InvalidInputError, match=r"low = 0\.15 N m/rad is already unstable by "
+                                                r"the oscillation criterion"):
         instability_onset(robot=tutorial_robot, low=0.15, high=0.3)
-    with pytest.raises(InvalidInputError, match=r"high = 0\.03 N m/rad is stable"):
-        instability_onset(robot=tutorial_robot, low=0.01, high=0.03)
+    with pytest.raises(InvalidInputError, match=r"high = 0\.03 N m/rad is stable by the "
+                                                r"divergence criterion"):
+        instability_onset(robot=tutorial_robot, low=0.01, high=0.03, criterion="divergence")
+    with pytest.raises(InvalidInputError, match=r"unknown criterion 'status'; valid: "
+                                                r"\['oscillation', 'divergence'\]"):
+        instability_onset(robot=tutorial_robot, criterion="status")
 
 
 def test_feedforward_error_is_one_euler_step_of_the_reach(tutorial_robot):

@@ -134,6 +134,15 @@ def _tutorial(args: argparse.Namespace) -> None:
     th1 = s["sampled_loop"]["thresholds"]["measured_one_sample_delay"]
     print(f"  with a one-sample control delay: K = {th1['predicted_threshold_K']:.4f} "
           f"(eigenvalues), {th1['simulated_threshold_K']:.4f} (simulation)")
+    ws = s["worked_solution"]
+    for name, c in ws["replay"].items():
+        print(f"worked solution replayed, {name}: max error "
+              f"{c['max_endpoint_error_m'] * 1e3:.4f} mm")
+    rows = {r["key"]: r for r in ws["onset_table"]["rows"]}
+    print(f"  its feedback loop oscillates from K = {rows['replay']['oscillation_K']:.4f}, "
+          f"blows up from K = {rows['replay']['divergence_K']:.4f}; without its lagged speed "
+          f"update from K = {rows['replay_without_speed_lag']['oscillation_K']:.4f} "
+          f"(onset_table.md)")
     print(f"wrote {len(res.files)} files to {args.out}")
 
 

@@ -4,7 +4,10 @@
 (-0.2, -0.1) m in 2 s with the feedback (PD) and the feedforward controllers at the
 tutorial's gains (K = 0.02, k = 100), sweeps K, finds where the 100 Hz sampled loop
 goes unstable (by simulation and from the eigenvalues of the linearised sampled loop at
-the start pose) and writes the figures, ``summary.json``, the results and the scene.
+the start pose) and writes the figures, ``summary.json``, the results and the scene;
+beside them the worked solution's replay (:mod:`pinfivebar.apps.tutorial_replay`): its
+three figures, its overlay with the accurate runs, the onset table and the feedforward
+errors against K.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from ..robot import Robot
 from ..simulation.loop import SimulationResult, simulate
 from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
 from ..simulation.thresholds import simulated_critical_gain
+from .tutorial_replay import write_replay_outputs
 
 __all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_K",
            "TUTORIAL_START", "TUTORIAL_k", "TutorialResult", "run_tutorial",
@@ -183,6 +187,8 @@ def run_tutorial(
     files["gain_sweep"] = _save_figure(fig, out / "gain_sweep.png")
     for name, res in results.items():
         files[f"{name}_result"] = res.save(out / f"{name}.npz")
+    summary["worked_solution"], replay_files = write_replay_outputs(out, robot, results)
+    files.update(replay_files)
     if scene:
         from ..viz.scene import export_scene
 
