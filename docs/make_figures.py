@@ -11,8 +11,10 @@ Each figure comes from one function below, on the tutorial robot and the tutoria
 gain sweep as the worked solution ran it (motors without torque limits, so that the
 unstable 100 Hz runs diverge instead of being held in a limit cycle by the clipping) with
 the thresholds of the 100 Hz loop, the workspaces of the tutorial parallelogram (with the
-reach) and of the DexTAR-style five-bar, and the MeshCat scene of both runs (a
-screenshot in headless Chromium, which drawing it needs; checking does not).
+reach) and of the DexTAR-style five-bar, the worked solution's replay over the accurate
+runs and the feedforward errors against K (:mod:`pinfivebar.worked_solution`), and the
+MeshCat scene of both runs (a screenshot in headless Chromium, which drawing it needs;
+checking does not).
 
 How a stale figure is found. Every PNG written here carries, in a PNG text chunk named
 ``pinfivebar-figure``, a description of what it shows, read back from the figure's
@@ -52,12 +54,18 @@ import numpy as np
 import pinfivebar as pf
 from pinfivebar._io import atomic_write
 from pinfivebar.apps.tutorial import SWEEP_GAINS, TUTORIAL_K, TUTORIAL_k, tutorial_reference
+from pinfivebar.apps.tutorial_replay import (
+    feedforward_errors_figure,
+    replay_figures,
+    tutorial_replays,
+)
 from pinfivebar.control.stability import critical_gain
 from pinfivebar.simulation.sweep import gain_sweep
 from pinfivebar.simulation.thresholds import simulated_critical_gain
 from pinfivebar.viz.plotting import plot_endpoint_path, plot_gain_sweep, plot_joint_angles
 from pinfivebar.viz.scene import export_scene
 from pinfivebar.viz.workspace_plot import plot_workspace
+from pinfivebar.worked_solution import feedforward_errors
 
 FIGURES_DIR = Path(__file__).resolve().parent / "figures"
 #: The PNG text chunk holding a figure's description.
@@ -144,6 +152,16 @@ def workspace_dextar(data: Data):
                       "DexTAR-style five-bar (motors 0.118 m apart, 0.2 m links)", None)
 
 
+def replay_vs_accurate(data: Data):
+    """The worked solution replayed at the tutorial's gains, over the accurate runs."""
+    return replay_figures(tutorial_replays(data.robot), data.runs)["replay_vs_accurate"]
+
+
+def feedforward_errors_plot(data: Data):
+    """The feedforward run's error against K, replayed and accurate."""
+    return feedforward_errors_figure(feedforward_errors(robot=data.robot))
+
+
 def scene_page(data: Data, folder: Path) -> Path:
     """The scene of both runs, as ``pinfivebar tutorial`` writes it."""
     return export_scene(data.robot, folder / "scene.html", results=list(data.runs.values()),
@@ -157,6 +175,8 @@ FIGURES: dict[str, Callable] = {
     "gain_sweep": gain_sweep_figure,
     "workspace_tutorial": workspace_tutorial,
     "workspace_dextar": workspace_dextar,
+    "replay_vs_accurate": replay_vs_accurate,
+    "feedforward_errors": feedforward_errors_plot,
     "scene": scene_page,
 }
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,11 +28,15 @@ from ..simulation.onset import (
     feedforward_errors,
     onset_table,
 )
-from ..simulation.replay import FAITHFUL, replay
+from ..simulation.replay import CONTROLLERS, FAITHFUL, replay
 from ..simulation.result import SimulationResult
 
-__all__ = ["FEEDFORWARD_GAINS", "ONSET_RTOL", "feedforward_explanation", "markdown_table",
-           "onset_explanation", "onset_markdown", "write_replay_outputs"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["FEEDFORWARD_GAINS", "ONSET_RTOL", "feedforward_errors_figure",
+           "feedforward_explanation", "markdown_table", "onset_explanation", "onset_markdown",
+           "replay_figures", "tutorial_replays", "write_replay_outputs"]
 
 #: Relative tolerance of the onset bisections that ``pinfivebar tutorial`` runs.
 ONSET_RTOL = 2e-3
@@ -147,11 +152,54 @@ def _inertia_range(robot: Robot, runs: dict[str, SimulationResult]) -> tuple[flo
     return float(eig.min()), float(eig.max())
 
 
-def _figure(plot, path: Path, size=(7, 4.5)) -> Path:
-    import matplotlib.figure
+def tutorial_replays(robot: Robot) -> dict[str, SimulationResult]:
+    """The worked solution replayed at the tutorial's gains, both runs, by controller name."""
+    return {name: replay(TUTORIAL_K, TUTORIAL_k, name, robot=robot, ts=SAMPLED_PERIOD)
+            for name in CONTROLLERS}
 
-    fig = matplotlib.figure.Figure(figsize=size, layout="constrained")
-    plot(fig)
+
+def replay_figures(replays: dict[str, SimulationResult],
+                   accurate: dict[str, SimulationResult]) -> dict[str, Figure]:
+    """The replay's figures: its three tutorial figures and its overlay with the accurate runs.
+
+    Args:
+        replays: Controller name -> replayed run (:func:`tutorial_replays`).
+        accurate: Controller name -> accurate run at the same gains.
+
+    Returns:
+        ``replay_joint_angles``, ``replay_endpoint_xy``, ``replay_endpoint_path`` and
+        ``replay_vs_accurate``, each a Matplotlib figure.
+    """
+    from matplotlib.figure import Figure
+
+    from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_joint_angles
+    from ..viz.replay_plots import plot_replay_against_accurate
+
+    labelled = {f"{name}, worked-solution replay": res for name, res in replays.items()}
+    figures = {}
+    for name, plot in (("joint_angles", plot_joint_angles), ("endpoint_xy", plot_endpoint_xy),
+                       ("endpoint_path", plot_endpoint_path)):
+        figures[f"replay_{name}"] = fig = Figure(figsize=(7, 4.5), layout="constrained")
+        plot(fig.add_subplot(), labelled)
+    figures["replay_vs_accurate"] = fig = Figure(figsize=(12, 5), layout="constrained")
+    plot_replay_against_accurate(*fig.subplots(1, 2), replays, accurate,
+                                 replay_name="worked-solution replay",
+                                 accurate_name="accurate (simulate, 1 kHz)")
+    return figures
+
+
+def feedforward_errors_figure(errors: FeedforwardErrors) -> Figure:
+    """The feedforward errors against K, replayed and accurate, as a Matplotlib figure."""
+    from matplotlib.figure import Figure
+
+    from ..viz.replay_plots import plot_feedforward_errors
+
+    fig = Figure(figsize=(8, 4.8), layout="constrained")
+    plot_feedforward_errors(fig.add_subplot(), errors)
+    return fig
+
+
+def _save(fig: Figure, path: Path) -> Path:
     return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
 
 
@@ -169,31 +217,14 @@ def write_replay_outputs(out: Path, robot: Robot, accurate: dict[str, Simulation
         The ``"worked_solution"`` section of ``summary.json`` and the files written
         (name -> path).
     """
-    from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_joint_angles
-    from ..viz.replay_plots import plot_feedforward_errors, plot_replay_against_accurate
-
-    replays = {name: replay(TUTORIAL_K, TUTORIAL_k, name, robot=robot, ts=SAMPLED_PERIOD)
-               for name in accurate}
-    labelled = {f"{name}, worked-solution replay": res for name, res in replays.items()}
-    files: dict[str, Path] = {}
-    for name, plot in (("joint_angles", plot_joint_angles), ("endpoint_xy", plot_endpoint_xy),
-                       ("endpoint_path", plot_endpoint_path)):
-        files[f"replay_{name}"] = _figure(
-            lambda fig, plot=plot: plot(fig.add_subplot(), labelled), out / f"replay_{name}.png")
-
-    def overlay(fig) -> None:
-        path_ax, error_ax = fig.subplots(1, 2)
-        plot_replay_against_accurate(path_ax, error_ax, replays, accurate,
-                                     replay_name="worked-solution replay",
-                                     accurate_name="accurate (simulate, 1 kHz)")
-
-    files["replay_vs_accurate"] = _figure(overlay, out / "replay_vs_accurate.png", (12, 5))
+    replays = tutorial_replays(robot)
+    files = {name: _save(fig, out / f"{name}.png")
+             for name, fig in replay_figures(replays, accurate).items()}
     rows = onset_table(robot, k=TUTORIAL_k, ts=SAMPLED_PERIOD, rtol=ONSET_RTOL)
     explanation = onset_explanation(rows)
     errors = feedforward_errors(FEEDFORWARD_GAINS, k=TUTORIAL_k, robot=robot, ts=SAMPLED_PERIOD)
-    files["feedforward_errors"] = _figure(
-        lambda fig: plot_feedforward_errors(fig.add_subplot(), errors),
-        out / "feedforward_errors.png", (8, 4.8))
+    files["feedforward_errors"] = _save(feedforward_errors_figure(errors),
+                                        out / "feedforward_errors.png")
     table = {"criteria": CRITERIA, "bisection_rtol": ONSET_RTOL,
              "rows": [{"key": r.key, "label": r.label, "method": r.method,
                        "oscillation_K": r.oscillation,
