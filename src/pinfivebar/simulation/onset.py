@@ -38,8 +38,9 @@ from .replay import CONTROLLERS, FAITHFUL, Quirks, replay
 from .result import SimulationResult
 
 __all__ = ["CRITERIA", "CRITERION", "FEEDBACK_QUIRKS", "FIRST_JUDGED_TICKS",
-           "FeedforwardErrors", "INGREDIENTS", "Onset", "OnsetRow", "bisect_onset", "feedforward_errors",
-           "instability", "instability_onset", "onset_table", "simulated_onset"]
+           "INGREDIENTS", "FeedforwardErrors", "Onset", "OnsetRow", "bisect_onset",
+           "feedforward_errors", "instability", "instability_onset", "onset_table",
+           "simulated_onset"]
 
 #: Fewest ticks of a run's beginning that :func:`instability` judges (earlier windows are
 #: too short to tell a tick-rate oscillation from the smooth start of the reach).
@@ -56,8 +57,8 @@ CRITERIA = {
         f"tick from tick {FIRST_JUDGED_TICKS} on, not only at its end; or when it diverged"),
     "divergence": (
         "a run is unstable when it diverged: the speed norm of the tree's joints above 10 "
-        "times the velocity limit, a motor tracking error above pi/2 rad, a non-finite state "
-        "or the model failing"),
+        "times the velocity limit, a motor tracking error above pi/2 rad, a non-finite state, "
+        "a fold through a type 2 singularity (simulate) or the model failing"),
 }
 #: The default criterion, in words.
 CRITERION = CRITERIA["oscillation"]

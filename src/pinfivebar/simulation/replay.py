@@ -181,8 +181,13 @@ def replay(
         saturation: the solution had none), references, the endpoint and the closure
         residual from Pinocchio, and a status judged by :func:`~pinfivebar.simulate`'s
         rules: ``"diverged"`` (a bound exceeded, a non-finite state, the model failing),
-        ``"unstable"`` (the command oscillates at the sampling rate without decaying,
-        :func:`~pinfivebar.simulation.oscillation.command_oscillation`) or ``"ok"``.
+        ``"unstable"`` (the command oscillates at the sampling rate without decaying over
+        the last quarter of the run,
+        :func:`~pinfivebar.simulation.oscillation.command_oscillation`) or ``"ok"``; a
+        run that oscillated and calmed down before its end is ``"ok"`` by these rules and
+        unstable by :func:`~pinfivebar.simulation.onset.instability`, which judges every
+        moment. Its ``control_period`` is ``ts`` (the spacing of the samples), its ``dt``
+        the plant's step (``ts`` on the Euler plant, ``dt`` on the RK4 one).
 
     Raises:
         InvalidInputError: On a bad gain, controller, step, duration or quirks, on a
@@ -206,8 +211,10 @@ def _as_gain(value: float, name: str) -> float:
 class _Replay:
     """One replay: the checked arguments, the reference, the recursion and its arrays."""
 
-    def __init__(self, K, k, controller, robot, duration, ts, quirks, reference, dt,
-                 max_speed, max_error) -> None:
+    def __init__(self, K: float, k: float, controller: str,
+                 robot: Robot | str | os.PathLike | None, duration: float, ts: float,
+                 quirks: Quirks, reference: MinimumJerkPath | None, dt: float,
+                 max_speed: float | None, max_error: float) -> None:
         self.K, self.k = _as_gain(K, "K [N m/rad]"), _as_gain(k, "k [s]")
         if not isinstance(controller, str) or controller not in CONTROLLERS:
             raise InvalidInputError(
@@ -345,13 +352,14 @@ class _Replay:
                 if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(w_next))):
                     reason, stop = Status.NON_FINITE.reason(), i + 1
                     break
-                q[i + 1], w[i + 1] = q_next, w_next
-                q_full[i + 1] = robot.full_configuration(q_next)
-                tips[i + 1] = robot.closure_frame_positions(q_full[i + 1])
+                q_full_next = robot.full_configuration(q_next)
+                tips_next = robot.closure_frame_positions(q_full_next)
+                speed = float(np.linalg.norm(robot.full_velocity(q_next, w_next)))
             except PinFiveBarError as exc:  # e.g. the loop cannot close, J singular
                 reason, stop = f"the robot model failed at t = {self.times[i]:.6g} s: {exc}", i + 1
                 break
-            if float(np.linalg.norm(robot.full_velocity(q_next, w_next))) > self.max_speed:
+            q[i + 1], w[i + 1], q_full[i + 1], tips[i + 1] = q_next, w_next, q_full_next, tips_next
+            if speed > self.max_speed:
                 reason, stop = Status.SPEED.reason(max_speed=self.max_speed), i + 2
                 break
             if float(np.max(np.abs(q_next - self.qd[i + 1]))) > self.max_error:
@@ -366,7 +374,9 @@ class _Replay:
                 status, reason = "unstable", oscillation.reason()
         return self._assemble(q, w, applied, tips, q_full, stop, status, reason)
 
-    def _assemble(self, q, w, applied, tips, q_full, stop, status, reason) -> SimulationResult:
+    def _assemble(self, q: np.ndarray, w: np.ndarray, applied: np.ndarray, tips: np.ndarray,
+                  q_full: np.ndarray, stop: int, status: str, reason: str) -> SimulationResult:
+        """The :class:`SimulationResult` of the first ``stop`` samples."""
         robot = self.robot
         gap = tips[:stop, 0] - tips[:stop, 1]
         tau = applied[:stop].copy()
