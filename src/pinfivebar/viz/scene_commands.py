@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -317,6 +317,26 @@ def _link_width(visuals: list[_Visual]) -> float:
     return float(np.median(sizes)) if sizes else 0.0
 
 
+def _path_commands(paths: list[tuple[str, np.ndarray, int, float]], top: float,
+                   extent: float, scene_path: Callable[[str], Any]) -> list[Any]:
+    """Commands drawing each path as a line on a band, each above the one before it.
+
+    A path is (name, points [m] of shape (m, 2), colour, band width as a fraction of
+    ``extent`` [m]).
+    """
+    from meshcat.commands import SetObject
+
+    commands = []
+    for level, (name, xy, colour, band_width) in enumerate(paths):
+        xyz = np.column_stack([xy, np.full(len(xy), top + (2 * level + 1) * _PATH_LIFT)])
+        band = _band(xyz - [0.0, 0.0, 0.5 * _PATH_LIFT], band_width * extent, colour)
+        if band is not None:
+            commands.append(SetObject(band, path=scene_path(f"/meshcat/paths/{name}/band")))
+        commands.append(SetObject(_line(xyz, colour),
+                                  path=scene_path(f"/meshcat/paths/{name}/line")))
+    return commands
+
+
 def scene_commands(robot: Robot, runs: Sequence[SceneRun], rate: float,
                    desired: np.ndarray | None = None) -> tuple[list[Any], Framing]:
     """MeshCat commands drawing one robot per run, its markers, animation and paths.
@@ -362,9 +382,9 @@ def scene_commands(robot: Robot, runs: Sequence[SceneRun], rate: float,
     named = [("desired", desired, DESIRED_COLOUR)] + [
         ("actual" if i == 0 else f"actual_run{i + 1}", run.path, run.colour)
         for i, run in enumerate(runs)]
-    paths = [(name, _thin(xy[np.isfinite(xy).all(axis=1)]), colour, width)
-             for (name, xy, colour), width in zip(named, _BAND_WIDTHS * 2, strict=False)
-             if xy is not None]
+    paths = [(name, _thin(xy[np.isfinite(xy).all(axis=1)]), colour,
+              _BAND_WIDTHS[min(k, len(_BAND_WIDTHS) - 1)])
+             for k, (name, xy, colour) in enumerate(named) if xy is not None]
     paths = [entry for entry in paths if len(entry[1]) >= 2]
     joints = np.concatenate([p.joints.reshape(-1, 3) for p in poses])
     planar = np.concatenate([corners[:, :2], joints[:, :2], *[xy for _, xy, _, _ in paths]])
@@ -416,13 +436,7 @@ def scene_commands(robot: Robot, runs: Sequence[SceneRun], rate: float,
                     ma.AnimationFrameVisualizer(animation, scene_path(name),
                                                 float(time * rate)).set_transform(frame)
                 animated = True
-    for level, (name, xy, colour, band_width) in enumerate(paths):
-        xyz = np.column_stack([xy, np.full(len(xy), top + (2 * level + 1) * _PATH_LIFT)])
-        band = _band(xyz - [0.0, 0.0, 0.5 * _PATH_LIFT], band_width * extent, colour)
-        if band is not None:
-            commands.append(SetObject(band, path=scene_path(f"/meshcat/paths/{name}/band")))
-        commands.append(SetObject(_line(xyz, colour),
-                                  path=scene_path(f"/meshcat/paths/{name}/line")))
+    commands += _path_commands(paths, top, extent, scene_path)
     if animated:
         commands.append(SetAnimation(animation, play=True, repetitions=_REPETITIONS))
 
