@@ -71,13 +71,20 @@ def _patch(owner: object, attr: str, wrap: Callable[[Callable], Callable],
 
 
 def _accumulate(spent: dict[str, float], label: str) -> Callable[[Callable], Callable]:
+    """A wrapper adding each call's wall time and thread CPU time to ``spent``.
+
+    The wall time goes to ``spent[label]``, the CPU time to ``spent[label + " cpu"]``.
+    """
+    cpu_label = f"{label} cpu"
+
     def wrap(fn: Callable) -> Callable:
         def timed(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 return fn(*args, **kwargs)
             finally:
                 spent[label] += time.perf_counter() - t0
+                spent[cpu_label] += time.thread_time() - c0
         return timed
     return wrap
 
@@ -85,7 +92,8 @@ def _accumulate(spent: dict[str, float], label: str) -> Callable[[Callable], Cal
 @contextmanager
 def _timers(robot: pf.Robot) -> Iterator[dict[str, float]]:
     """Accumulate the time [s] in the robot's backend run calls ("inside") and each stage."""
-    spent: dict[str, float] = dict.fromkeys(["inside", *STAGES], 0.0)
+    labels = ["inside", *STAGES]
+    spent: dict[str, float] = dict.fromkeys(labels + [f"{k} cpu" for k in labels], 0.0)
     undo: list[Callable[[], None]] = []
     try:
         for label, (owner, attrs, _) in STAGES.items():
@@ -152,12 +160,13 @@ def bench_overhead(sc: Scenario, runs: int) -> list[dict]:
         for _ in range(runs):
             for law in LAWS:
                 before = dict(spent)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 pf.simulate(robot, sc.controllers[law]())
-                total = time.perf_counter() - t0
+                total, total_cpu = time.perf_counter() - t0, time.thread_time() - c0
                 row = {k: spent[k] - before[k] for k in spent}
-                row["total"] = total
+                row["total"], row["total cpu"] = total, total_cpu
                 row["outside"] = total - row["inside"]
+                row["outside cpu"] = total_cpu - row["inside cpu"]
                 row["other"] = row["outside"] - row["bind"] - row["assemble"]
                 per_law[law].append(row)
     out = []

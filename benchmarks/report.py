@@ -92,6 +92,7 @@ def scenario_table(res: dict, lines: list[str], skipped: dict[str, str]) -> dict
     sc, engines, refs, n = res["scenario"], res["engines"], res["refs"], res["n_steps"]
     by_key = {e.key: e for e in engines}
     bar = statistics.median(by_key["r"].times)
+    bar_cpu = statistics.median(by_key["r"].cpu)
     dm, dg = res["mjcf_check"]
     lines += [f"### {sc.name}", "",
               f"{n} steps of {sc.dt * 1e3:g} ms; PD kp = {sc.kp:g} N m/rad, kd = {sc.kd:g} "
@@ -100,22 +101,23 @@ def scenario_table(res: dict, lines: list[str], skipped: dict[str, str]) -> dict
               f"M_pinocchio| = {dm:.1e} kg m^2, max |g_mujoco - g_pinocchio| = {dg:.1e} N m.",
               "",
               "| engine | reference | run [ms] median | min | max | CPU [ms] median "
-              "| per step [us] | x MuJoCo rollout | max motor error [rad] "
-              "| max closure residual [m] |",
-              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    scores = {}
+              "| per step [us] | x MuJoCo rollout | x MuJoCo rollout, CPU "
+              "| max motor error [rad] | max closure residual [m] |",
+              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    scores, cpus = {}, {}
     if "compiled" in skipped:
         lines.append("| (a), (e), (f): compiled backend | skipped (see Machine) |"
-                     + " |" * 8)
+                     + " |" * 9)
     for e in engines:
         med = statistics.median(e.times)
         err = float(np.max(np.abs(e.q - refs[e.reference])))
         clo = None if e.closure is None else float(np.max(e.closure))
         scores[e.key] = (med, err, clo)
+        cpu = cpus[e.key] = statistics.median(e.cpu)
         lines.append(f"| {e.name} | {REFERENCES[e.reference]} | {_ms(med)} "
                      f"| {_ms(min(e.times))} | {_ms(max(e.times))} "
-                     f"| {_ms(statistics.median(e.cpu))} | {_us(med / n)} "
-                     f"| {med / bar:.2f} | {_e(err)} | {_e(clo)} |")
+                     f"| {_ms(cpu)} | {_us(med / n)} "
+                     f"| {med / bar:.2f} | {cpu / bar_cpu:.2f} | {_e(err)} | {_e(clo)} |")
     held = float(np.max(np.abs(by_key["r"].q - refs["pd"])))
     regions: dict[str, list[str]] = {}  # timed region -> the rows that time it
     for e in engines:
@@ -126,7 +128,9 @@ def scenario_table(res: dict, lines: list[str], skipped: dict[str, str]) -> dict
                                            for timed, rows in regions.items()) + ".", ""]
     backend = "python" if "compiled" in skipped else "compiled"
     judged = {law: scores[LAW_ROWS[law][backend]] for law in LAWS}
+    cpu_ratio = {law: cpus[LAW_ROWS[law][backend]] / bar_cpu for law in LAWS}
     return {"name": sc.name, "backend": backend, "bar": bar, "judged": judged,
+            "cpu_ratio": cpu_ratio,
             "rollout": scores["r"], "rows": {law: by_key[LAW_ROWS[law][backend]].name
                                              for law in LAWS}}
 
@@ -176,6 +180,7 @@ def _overhead(rows: list[dict], backend: str, lines: list[str]) -> None:
     line("inside the backend's run call", [m["inside"] for m in med])
     line("**outside** (simulate - inside)", [m["outside"] for m in med])
     line("outside, smallest of the runs", [row["outside_min"] for row in rows])
+    line("outside, CPU time of the thread", [m["outside cpu"] for m in med])
     def stage(label: str, depth: int) -> None:
         line("&nbsp;&nbsp;" * depth + label, [m[label] for m in med])
         children = [c for c, (_, _, above) in STAGES.items() if above == label]
@@ -195,6 +200,8 @@ def _sweep(sweep: dict, backend: str, lines: list[str]) -> None:
     g0, g1, ng = sweep["gains"]
     bar = times["rollout"]
     runs = sweep["runs"]
+    executor = (f"{os.cpu_count()} threads" if backend == "compiled"
+                else f"a process pool of {os.cpu_count()}")
     lines += ["## A 100-run gain sweep against MuJoCo's batched rollout", "",
               f"The tutorial reach at 1 kHz control (dt = 1 ms, 2 s): pinfivebar runs "
               f"{ng} gains K in [{g0:g}, {g1:g}] N m/rad (k = 100: Kd = 100 K) for both "
@@ -210,7 +217,7 @@ def _sweep(sweep: dict, backend: str, lines: list[str]) -> None:
               "| way | wall [s] | CPU [s] | per run [ms] | x MuJoCo rollout |",
               "|---|---:|---:|---:|---:|",
               f"| `gain_sweep(robot, ref, gains, controllers=('feedback', 'feedforward'), "
-              f"control_periods=(None,))`, default executor ({threads} threads) "
+              f"control_periods=(None,))`, default executor ({executor}) "
               f"| {times['gain_sweep']:.2f} | {cpu['gain_sweep']:.2f} "
               f"| {_ms(times['gain_sweep'] / runs)} | {times['gain_sweep'] / bar:.2f} |",
               f"| `simulate_batch(robot, controllers, threads={threads})` "
@@ -345,18 +352,20 @@ def _targets(judged: list[dict], overhead: list[dict], sweep: dict, calls: dict,
             ratio, target = t / j["bar"], TARGET_RATIO[law]
             lines.append(f"- {j['name']}, {j['rows'][law]}: {_ms(t)} ms / MuJoCo rollout "
                          f"{_ms(j['bar'])} ms = {ratio:.2f} (target <= {target:g}): "
-                         f"{_verdict(ratio <= target)}.")
+                         f"{_verdict(ratio <= target)} (CPU time ratio "
+                         f"{j['cpu_ratio'][law]:.2f}).")
     bar = sweep["times"]["rollout"]
     for way in ("gain_sweep", "simulate_batch"):
         t = sweep["times"][way]
-        lines.append(f"- 100-run gain sweep, `{way}` ({sweep['threads']} threads): {t:.2f} s "
+        lines.append(f"- 100-run gain sweep, `{way}`: {t:.2f} s "
                      f"/ MuJoCo rollout of 100 PD runs (nthread = {sweep['threads']}) "
                      f"{bar:.2f} s = {t / bar:.2f} (target <= {TARGET_SWEEP_RATIO:g}): "
                      f"{_verdict(t / bar <= TARGET_SWEEP_RATIO)}.")
     for row in overhead:
         out = row["median"]["outside"]
         lines.append(f"- overhead outside the integration loop, {row['law']}: "
-                     f"{_ms(out)} ms per run (median; min {_ms(row['outside_min'])} ms; "
+                     f"{_ms(out)} ms per run (median; min {_ms(row['outside_min'])} ms, CPU "
+                     f"{_ms(row['median']['outside cpu'])} ms; "
                      f"target <= {_ms(TARGET_OVERHEAD)} ms): "
                      f"{_verdict(out <= TARGET_OVERHEAD)}.")
     lines += ["", "Kept from the issue \"Performance\" (now against the rollout):", ""]
