@@ -2,7 +2,7 @@
 
 The engine is one C++ file on Pinocchio's header-only templates (``crba``, ``rnea``, frame
 Jacobians), bound with pybind11. Its headers come from the build
-requirements: Pinocchio and Boost from the ``pin`` wheel's cmeel prefix, Eigen from
+requirements: Pinocchio and Boost from the ``libpinocchio`` wheel's cmeel prefix, Eigen from
 ``cmeel-eigen``. Without a C++ compiler the build skips the engine with a warning and the
 package runs its Python implementation of the same steps.
 
