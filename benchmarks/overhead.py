@@ -30,7 +30,9 @@ from pinfivebar.simulation import loop as loop_module
 TARGET_OVERHEAD = 1e-3
 #: The timed stages: label -> (owner, attribute, parent stage or None). ``owner`` is a
 #: module or class, or "robot" for the benchmark robot's own method (an instance
-#: attribute shadowing the class's). The top stages are "bind", "assemble" and "other"
+#: attribute shadowing the class's); with several attribute names, every one that exists
+#: is timed (a stage none of whose names exists, e.g. after a rename in the library, is
+#: reported as missing). The top stages are "bind", "assemble" and "other"
 #: (= outside - bind - assemble, not a function); a stage's parent is the label of the
 #: stage it runs in.
 STAGES = {
@@ -44,7 +46,8 @@ STAGES = {
          "reference_samples (the reference on the 2001-sample grid)"),
     "assemble": (loop_module, "_assemble", None),
     "record_json (the robot record)": (loop_module, "record_json", "assemble"),
-    "command_oscillation": (loop_module, "command_oscillation", "assemble"),
+    "the oscillation check": (loop_module, ("command_oscillation", "first_oscillation"),
+                              "assemble"),
     "_assembly_flip": (loop_module, "_assembly_flip", "assemble"),
     "Robot.closure_frame_positions (last sample)":
         ("robot", "closure_frame_positions", "assemble"),
@@ -94,15 +97,20 @@ def _timers(robot: pf.Robot) -> Iterator[dict[str, float]]:
     """Accumulate the time [s] in the robot's backend run calls ("inside") and each stage."""
     labels = ["inside", *STAGES]
     spent: dict[str, float] = dict.fromkeys(labels + [f"{k} cpu" for k in labels], 0.0)
+    missing: set[str] = set()
     undo: list[Callable[[], None]] = []
     try:
         for label, (owner, attrs, _) in STAGES.items():
-            for attr in (attrs,) if isinstance(attrs, str) else attrs:
-                _patch(robot if owner == "robot" else owner, attr,
-                       _accumulate(spent, label), undo)
+            target = robot if owner == "robot" else owner
+            found = [a for a in ((attrs,) if isinstance(attrs, str) else attrs)
+                     if hasattr(target, a)]
+            if not found:
+                missing.add(label)
+            for attr in found:
+                _patch(target, attr, _accumulate(spent, label), undo)
         for attr in RUN_CALLS:  # on this robot's backend object only
             _patch(robot.implementation, attr, _accumulate(spent, "inside"), undo)
-        yield spent
+        yield spent, missing
     finally:
         for step in reversed(undo):
             step()
@@ -154,7 +162,7 @@ def bench_overhead(sc: Scenario, runs: int) -> list[dict]:
     robot = pf.load_robot(sc.urdf if sc.analytic is None else None,
                           backend=sc.default_backend)
     per_law: dict[str, list[dict[str, float]]] = {law: [] for law in LAWS}
-    with _timers(robot) as spent:
+    with _timers(robot) as (spent, missing):
         for law in LAWS:
             pf.simulate(robot, sc.controllers[law]())
         for _ in range(runs):
@@ -172,7 +180,7 @@ def bench_overhead(sc: Scenario, runs: int) -> list[dict]:
     out = []
     for law, rows in per_law.items():
         med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
-        out.append({"law": law, "median": med,
+        out.append({"law": law, "median": med, "missing": missing,
                     "outside_min": min(r["outside"] for r in rows), "runs": runs})
     return out
 

@@ -181,9 +181,16 @@ def _overhead(rows: list[dict], backend: str, lines: list[str]) -> None:
     line("**outside** (simulate - inside)", [m["outside"] for m in med])
     line("outside, smallest of the runs", [row["outside_min"] for row in rows])
     line("outside, CPU time of the thread", [m["outside cpu"] for m in med])
+    missing = rows[0]["missing"]
+
     def stage(label: str, depth: int) -> None:
+        if label in missing:
+            lines.append(f"| {'&nbsp;&nbsp;' * depth}{label} |" + " n/a (not in this "
+                         "version of the library) |" * len(rows))
+            return
         line("&nbsp;&nbsp;" * depth + label, [m[label] for m in med])
-        children = [c for c, (_, _, above) in STAGES.items() if above == label]
+        children = [c for c, (_, _, above) in STAGES.items()
+                    if above == label and c not in missing]
         for child in children:
             stage(child, depth + 1)
         if children:
