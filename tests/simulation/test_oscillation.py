@@ -60,3 +60,30 @@ def test_too_short_runs_are_not_judged(n):
 
 def test_zero_command_is_not_judged():
     assert command_oscillation(TIMES, np.zeros((200, 2))) is None
+
+
+def test_a_jump_of_the_command_is_not_an_oscillation():
+    """A step of the command (a new reference) gives two large second differences, at
+    every position of the window, including across the two halves: never unstable."""
+    from pinfivebar.simulation.oscillation import first_oscillation
+
+    for at in range(20, 200, 7):
+        tau = two_motors(np.where(np.arange(200) >= at, 1.0, 0.01))
+        assert command_oscillation(TIMES[:at + 3], tau[:at + 3]) is None
+        assert first_oscillation(TIMES, tau) is None
+
+
+def test_first_oscillation_finds_a_transient_instability():
+    """Unstable from 0.3 s to 1.0 s, calm after: the end alone looks stable."""
+    k = np.arange(200)
+    burst = np.where((k >= 30) & (k < 100), 1.0, 0.0) * (-1.0) ** k
+    tau = two_motors(np.sin(np.pi * TIMES), burst)
+    assert command_oscillation(TIMES, tau) is None
+    from pinfivebar.simulation.oscillation import first_oscillation
+
+    found = first_oscillation(TIMES, tau)
+    assert found is not None and found[0].motor == 1
+    assert 0.3 <= TIMES[found[1] - 1] < 1.0  # judged within the burst
+    # the same as judging every prefix with command_oscillation, in order
+    ends = [e for e in range(32, 201) if command_oscillation(TIMES[:e], tau[:e]) is not None]
+    assert found[1] == ends[0]

@@ -133,7 +133,9 @@ def test_replay_is_the_transcribed_recursion(tutorial_robot, tutorial_model, con
     transcribe = transcribed_feedback if controller == "feedback" else transcribed_feedforward
     q, w, tau = transcribe(tutorial_model, K, 100.0, quirks)
     res = replay(K, 100.0, controller, robot=tutorial_robot, quirks=quirks)
-    assert res.status == "ok", res.reason
+    # K = 0.05 is past the faithful feedback run's oscillation onset (0.0486): it may end
+    # "unstable", but it runs to the end like the transcription
+    assert res.status in ("ok", "unstable"), res.reason
     np.testing.assert_allclose(res.t, TS * np.arange(STEPS + 1), atol=1e-14)
     np.testing.assert_allclose(res.q, q, atol=1e-11, rtol=0)
     np.testing.assert_allclose(res.v, w, atol=1e-10, rtol=0)
@@ -166,7 +168,7 @@ def test_without_quirks_the_replay_meets_simulate(tutorial_robot, cls, K):
     res = replay(K, 100.0, cls.name, robot=tutorial_robot, quirks=Quirks.none())
     ref = simulate(tutorial_robot, cls.from_tutorial_gains(tutorial_reference(), K, 100.0),
                    control_period=TS, saturate=False)
-    assert res.status == ref.status == "ok"
+    assert res.status == ref.status  # 0.05 is past the delayed loop's onset: both "unstable"
     np.testing.assert_allclose(res.q, ref.q[::10], atol=1e-12, rtol=0)
     np.testing.assert_allclose(res.v, ref.v[::10], atol=1e-11, rtol=0)
     np.testing.assert_allclose(res.tau[:-1], ref.tau[:-1:10], atol=1e-11, rtol=0)
@@ -180,7 +182,7 @@ def test_speed_lag_alone_is_a_one_sample_delay(tutorial_robot):
     res = replay(0.05, robot=tutorial_robot, quirks=quirks)
     ref = simulate(tutorial_robot, PDController.from_tutorial_gains(tutorial_reference(), 0.05),
                    control_period=TS, control_delay=1, saturate=False)
-    assert res.status == ref.status == "ok"
+    assert res.status == ref.status  # 0.05 is past the delayed loop's onset: both "unstable"
     np.testing.assert_allclose(res.q, ref.q[::10], atol=1e-12, rtol=0)
     np.testing.assert_allclose(res.tau[:-1], ref.tau[:-1:10], atol=1e-11, rtol=0)
 

@@ -129,8 +129,10 @@ def run_tutorial(
     feedback = simulate(robot, PDController.from_tutorial_gains(ref, TUTORIAL_K, TUTORIAL_k))
     feedforward = simulate(robot, FeedforwardPDController.from_tutorial_gains(
         ref, TUTORIAL_K, TUTORIAL_k))
+    # The tutorial's motors have no torque limit (nor had the worked solution's): an
+    # unstable gain shows as growth, not as a cycle held by a 5 N m clip.
     sweep = gain_sweep(robot, ref, gains, k=TUTORIAL_k, control_periods=(None, SAMPLED_PERIOD),
-                       executor=executor, progress=progress)
+                       executor=executor, progress=progress, saturate=False)
     q0 = feedback.q[0]
     stab: dict[str, dict] = {}
     for delay in (0, 1):

@@ -40,7 +40,7 @@ from ..io.record import record_json
 from ..model.legs import ARRAYS, side
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
-from .oscillation import command_oscillation
+from .oscillation import first_oscillation
 from .result import SimulationResult, TrackingError
 
 __all__ = ["SimulationResult", "TrackingError", "simulate"]
@@ -332,7 +332,8 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     unstable = None
     if status == Status.OK:
         ticks = np.arange(0, len(times) - 1, every)  # the last sample starts no step
-        unstable = command_oscillation(times[ticks], run.tau_cmd[ticks])
+        found = first_oscillation(times[ticks], run.tau_cmd[ticks])
+        unstable = None if found is None else found[0]
     bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
     if np.any(bad):  # the first event ends the run: here the tracking error bound
         first = int(np.argmax(bad)) + 1

@@ -33,7 +33,7 @@ from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
 from .loop import simulate
-from .oscillation import MIN_TICKS, command_oscillation
+from .oscillation import FIRST_JUDGED_TICKS, first_oscillation
 from .replay import CONTROLLERS, FAITHFUL, Quirks, replay
 from .result import SimulationResult
 
@@ -42,9 +42,6 @@ __all__ = ["CRITERIA", "CRITERION", "FEEDBACK_QUIRKS", "FIRST_JUDGED_TICKS",
            "feedforward_errors", "instability", "instability_onset", "onset_table",
            "simulated_onset"]
 
-#: Fewest ticks of a run's beginning that :func:`instability` judges (earlier windows are
-#: too short to tell a tick-rate oscillation from the smooth start of the reach).
-FIRST_JUDGED_TICKS = 4 * MIN_TICKS
 
 #: The two criteria of an onset, in words.
 CRITERIA = {
@@ -85,10 +82,10 @@ def instability(result: SimulationResult, criterion: str = "oscillation") -> str
     every = max(1, int(round(result.control_period / (result.t[1] - result.t[0]))))
     times = result.t[:-1:every]  # the last sample starts no period
     commands = result.tau_commanded[:-1:every]
-    for end in range(FIRST_JUDGED_TICKS, len(times) + 1):
-        oscillation = command_oscillation(times[:end], commands[:end])
-        if oscillation is not None:
-            return f"{oscillation.reason()} (the run judged up to t = {times[end - 1]:.6g} s)"
+    found = first_oscillation(times, commands, FIRST_JUDGED_TICKS)
+    if found is not None:
+        oscillation, end = found
+        return f"{oscillation.reason()} (the run judged up to t = {times[end - 1]:.6g} s)"
     return ""
 
 

@@ -7,14 +7,20 @@ stable loop's command is smooth at the scale of the control period (it follows t
 reference and the slow error dynamics), an unstable loop's alternates from tick to tick
 with an amplitude comparable to the whole command.
 
-The criterion, on the commanded torques at the control ticks (before saturation):
+The criterion, on the commanded torques at the control ticks (before saturation), is
+applied to the run up to every tick from :data:`FIRST_JUDGED_TICKS` on
+(:func:`first_oscillation`; so a loop unstable for a while that recovers later, as
+the inertia grows along the path, is caught) -- for a run up to a tick:
 
-- the window is the last quarter of the run's ticks (at least :data:`MIN_TICKS`);
+- the window is the last quarter of those ticks (at least :data:`MIN_TICKS`);
 - the oscillation amplitude is the RMS of the second difference
   ``tau[k+1] - 2 tau[k] + tau[k-1]`` over the window's second half, per motor;
 - the run is unstable if, for some motor, that amplitude is at least
-  :data:`AMPLITUDE_RATIO` times the largest command magnitude of the run and at least
-  :data:`SUSTAIN_RATIO` times the amplitude over the window's first half (not decaying).
+  :data:`AMPLITUDE_RATIO` times the largest command magnitude of the run, at least
+  :data:`SUSTAIN_RATIO` times the amplitude over the window's first half (not decaying),
+  and the oscillation is present throughout the window: in each half, at least
+  :data:`PRESENT_FRACTION` of the second differences reach a quarter of that amplitude
+  (a single jump of the command, a step of its reference, is not an oscillation).
 
 Measured on the tutorial robot: stable runs (feedback and feedforward, 1 kHz and
 100 Hz, near the sampled loop's bound) stay below 0.008 of the largest command; the
@@ -28,15 +34,21 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["AMPLITUDE_RATIO", "MIN_TICKS", "SUSTAIN_RATIO", "Oscillation",
-           "command_oscillation"]
+__all__ = ["AMPLITUDE_RATIO", "FIRST_JUDGED_TICKS", "MIN_TICKS", "SUSTAIN_RATIO",
+           "Oscillation", "command_oscillation", "first_oscillation"]
 
 #: Tick-rate amplitude, relative to the largest command, from which a loop is unstable.
 AMPLITUDE_RATIO = 0.1
 #: Second half over first half of the window: below this the oscillation is decaying.
 SUSTAIN_RATIO = 0.8
+#: Fraction of each half-window's second differences that must reach a quarter of the
+#: amplitude (the oscillation is there throughout, not in one jump).
+PRESENT_FRACTION = 0.5
 #: Fewest ticks in the window (shorter runs are not judged).
 MIN_TICKS = 8
+#: Fewest ticks of a run's beginning judged by :func:`first_oscillation` (earlier windows
+#: are too short to tell a tick-rate oscillation from the smooth start of a reach).
+FIRST_JUDGED_TICKS = 4 * MIN_TICKS
 
 
 class Oscillation(NamedTuple):
@@ -89,8 +101,61 @@ def command_oscillation(times: np.ndarray, commands: np.ndarray) -> Oscillation 
     relative = second / scale
     sustain = np.divide(second, first, out=np.full_like(second, np.inf), where=first > 0.0)
     unstable = (relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO)
+    if np.any(unstable):
+        level = 0.25 * second
+        present = [np.mean(np.abs(part) >= level, axis=0) >= PRESENT_FRACTION
+                   for part in (d2[:half], d2[half:])]
+        unstable &= present[0] & present[1]
     if not np.any(unstable):
         return None
     motor = int(np.argmax(np.where(unstable, relative, -np.inf)))
     return Oscillation(motor, float(second[motor]), float(relative[motor]),
                        float(sustain[motor]), float(times[n - width]))
+
+
+def first_oscillation(times: np.ndarray, commands: np.ndarray,
+                      first: int = FIRST_JUDGED_TICKS) -> tuple[Oscillation, int] | None:
+    """The rule of :func:`command_oscillation` applied to the run up to every tick.
+
+    The run up to tick ``end`` (``first <= end <= n``) is judged as
+    ``command_oscillation(times[:end], commands[:end])`` judges it: the amplitude and
+    sustain tests for every ``end`` at once (running sums: linear in the run's length),
+    then the full rule on those candidates, in order. A loop that is unstable for a
+    while and then recovers (an inertia that grows along the path, say) is caught too.
+
+    Args:
+        times: Tick times [s], shape (n,).
+        commands: Commanded torques at those ticks [N m], shape (n, n_motors).
+        first: The first prefix length judged.
+
+    Returns:
+        ``(oscillation, end)`` for the shortest unstable prefix, or None.
+    """
+    c = np.asarray(commands, dtype=float)
+    n = len(c)
+    first = max(first, MIN_TICKS)
+    if n < first:
+        return None
+    ends = np.arange(first, n + 1)
+    width = np.maximum(MIN_TICKS, ends // 4)
+    start = ends - width  # window [start, end)
+    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]  # d2[j]: centred on tick j + 1
+    sums = np.vstack([np.zeros((1, c.shape[1])), np.cumsum(d2**2, axis=0)])
+    count = width - 2
+    half = count // 2
+    # the window's second differences are d2[start .. start + count - 1]
+    a, m, b = start, start + half, start + count
+    first_rms = np.sqrt((sums[m] - sums[a]) / np.maximum(half, 1)[:, None])
+    second_rms = np.sqrt((sums[b] - sums[m]) / (count - half)[:, None])
+    scale = np.maximum.accumulate(np.max(np.abs(c), axis=1))[ends - 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = second_rms / scale[:, None]
+        sustain = np.where(first_rms > 0.0, second_rms / first_rms, np.inf)
+    unstable = ((relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO)
+                & (scale[:, None] > 0.0) & np.isfinite(second_rms))
+    for k in np.flatnonzero(np.any(unstable, axis=1)):  # candidates, checked in full
+        end = int(ends[k])
+        osc = command_oscillation(times[:end], c[:end])
+        if osc is not None:
+            return osc, end
+    return None

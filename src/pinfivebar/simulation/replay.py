@@ -56,7 +56,7 @@ from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
 from ..robot import Robot
-from .oscillation import command_oscillation
+from .oscillation import first_oscillation
 from .result import SimulationResult
 
 __all__ = ["CONTROLLERS", "FAITHFUL", "PLANT_INTEGRATORS", "QUIRK_NAMES", "Quirks", "replay"]
@@ -181,12 +181,9 @@ def replay(
         saturation: the solution had none), references, the endpoint and the closure
         residual from Pinocchio, and a status judged by :func:`~pinfivebar.simulate`'s
         rules: ``"diverged"`` (a bound exceeded, a non-finite state, the model failing),
-        ``"unstable"`` (the command oscillates at the sampling rate without decaying over
-        the last quarter of the run,
-        :func:`~pinfivebar.simulation.oscillation.command_oscillation`) or ``"ok"``; a
-        run that oscillated and calmed down before its end is ``"ok"`` by these rules and
-        unstable by :func:`~pinfivebar.simulation.onset.instability`, which judges every
-        moment. Its ``control_period`` is ``ts`` (the spacing of the samples), its ``dt``
+        ``"unstable"`` (at some moment the command oscillates at the sampling rate without
+        decaying, :func:`~pinfivebar.simulation.oscillation.first_oscillation`) or
+        ``"ok"``. Its ``control_period`` is ``ts`` (the spacing of the samples), its ``dt``
         the plant's step (``ts`` on the Euler plant, ``dt`` on the RK4 one).
 
     Raises:
@@ -369,9 +366,9 @@ class _Replay:
             applied[held:stop] = applied[held - 1]
         status = "diverged" if reason else "ok"
         if not reason:
-            oscillation = command_oscillation(self.times[:n], commands[:n])
-            if oscillation is not None:
-                status, reason = "unstable", oscillation.reason()
+            found = first_oscillation(self.times[:n], commands[:n])
+            if found is not None:
+                status, reason = "unstable", found[0].reason()
         return self._assemble(q, w, applied, tips, q_full, stop, status, reason)
 
     def _assemble(self, q: np.ndarray, w: np.ndarray, applied: np.ndarray, tips: np.ndarray,
