@@ -97,3 +97,16 @@ def test_torque_limit_per_motor_and_infinite(tutorial_robot):
 def test_bad_torque_limits_are_refused(tutorial_robot, kwargs, message):
     with pytest.raises(InvalidInputError, match=message):
         simulate(tutorial_robot, pd(0.02), **kwargs)
+
+
+def test_transient_instability_without_limits_is_unstable(tutorial_robot):
+    """K = 0.07 at 100 Hz, one-sample delay, no torque limit, 6 s: the loop is above its
+    bound at the start pose (~0.045) and calms down later as the inertia grows; it used to
+    end "ok" with a 129 mm error. The error is the evidence: far above the tutorial's."""
+    res = simulate(tutorial_robot, pd(0.07), control_period=0.01, control_delay=1,
+                   duration=6.0, saturate=False)
+    assert res.status == "unstable"
+    assert res.tracking_error().max > 0.05
+    calm = simulate(tutorial_robot, pd(0.04), control_period=0.01, control_delay=1,
+                    duration=6.0, saturate=False)
+    assert calm.status == "ok" and calm.tracking_error().max < 0.01
