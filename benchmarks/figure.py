@@ -16,6 +16,7 @@ def scaling_figure(durations: list[dict], batches: list[dict], threads: int, bac
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     d = [row["duration"] for row in durations]
@@ -36,7 +37,10 @@ def scaling_figure(durations: list[dict], batches: list[dict], threads: int, bac
     right.set_xlabel("batch size [runs of 2 s]")
     right.set_ylabel("wall time of the batch [s]")
     right.set_title("A batch of PD runs over the gain K")
+    plain = FuncFormatter(lambda value, _: f"{value:g}")
     for ax in (left, right):
+        ax.xaxis.set_major_formatter(plain)
+        ax.yaxis.set_major_formatter(plain)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     few = ([f"{row['duration']:g} s" for row in durations if row["repeats"] == 1]

@@ -358,15 +358,15 @@ def _targets(judged: list[dict], overhead: list[dict], sweep: dict, calls: dict,
             t, _, _ = j["judged"][law]
             ratio, target = t / j["bar"], TARGET_RATIO[law]
             lines.append(f"- {j['name']}, {j['rows'][law]}: {_ms(t)} ms / MuJoCo rollout "
-                         f"{_ms(j['bar'])} ms = {ratio:.2f} (target <= {target:g}): "
+                         f"{_ms(j['bar'])} ms = {ratio:.3f} (target <= {target:g}): "
                          f"{_verdict(ratio <= target)} (CPU time ratio "
-                         f"{j['cpu_ratio'][law]:.2f}).")
+                         f"{j['cpu_ratio'][law]:.3f}).")
     bar = sweep["times"]["rollout"]
     for way in ("gain_sweep", "simulate_batch"):
         t = sweep["times"][way]
         lines.append(f"- 100-run gain sweep, `{way}`: {t:.2f} s "
                      f"/ MuJoCo rollout of 100 PD runs (nthread = {sweep['threads']}) "
-                     f"{bar:.2f} s = {t / bar:.2f} (target <= {TARGET_SWEEP_RATIO:g}): "
+                     f"{bar:.2f} s = {t / bar:.3f} (target <= {TARGET_SWEEP_RATIO:g}): "
                      f"{_verdict(t / bar <= TARGET_SWEEP_RATIO)}.")
     for row in overhead:
         out = row["median"]["outside"]
