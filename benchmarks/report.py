@@ -20,6 +20,8 @@ from side_by_side import REFERENCES, SIMULATE_ROWS
 import pinfivebar as pf
 
 HERE = Path(__file__).resolve().parent
+#: Files the benchmark writes (not counted as uncommitted changes of the code measured).
+OUTPUTS = ("results.md", "scaling.png", "profile.txt")
 #: Targets of issue 13: pinfivebar time / MuJoCo rollout's PD time, per law.
 TARGET_RATIO = {"pd": 0.5, "feedforward": 0.7, "computed-torque": 0.7}
 #: Target of issue 13: 100-run gain sweep / MuJoCo's batched rollout of 100 PD runs.
@@ -45,8 +47,10 @@ def machine_info() -> dict[str, str]:
     try:
         commit = subprocess.run(["git", "-C", str(HERE), "rev-parse", "--short", "HEAD"],
                                 capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(HERE), "status", "--porcelain"],
-                               capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(  # tracked files only, this benchmark's outputs aside
+            ["git", "-C", str(HERE.parent), "status", "--porcelain", "--untracked-files=no",
+             "--", ".", *(f":!benchmarks/{name}" for name in OUTPUTS)],
+            capture_output=True, text=True, check=True).stdout.strip()
         commit += " (with uncommitted changes)" if dirty else ""
     except (OSError, subprocess.CalledProcessError):
         commit = "unknown"
