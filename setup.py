@@ -39,6 +39,9 @@ UNIX_FLAGS = ["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]
 # The parts off the hot path (1: the bindings, 2: construction) at -O1: ~8 s less
 # compiling (measured 13 -> 10 s and 22 -> 17 s), no measurable run-time cost.
 PART_FLAGS = {1: ["-O1"], 2: ["-O1"]}
+# GCC collects its garbage sooner: the largest part peaks at 1.33 GB instead of 1.46 GB
+# (kbytes of /usr/bin/time), for ~1.5 s more compiling. Not given to clang.
+GCC_MEMORY_FLAGS = ["--param", "ggc-min-expand=30", "--param", "ggc-min-heapsize=262144"]
 
 
 def _cmeel_include() -> list[str]:
@@ -61,9 +64,10 @@ class BuildEngine(build_ext):
         import pybind11
 
         unix = self.compiler.compiler_type == "unix"
+        gcc = unix and "clang" not in " ".join(getattr(self.compiler, "compiler_so", []))
         for ext in self.extensions:
             ext.include_dirs += [pybind11.get_include(), *_cmeel_include()]
-            ext.extra_compile_args += (UNIX_FLAGS if unix
+            ext.extra_compile_args += (UNIX_FLAGS + (GCC_MEMORY_FLAGS if gcc else []) if unix
                                        else ["/std:c++17", "/O2", "/bigobj", "/EHsc"])
         super().build_extensions()
 
