@@ -113,6 +113,7 @@ class Robot:
         """Read the topology, legs and limits off ``self.model`` and make the backend."""
         model = self.model
         self._snapshot = pin.Model(model)
+        self._revision = getattr(self, "_revision", -1) + 1
         self.data = model.createData()
         self._topology, self._legs = _read_topology(model, self.motor_joints,
                                                     self.closure_frames, self._settings,
@@ -134,6 +135,13 @@ class Robot:
             self._build()
 
     # ----------------------------------------------------------------- properties
+    @property
+    def revision(self) -> int:
+        """How many times the robot was rebuilt from ``model`` (0 at load): a change of
+        ``robot.model`` shows here, so caches of derived data can key on it."""
+        self._sync()
+        return self._revision
+
     @property
     def backend(self) -> str:
         """Name of the backend in use: ``"compiled"`` or ``"python"``."""

@@ -317,3 +317,27 @@ def test_torque_before_bind_is_refused(cls):
             f"controller {cls.name!r} is not bound to a robot: call bind(robot, times) before "
             "torque() (simulate binds it)")):
         controller.torque(0.0, np.zeros(2), np.zeros(2))
+
+
+def test_reference_samples_are_cached_per_robot_revision(tutorial_urdf):
+    """Binding the same reach on the same grid twice reuses the samples (read-only); a
+    change of robot.model (a new revision) samples anew, and so does another grid."""
+    from pinfivebar.control.controllers import reference_samples
+
+    robot = pinfivebar.load_robot(tutorial_urdf)
+    ref = tutorial_reference()
+    times = np.linspace(0.0, 2.0, 201)
+    first = reference_samples(robot, ref, times)
+    assert reference_samples(robot, ref, times.copy()) is first
+    assert not first.q.flags.writeable
+    with pytest.raises(ValueError):
+        first.q[0, 0] = 0.0
+    assert reference_samples(robot, ref, times[:100]) is not first
+    revision = robot.revision
+    robot.model.armature[:] = 0.01
+    assert robot.revision == revision + 1
+    again = reference_samples(robot, ref, times)
+    assert again is not first
+    np.testing.assert_array_equal(again.q, first.q)  # the armature does not move the IK
+    # an equal but distinct path object is sampled on its own (the cache keys on identity)
+    assert reference_samples(robot, tutorial_reference(), times) is not again

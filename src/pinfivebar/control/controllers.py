@@ -11,6 +11,8 @@ Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/ra
 
 from __future__ import annotations
 
+import threading
+import weakref
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -84,9 +86,20 @@ class ReferenceSamples(NamedTuple):
     xdd: np.ndarray
 
 
+#: The last samples of each robot's references, by (path, grid, tolerance, the robot's
+#: revision): a sweep binds the same reach to the same robot many times. Read-only arrays.
+_SAMPLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_SAMPLES_LOCK = threading.Lock()
+_SAMPLES_PER_ROBOT = 8
+
+
 def reference_samples(robot: Robot, reference: MinimumJerkPath, times: np.ndarray,
                       tolerance: float = PATH_SINGULARITY_TOLERANCE) -> ReferenceSamples:
-    """Sample a reference on a time grid, in joint and task space.
+    """Sample a reference on a time grid, in joint and task space (cached, read-only).
+
+    The samples of the last few (reference, times, tolerance) of a robot are kept, keyed
+    also by :attr:`Robot.revision`, so a change of ``robot.model`` samples anew; the
+    arrays returned are read-only (they may be shared by several controllers).
 
     Args:
         robot: The robot the reference is for.
@@ -99,6 +112,26 @@ def reference_samples(robot: Robot, reference: MinimumJerkPath, times: np.ndarra
         SingularityError: If it comes within ``tolerance`` of a singularity.
     """
     times = np.asarray(times, dtype=float)
+    key = (id(reference), robot.revision, float(tolerance), times.shape, times.tobytes())
+    with _SAMPLES_LOCK:
+        kept = _SAMPLES.get(robot, {}).get(key)
+    if kept is not None and kept[0] is reference:
+        return kept[1]
+    samples = _sample(robot, reference, times, tolerance)
+    for array in samples:
+        array.setflags(write=False)
+    with _SAMPLES_LOCK:
+        per_robot = _SAMPLES.setdefault(robot, {})
+        if len(per_robot) >= _SAMPLES_PER_ROBOT:
+            per_robot.pop(next(iter(per_robot)))
+        per_robot[key] = (reference, samples)
+    return samples
+
+
+def _sample(robot: Robot, reference: MinimumJerkPath, times: np.ndarray,
+            tolerance: float) -> ReferenceSamples:
+    """The samples of :func:`reference_samples`, computed."""
+    times = times.copy()
     s = reference.sample(times)
     if reference.space == "task":
         if not robot.is_closed:
