@@ -351,8 +351,7 @@ class PDController(Controller):
             speeds keep a memory (the law is then not a function of the current state
             alone) or a subclass overrides :meth:`torque`.
         """
-        if (self.velocity_estimate != "measured" or self.samples is None
-                or type(self).torque is not PDController.torque):  # a subclass changed the law
+        if not self._law_is_own(PDController):  # memory, unbound, or a subclass's law
             return None
         return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
 

@@ -86,22 +86,10 @@ def simulate_batch(robot: Robot, controllers: Iterable[Controller], *,
         return [simulate(robot, c, **{**common, **o})
                 for c, o in zip(controllers, options, strict=True)]
     blob = pickle.dumps(robot)
-    key = f"batch-{id(blob)}"
-    jobs = iter(range(len(controllers)))
-    lock = threading.Lock()
-    results: list[SimulationResult | None] = [None] * len(controllers)
+    key = f"batch-{id(blob)}"  # the pool's threads are new: no copy of another batch
 
-    def work(first: bool) -> None:
-        mine = robot if first else thread_robot(key, blob)
-        while True:
-            with lock:
-                i = next(jobs, None)
-            if i is None:
-                return
-            results[i] = simulate(mine, controllers[i], **{**common, **options[i]})
+    def run(i: int) -> SimulationResult:
+        return simulate(thread_robot(key, blob), controllers[i], **{**common, **options[i]})
 
     with ThreadPoolExecutor(n_threads) as pool:
-        futures = [pool.submit(work, k == 0) for k in range(n_threads)]
-        for future in futures:
-            future.result()
-    return results  # type: ignore[return-value]
+        return list(pool.map(run, range(len(controllers))))
