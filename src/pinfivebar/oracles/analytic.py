@@ -45,12 +45,12 @@ class TutorialModel:
         return 2 * self.mass * self.length * self.com_distance * float(np.sin(q[1] - q[0]))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """H(q) = [[alpha, beta], [beta, alpha]] [kg m^2]."""
+        """``H(q) = [[alpha, beta], [beta, alpha]]`` [kg m^2]."""
         a, b = self.alpha, self.beta(q)
         return np.array([[a, b], [b, a]])
 
     def coriolis_forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """[[0, -gamma], [gamma, 0]] (v_L^2, v_R^2) [N m]."""
+        """``[[0, -gamma], [gamma, 0]] (v_L^2, v_R^2)`` [N m]."""
         g = self.gamma(q)
         return np.array([-g * v[1] ** 2, g * v[0] ** 2])
 
@@ -63,12 +63,12 @@ class TutorialModel:
         return self.length * np.array([np.cos(q[0]) + np.cos(q[1]), np.sin(q[0]) + np.sin(q[1])])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """J(q) = l [[-sin q_L, -sin q_R], [cos q_L, cos q_R]] [m/rad]."""
+        """``J(q) = l [[-sin q_L, -sin q_R], [cos q_L, cos q_R]]`` [m/rad]."""
         return self.length * np.array([[-np.sin(q[0]), -np.sin(q[1])],
                                        [np.cos(q[0]), np.cos(q[1])]])
 
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """J_dot = l [[-cos q_L v_L, -cos q_R v_R], [-sin q_L v_L, -sin q_R v_R]]."""
+        """``J_dot = l [[-cos q_L v_L, -cos q_R v_R], [-sin q_L v_L, -sin q_R v_R]]`` [m/(rad s)]."""
         return self.length * np.array([[-np.cos(q[0]) * v[0], -np.cos(q[1]) * v[1]],
                                        [-np.sin(q[0]) * v[0], -np.sin(q[1]) * v[1]]])
 
