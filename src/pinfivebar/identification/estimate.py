@@ -1,0 +1,264 @@
+r"""Identification of a closed chain's base parameters and motor friction.
+
+:func:`identify` stacks, over every sample ``k`` and motor ``i``, the equations
+
+.. math::
+
+    \tau_{k,i} = W_B(q_k, v_k, a_k)_{i,:}\, \beta + b_i v_{k,i} + c_i\, sgn(v_{k,i}),
+
+(:mod:`~.regressor`, :mod:`~.base`) and solves them by weighted least squares:
+
+1. ordinary least squares;
+2. the residual standard deviation of each motor,
+   ``sigma_i^2 = |r_i|^2 / (N - p / n)`` (``p`` unknowns, ``n`` motors, ``N`` samples);
+3. each motor's rows weighted by ``1 / sigma_i`` and solved again (one iteration);
+4. the covariance of the estimate ``s^2 (W_w^T W_w)^-1`` with ``W_w`` the weighted
+   regressor and ``s^2 = |r_w|^2 / (N n - p)`` (close to 1), and its square-rooted
+   diagonal as the standard deviations.
+
+Noise-free data leave residuals at round-off: a motor's ``sigma_i`` is floored at
+``1e-12`` times the largest RMS torque, so that the weights stay finite.
+
+Data come as exact states or as measured angles:
+
+- ``(q, v, a, tau)``: motor angles [rad], speeds [rad/s], accelerations [rad/s^2] and
+  torques [N m], each (N, n): used as they are;
+- ``(t, q, tau)``: sampled angles and torques; speeds and accelerations are estimated by
+  a :class:`~.derivatives.DerivativeFilter` (zero-phase Butterworth low-pass, central
+  differences, the same filter on the torques, ends trimmed, decimated);
+- a :class:`~pinfivebar.SimulationResult`: its times, angles (the encoder's readings
+  when the result carries them, ``q_measured``, else the true ones) and applied torques,
+  as ``(t, q, tau)``. Its torque ``tau[k]`` is held over ``[t_k, t_k+1)``: the torque
+  at ``t_k`` seen by a central difference is the mean of ``tau[k-1]`` and ``tau[k]``,
+  which is used;
+- a list of any of these (several runs, stacked).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from .base import BaseParameters, base_parameters
+from .derivatives import DerivativeFilter
+from .model import IdentifiedModel
+from .regressor import MotorRegressor, _states, friction_regressor
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+__all__ = ["ANGLE_SOURCES", "Identification", "identify"]
+
+#: Which angles of a simulation result to use.
+ANGLE_SOURCES = ("auto", "measured", "true")
+#: Floor of a motor's residual standard deviation, relative to the largest RMS torque.
+_SIGMA_FLOOR = 1e-12
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The result of :func:`identify`.
+
+    Attributes:
+        base: The base set the parameters refer to (names, projection of the full set).
+        parameters: Base parameter values ``beta``, shape (r,) [kg, kg m, kg m^2].
+        parameters_std: Their standard deviations, shape (r,).
+        viscous: Viscous friction coefficients ``b`` [N m s/rad], shape (n,) (NaN if not
+            identified).
+        viscous_std: Their standard deviations [N m s/rad].
+        coulomb: Coulomb friction torques ``c`` [N m], shape (n,) (NaN if not identified).
+        coulomb_std: Their standard deviations [N m].
+        covariance: Covariance of all unknowns (base parameters, then viscous, then
+            Coulomb coefficients), shape (p, p).
+        residual_std: Standard deviation of each motor's torque residual [N m], shape (n,)
+            (after weighting).
+        condition_number: Condition number of the stacked, unweighted regressor [-].
+        n_samples: Number of samples N used.
+        model: The :class:`IdentifiedModel` predicting H, bias and torques.
+    """
+
+    base: BaseParameters = field(repr=False)
+    parameters: np.ndarray
+    parameters_std: np.ndarray
+    viscous: np.ndarray
+    viscous_std: np.ndarray
+    coulomb: np.ndarray
+    coulomb_std: np.ndarray
+    covariance: np.ndarray = field(repr=False)
+    residual_std: np.ndarray
+    condition_number: float
+    n_samples: int
+    model: IdentifiedModel = field(repr=False)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Base parameters as combinations of the full ones (:attr:`BaseParameters.base_names`)."""
+        return self.base.base_names
+
+
+def identify(robot: Robot, data: Any, *, armature: bool = True, viscous: bool = True,
+             coulomb: bool = True, coulomb_tolerance: float = 0.0, weighted: bool = True,
+             derivatives: DerivativeFilter | None = None, angles: str = "auto",
+             base: BaseParameters | None = None) -> Identification:
+    """Identify the base parameters and the motor friction of a robot from data.
+
+    The robot gives the kinematics (link lengths, joint placements); its inertial values
+    are not used. See the module for the equations, the weighting and the data formats.
+
+    Args:
+        robot: The robot whose kinematics the data follow.
+        data: ``(q, v, a, tau)``, ``(t, q, tau)``, a SimulationResult, or a list of them.
+        armature: Identify the motors' reflected armature (combined with the proximal
+            links' inertia in the base set).
+        viscous: Identify a viscous coefficient per motor.
+        coulomb: Identify a Coulomb torque per motor.
+        coulomb_tolerance: Speed scale [rad/s] of the smooth sign ``tanh(v / eps)``; 0:
+            ``sign(v)``.
+        weighted: Weight each motor's rows by the inverse of its residual standard
+            deviation (one iteration); False: ordinary least squares.
+        derivatives: How to estimate speeds and accelerations of ``(t, q, tau)`` data
+            and simulation results; default :class:`DerivativeFilter` ``()``.
+        angles: For simulation results: ``"auto"`` (measured if the result has them,
+            else true), ``"measured"`` or ``"true"``.
+        base: The base set to use; default :func:`~.base.base_parameters` ``(robot,
+            armature=armature)``.
+
+    Returns:
+        The :class:`Identification`.
+
+    Raises:
+        InvalidInputError: On malformed data or options, or fewer equations than unknowns.
+    """
+    from ..robot import Robot
+
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(
+            f"robot must be a pinfivebar.Robot (see load_robot), got {type(robot).__name__}")
+    if angles not in ANGLE_SOURCES:
+        raise InvalidInputError(f"unknown angles {angles!r}; valid: {list(ANGLE_SOURCES)}")
+    for name, flag in (("armature", armature), ("viscous", viscous), ("coulomb", coulomb),
+                       ("weighted", weighted)):
+        if not isinstance(flag, bool | np.bool_):
+            raise InvalidInputError(f"{name} must be True or False, got {flag!r}")
+    eps = float(coulomb_tolerance)
+    if not (np.isfinite(eps) and eps >= 0.0):
+        raise InvalidInputError(
+            f"coulomb_tolerance [rad/s] must be finite and >= 0, got {coulomb_tolerance!r}")
+    if derivatives is None:
+        derivatives = DerivativeFilter()
+    elif not isinstance(derivatives, DerivativeFilter):
+        raise InvalidInputError(
+            f"derivatives must be a DerivativeFilter, got {type(derivatives).__name__}")
+    if base is None:
+        base = base_parameters(robot, armature=armature)
+    elif not isinstance(base, BaseParameters):
+        raise InvalidInputError(f"base must be a BaseParameters, got {type(base).__name__}")
+    regressor = MotorRegressor(robot)
+    if base.names != regressor.names:
+        raise InvalidInputError("base was computed for a robot with other parameters")
+    n = robot.n_motors
+    q, v, a, tau = _collect(data, n, derivatives, angles)
+    rigid = regressor(q, v, a)[..., base.columns]
+    friction = friction_regressor(v, viscous=viscous, coulomb=coulomb, coulomb_tolerance=eps)
+    w = np.concatenate([rigid, friction], axis=2)
+    n_samples, _, p = w.shape
+    if n_samples * n < p:
+        raise InvalidInputError(
+            f"{n_samples} samples give {n_samples * n} equations for {p} unknowns; need "
+            f"at least {int(np.ceil(p / n))} samples")
+    x, cov, sigma = _weighted_least_squares(w, tau, weighted)
+    r = base.rank
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    nan = np.full(n, np.nan)
+    b, b_std = (x[r:r + n], std[r:r + n]) if viscous else (nan, nan)
+    start = r + n if viscous else r
+    c, c_std = (x[start:start + n], std[start:start + n]) if coulomb else (nan, nan)
+    model = IdentifiedModel(regressor, base, x[:r], np.nan_to_num(b), np.nan_to_num(c), eps)
+    return Identification(base, x[:r], std[:r], b, b_std, c, c_std, cov, sigma,
+                          float(np.linalg.cond(w.reshape(-1, p))), n_samples, model)
+
+
+def _weighted_least_squares(w: np.ndarray, tau: np.ndarray, weighted: bool
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Estimate, covariance and per-motor residual std of ``tau = w x`` (see the module)."""
+    n_samples, n, p = w.shape
+    floor = _SIGMA_FLOOR * max(float(np.max(np.sqrt(np.mean(tau**2, axis=0)))), 1e-300)
+    dof = n_samples - p / n
+
+    def solve(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ww = (w * weights[None, :, None]).reshape(-1, p)
+        yw = (tau * weights).ravel()
+        u, s, vt = np.linalg.svd(ww, full_matrices=False)
+        x = vt.T @ ((u.T @ yw) / s)
+        residual = tau - w @ x
+        s2 = float(np.sum((residual * weights) ** 2)) / max(n_samples * n - p, 1)
+        cov = (vt.T / s**2) @ vt * s2
+        sigma = np.maximum(np.sqrt(np.sum(residual**2, axis=0) / dof), floor)
+        return x, cov, sigma
+
+    x, cov, sigma = solve(np.ones(n))
+    if weighted:
+        x, cov, sigma = solve(1.0 / sigma)
+    return x, cov, sigma
+
+
+def _collect(data: Any, n: int, derivatives: DerivativeFilter, angles: str
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Stack the data sets in ``data`` as (q, v, a, tau), each (N, n)."""
+    sets = [data] if _is_one_set(data) else data
+    if not isinstance(sets, list | tuple) or not sets:
+        raise InvalidInputError(
+            "data must be (q, v, a, tau), (t, q, tau), a SimulationResult or a non-empty "
+            f"list of them; got {type(data).__name__}")
+    parts = [_one_set(item, n, derivatives, angles) for item in sets]
+    return tuple(np.concatenate([part[k] for part in parts]) for k in range(4))
+
+
+def _is_one_set(data: Any) -> bool:
+    from ..simulation.result import SimulationResult
+
+    if isinstance(data, SimulationResult):
+        return True
+    return (isinstance(data, tuple) and len(data) in (3, 4)
+            and not any(isinstance(d, SimulationResult | tuple | list) for d in data))
+
+
+def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str):
+    from ..simulation.result import SimulationResult
+
+    if isinstance(item, SimulationResult):
+        measured = getattr(item, "q_measured", None)
+        if angles == "measured" and measured is None:
+            raise InvalidInputError(
+                "angles='measured' but the simulation result has no measured angles "
+                "(q_measured); valid for it: 'auto' or 'true'")
+        q = item.q if angles == "true" or measured is None else measured
+        tau = np.array(item.tau, dtype=float)
+        tau[1:] = 0.5 * (tau[1:] + tau[:-1])  # zero-order hold: the torque around t_k
+        est = derivatives.apply(item.t, q, tau)
+        return _checked(est.q, est.v, est.a, est.tau, n)
+    if not isinstance(item, tuple) or len(item) not in (3, 4):
+        raise InvalidInputError(
+            f"a data set must be (q, v, a, tau), (t, q, tau) or a SimulationResult; got "
+            f"{type(item).__name__}" + (f" of length {len(item)}" if hasattr(item, "__len__")
+                                        else ""))
+    if len(item) == 3:
+        est = derivatives.apply(*item)
+        return _checked(est.q, est.v, est.a, est.tau, n)
+    return _checked(*item, n)
+
+
+def _checked(q, v, a, tau, n: int):
+    q, v, a, _ = _states(q, v, a, n)
+    try:
+        tau = np.asarray(tau, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"tau must be numeric, got {tau!r}") from exc
+    tau = np.atleast_2d(tau)
+    if tau.shape != q.shape or not np.all(np.isfinite(tau)):
+        raise InvalidInputError(
+            f"tau must be finite with the shape of q {q.shape}, got shape {tau.shape}")
+    return q, v, a, tau
