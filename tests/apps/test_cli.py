@@ -12,14 +12,24 @@ import pytest
 from pinfivebar import SimulationResult
 from pinfivebar.apps.cli import main
 
+ROBOT = ("--robot", "--gravity", "--working-mode", "--assembly-mode")
+REACH = ("--start", "--goal", "--duration")
+LOOP = ("--dt", "--control-period", "--control-delay", "--torque-limit", "--no-saturate",
+        "--integrator")
 SUBCOMMANDS = {
-    "tutorial": ("--out", "--robot", "--no-scene", "--serial"),
-    "simulate": ("--out", "--robot", "--controller", "--kp", "--kd", "--start", "--goal",
-                 "--duration", "--dt", "--control-period"),
-    "sweep": ("--out", "--robot", "--gains", "--k", "--control-period", "--serial"),
-    "export-scene": ("--out", "--robot", "--result"),
-    "workspace": ("--out", "--robot", "--resolution"),
+    "tutorial": ("--out", "--force", *ROBOT, "--no-scene", "--serial"),
+    "simulate": ("--out", "--force", "--from", *ROBOT, *REACH, "--controller", "--K", "--k",
+                 "--kp", "--kd", *LOOP),
+    "sweep": ("--out", "--force", *ROBOT, *REACH, "--controllers", "--gains", "--k", *LOOP,
+              "--serial"),
+    "export-scene": ("--out", *ROBOT, "--result"),
+    "workspace": ("--out", *ROBOT, "--resolution"),
 }
+
+
+MISSING_ROBOT = ("--robot 'missing.urdf': no such robot family or file; families: ['tutorial', "
+                 "'dextar', 'pantograph', 'vertical'], or the path of a URDF (its sidecar "
+                 "beside it) or MJCF .xml file")
 
 
 def has(module: str, name: str) -> bool:
@@ -111,14 +121,14 @@ def test_sweep(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["simulate", "--robot", "missing.urdf"], "URDF file not found: missing.urdf"),
+    (["simulate", "--robot", "missing.urdf"], MISSING_ROBOT),
     (["simulate", "--dt", "-1"], "dt [s] must be > 0, got -1.0"),
     (["simulate", "--control-period", "0.0015"],
      "control_period = 0.0015 s must be a positive multiple of dt = 0.001 s (ratio 1.5)"),
     (["simulate", "--kp", "-1"], "kp must be >= 0, got [-1.0]"),
     (["simulate", "--goal", "0.5", "0.5"], "the path leaves the workspace at t = "),
     (["sweep", "--gains", "-0.1", "--serial"], "gains must be finite and >= 0, got [-0.1]"),
-    (["workspace", "--robot", "missing.urdf"], "URDF file not found: missing.urdf"),
+    (["workspace", "--robot", "missing.urdf"], MISSING_ROBOT),
     (["export-scene", "--result", "missing.npz"], "result file not found: missing.npz"),
 ])
 def test_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):

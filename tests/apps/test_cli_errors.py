@@ -51,7 +51,7 @@ CASES = [
     (["tutorial", "--out", "{file}/out", "--serial", "--no-scene"],
      "cannot write {file}/out/summary.json: {file} is a file, not a folder"),
     (["tutorial", "--out", "{tmp}/t", "--robot", "{tmp}/missing.urdf", "--serial",
-      "--no-scene"], "URDF file not found: {tmp}/missing.urdf"),
+      "--no-scene"], "--robot '{tmp}/missing.urdf': no such robot family or file; families: "),
     # simulate
     (["simulate", "--out", "{tmp}/s", "--dt", "1e-8"],
      "simulate(duration = 2 s, dt = 1e-08 s) with 2e+08 samples needs about "),

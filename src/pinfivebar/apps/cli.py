@@ -10,16 +10,42 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..backends.protocol import INTEGRATORS
-from ..control.controllers import CONTROLLERS
+from ..control.tutorial_reach import SAMPLED_PERIOD, TUTORIAL_DURATION, TUTORIAL_k
 from ..exceptions import PinFiveBarError
+from .cli_options import (
+    PD_FAMILY,
+    add_controller_options,
+    add_loop_options,
+    add_output_options,
+    add_reach_options,
+    add_robot_options,
+)
+from .inputs import (
+    LOOP_DEFAULTS,
+    SIMULATE_FORMAT,
+    prepare_output_folder,
+    read_simulate_inputs,
+    resolve_gains,
+    simulate_kwargs,
+    versions,
+)
+from .robots import (
+    FAMILIES,
+    LoadedRobot,
+    check_robot_files,
+    default_reach,
+    family_files,
+    resolve_robot,
+    robot_description,
+)
+from .tutorial import SWEEP_GAINS, run_tutorial, tutorial_outputs
 
 __all__ = ["main"]
-
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,90 +65,136 @@ def _one_line(message: object) -> str:
     return " ".join(line.strip() for line in str(message).splitlines() if line.strip())
 
 
-def _robot_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", type=Path, default=None,
-                   help="URDF (sidecar beside it) or MJCF .xml; default: the embedded "
-                        "tutorial robot")
+def _version() -> str:
+    v = versions()
+    return (f"pinfivebar {v['pinfivebar']} (Pinocchio {v['pinocchio']}, NumPy {v['numpy']}, "
+            f"Python {v['python']})")
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="pinfivebar",
         description="Model, simulate and control planar five-bar robots on Pinocchio.")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("tutorial", help="run the tutorial's reach: figures, summary, scene",
                        description="Simulate the tutorial's minimum-jerk reach with the "
                                    "feedback and feedforward controllers, sweep K and write "
                                    "figures, summary.json, results and scene.html.")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    _robot_arg(p)
-    p.add_argument("--no-scene", action="store_true", help="skip the MeshCat scene")
-    p.add_argument("--serial", action="store_true", help="run the sweep in this process")
+    add_robot_options(p)
+    g = p.add_argument_group("run")
+    g.add_argument("--no-scene", action="store_true",
+                   help="skip the MeshCat scene (default: write scene.html)")
+    g.add_argument("--serial", action="store_true",
+                   help="run the sweep in this process (default: threads or processes, one "
+                        "per core)")
+    add_output_options(p)
 
     p = sub.add_parser("simulate", help="simulate one reach with one controller",
                        description="Simulate a minimum-jerk reach and save result.npz, "
-                                   "summary.json and figures.")
-    _robot_arg(p)
-    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="feedback")
-    p.add_argument("--kp", type=float, default=0.02, help="proportional gain [N m/rad] "
-                   "(computed-torque: [1/s^2])")
-    p.add_argument("--kd", type=float, default=2.0, help="derivative gain [N m s/rad] "
-                   "(computed-torque: [1/s])")
-    p.add_argument("--start", type=float, nargs=2, default=None, metavar=("X", "Y"),
-                   help="start endpoint [m] (default: the tutorial's 0.273 0.273)")
-    p.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"),
-                   help="goal endpoint [m] (default: start + (-0.2, -0.1))")
-    p.add_argument("--duration", type=float, default=2.0, help="reach duration [s]")
-    p.add_argument("--dt", type=float, default=1e-3, help="integration step [s]")
-    p.add_argument("--control-period", type=float, default=None,
-                   help="controller period [s] (a multiple of dt; default dt)")
-    p.add_argument("--control-delay", type=int, default=0,
-                   help="control periods between sampling and applying a torque")
-    _saturation_args(p)
-    p.add_argument("--torque-limit", type=float, nargs="+", default=None, metavar="TAU",
-                   help="motor torque limit [N m], one for all or one per motor "
-                        "(default: the URDF effort limits)")
-    p.add_argument("--integrator", choices=sorted(INTEGRATORS), default="rk4",
-                   help="the plant's fixed-step integrator")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+                                   "summary.json (every input: the run repeats from it) and "
+                                   "figures.")
+    p.add_argument("--from", dest="from_", type=Path, default=None, metavar="SUMMARY",
+                   help="repeat the run recorded in a simulate summary.json; options given "
+                        "beside it replace the recorded ones (a --robot also the recorded "
+                        "gravity, modes and reach; a --controller or any gain option also "
+                        "the recorded gains) (default: none)")
+    add_robot_options(p)
+    add_reach_options(p)
+    add_controller_options(p)
+    add_loop_options(p)
+    add_output_options(p)
 
-    p = sub.add_parser("sweep", help="gain sweep of the tutorial reach",
-                       description="Max endpoint error against K for the feedback and "
-                                   "feedforward controllers, continuous and sampled.")
-    _robot_arg(p)
-    p.add_argument("--gains", type=float, nargs="+", default=None, help="K values [N m/rad]")
-    p.add_argument("--k", type=float, default=100.0, help="Kd / Kp [s]")
-    p.add_argument("--control-period", type=float, default=0.01,
-                   help="sampled controller period [s]")
-    p.add_argument("--serial", action="store_true", help="run in this process")
-    _saturation_args(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p = sub.add_parser("sweep", help="gain sweep of a reach",
+                       description="Max endpoint error against K for controllers of the PD "
+                                   "family, continuous and sampled; writes sweep.json, "
+                                   "gain_sweep.png and summary.json.")
+    add_robot_options(p)
+    add_reach_options(p)
+    g = p.add_argument_group("controllers and gains")
+    g.add_argument("--controllers", nargs="+", choices=PD_FAMILY, default=None,
+                   metavar="NAME", help=f"controllers to sweep, among {', '.join(PD_FAMILY)} "
+                                        "(default: feedback feedforward)")
+    g.add_argument("--gains", type=float, nargs="+", default=None, metavar="K",
+                   help="values of K [N m/rad], kp = K, kd = k K (default: 0.01 to 0.12 "
+                        "by 0.005)")
+    g.add_argument("--k", type=float, default=None, dest="k", metavar="k",
+                   help=f"derivative time constant k = kd / kp [s] (default: {TUTORIAL_k:g})")
+    add_loop_options(p, sweep=True)
+    g = p.add_argument_group("run")
+    g.add_argument("--serial", action="store_true",
+                   help="run in this process (default: threads or processes, one per core)")
+    add_output_options(p)
 
     p = sub.add_parser("export-scene", help="write a MeshCat HTML scene",
                        description="Write a self-contained MeshCat HTML scene of a robot "
                                    "or of a saved simulation result (.npz).")
-    _robot_arg(p)
-    p.add_argument("--result", type=Path, default=None, help="saved result .npz to animate")
-    p.add_argument("--out", type=Path, required=True, help="output HTML file")
+    add_robot_options(p)
+    p.add_argument("--result", type=Path, default=None,
+                   help="saved result .npz to animate (default: none, the robot at rest)")
+    add_output_options(p, folder=False)
 
     p = sub.add_parser("workspace", help="plot the workspace and singularity curves",
                        description="Plot the reachable workspace, singularity curves and "
                                    "condition number of a five-bar.")
-    _robot_arg(p)
-    p.add_argument("--resolution", type=int, default=200, help="grid points per axis")
-    p.add_argument("--out", type=Path, required=True, help="output PNG file")
+    add_robot_options(p)
+    p.add_argument("--resolution", type=int, default=200,
+                   help="grid points [-] along the longer side (default: 200)")
+    add_output_options(p, folder=False)
     return parser
 
 
-def _tutorial(args: argparse.Namespace) -> None:
-    from .._io import check_destination
-    from ..simulation.sweep import SerialExecutor
-    from .tutorial import run_tutorial
+#: Files ``simulate`` and ``sweep`` write in their output folder (beside a family's robot).
+SIMULATE_FILES = ("result.npz", "summary.json", "joint_angles.png", "endpoint_path.png")
+SWEEP_FILES = ("sweep.json", "gain_sweep.png", "summary.json")
+#: Format tag of the inputs a sweep records in its ``summary.json``.
+SWEEP_FORMAT = "pinfivebar.sweep/1"
+#: Options a simulate run records (``"arguments"``) and ``--from`` reads back.
+RECORDED = ("robot", "gravity", "working_mode", "assembly_mode", "start", "goal", "duration",
+            "controller", "kp", "kd", *LOOP_DEFAULTS)
 
-    check_destination(args.out / "summary.json")  # before the work, not after it
-    res = run_tutorial(args.out, robot=args.robot, scene=not args.no_scene, progress=True,
-                       executor=SerialExecutor() if args.serial else None)
+
+def _known_outputs() -> set[str]:
+    """Every file name a pinfivebar run writes in an output folder (what --force deletes)."""
+    names = {*tutorial_outputs(scene=True), *SIMULATE_FILES, *SWEEP_FILES}
+    return names.union(*(family_files(f) for f in FAMILIES))
+
+
+def _prepare(args: argparse.Namespace, files: tuple[str, ...]) -> None:
+    """Check --out before the work (see :func:`prepare_output_folder`)."""
+    writes = (*files, *family_files(args.robot or "tutorial"))
+    prepare_output_folder(args.out, writes, _known_outputs(), args.force)
+
+
+def _robot(args: argparse.Namespace, folder) -> LoadedRobot:
+    return resolve_robot(args.robot, folder, gravity=args.gravity,
+                         working_mode=args.working_mode, assembly_mode=args.assembly_mode)
+
+
+def _reach(args: argparse.Namespace, loaded: LoadedRobot) -> tuple[np.ndarray, np.ndarray, float]:
+    """Start [m], goal [m] and duration [s]: as given, else the robot's default reach.
+
+    A start without a goal moves by the default reach's displacement.
+    """
+    if args.start is not None and args.goal is not None:
+        start, goal, duration = np.array(args.start), np.array(args.goal), TUTORIAL_DURATION
+    else:
+        d_start, d_goal, duration = default_reach(loaded)
+        start = d_start if args.start is None else np.array(args.start, dtype=float)
+        goal = (np.array(args.goal, dtype=float) if args.goal is not None
+                else start + (d_goal - d_start))
+    return start, goal, duration if args.duration is None else args.duration
+
+
+def _tutorial(args: argparse.Namespace) -> None:
+    from ..simulation.sweep import SerialExecutor
+
+    _prepare(args, tutorial_outputs(scene=not args.no_scene))
+    loaded = _robot(args, args.out)
+    res = run_tutorial(args.out, robot=loaded.robot, scene=not args.no_scene, progress=True,
+                       executor=SerialExecutor() if args.serial else None,
+                       robot_info=robot_description(loaded))
     s = res.summary
     print(f"start angles: {s['start_angles_deg'][0]:.2f} deg, {s['start_angles_deg'][1]:.2f} deg")
     for name, c in s["controllers"].items():
@@ -146,12 +218,6 @@ def _tutorial(args: argparse.Namespace) -> None:
     print(f"wrote {len(res.files)} files to {args.out}")
 
 
-def _saturation_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--no-saturate", dest="saturate", action="store_false",
-                   help="do not clip the torques to the motor limits (the default clips, "
-                        "as simulate() and gain_sweep() do)")
-
-
 def _status_line(res) -> str:
     """Status, reason and the saturated fraction of a run, in words."""
     saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
@@ -159,36 +225,72 @@ def _status_line(res) -> str:
     return f"{res.status}{why}; torque saturated at {saturated:.0%} of the samples"
 
 
+def _apply_recorded(args: argparse.Namespace, arguments: dict) -> bool:
+    """Fill the options not given with those recorded; True if --robot was given.
+
+    A --robot given drops the recorded gravity, modes and reach (they were the other
+    robot's); a --controller other than the recorded one, or any gain option, drops the
+    recorded gains.
+    """
+    robot_given = args.robot is not None
+    gains_given = any(getattr(args, n) is not None for n in ("K", "k", "kp", "kd")) or (
+        args.controller is not None and args.controller != arguments.get("controller"))
+    skip = {"gravity", "working_mode", "assembly_mode", "start", "goal"} if robot_given else set()
+    if gains_given:
+        skip |= {"kp", "kd"}
+    for name in RECORDED:
+        if name not in skip and getattr(args, name) is None and arguments.get(name) is not None:
+            setattr(args, name, arguments[name])
+    return robot_given
+
+
 def _simulate(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
-    from .._io import atomic_write, atomic_write_json, check_destination
-    from ..control import controllers as c
+    from .._io import atomic_write, atomic_write_json
+    from ..control.controllers import controller_class
     from ..control.planner import minimum_jerk
-    from ..io.loading import load_robot
     from ..simulation.loop import simulate
     from ..viz.plotting import plot_endpoint_path, plot_joint_angles
-    from .tutorial import TUTORIAL_DISPLACEMENT, TUTORIAL_START
 
-    check_destination(args.out / "result.npz")  # before the work, not after it
-    robot = load_robot(args.robot)
-    start = np.array(args.start if args.start is not None else TUTORIAL_START)
-    goal = (np.array(args.goal) if args.goal is not None
-            else start + np.array(TUTORIAL_DISPLACEMENT))
-    ref = minimum_jerk(start, goal, args.duration)
-    cls = c.controller_class(args.controller)
-    limit = None if args.torque_limit is None else (
-        args.torque_limit[0] if len(args.torque_limit) == 1 else args.torque_limit)
-    res = simulate(robot, cls(ref, args.kp, args.kd), dt=args.dt,
-                   control_period=args.control_period, control_delay=args.control_delay,
-                   saturate=args.saturate, torque_limit=limit, integrator=args.integrator)
+    recorded = None if args.from_ is None else read_simulate_inputs(args.from_)
+    robot_given = recorded is not None and _apply_recorded(args, recorded["arguments"])
+    _prepare(args, SIMULATE_FILES)
+    loaded = _robot(args, args.out)
+    robot = loaded.robot
+    if recorded is not None and not robot_given:
+        check_robot_files(robot, recorded["robot"]["files_sha256"], args.from_)
+    start, goal, duration = _reach(args, loaded)
+    name = args.controller or "feedback"
+    gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
+    kwargs = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
+    ref = minimum_jerk(start, goal, duration)
+    res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"]), **kwargs)
+    limit = kwargs["torque_limit"]
+    arguments = {
+        "robot": loaded.family or str(Path(loaded.name).resolve()),
+        "gravity": [float(g) for g in robot.model.gravity.linear],
+        "working_mode": robot.working_mode, "assembly_mode": robot.assembly_mode,
+        "start": start.tolist(), "goal": goal.tolist(), "duration": float(duration),
+        "controller": name, "kp": gains["kp"], "kd": gains["kd"],
+        **kwargs, "torque_limit": None if limit is None else np.atleast_1d(limit).tolist()}
+    inputs = {"format": SIMULATE_FORMAT, "arguments": arguments,
+              "robot": robot_description(loaded),
+              "reach": {"start_m": start.tolist(), "goal_m": goal.tolist(),
+                        "duration_s": float(duration)},
+              "controller": {"name": name, **gains}, "simulation": kwargs,
+              "from": None if args.from_ is None else str(args.from_),
+              "versions": versions()}
     out = args.out
-    res.save(out / "result.npz")
-    atomic_write_json(out / "summary.json", res.summary())
-    for name, plot in (("joint_angles", plot_joint_angles), ("endpoint_path", plot_endpoint_path)):
+    files = [res.save(out / "result.npz").name]
+    for figure, plot in (("joint_angles", plot_joint_angles),
+                         ("endpoint_path", plot_endpoint_path)):
         fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
-        plot(fig.add_subplot(), {args.controller: res})
-        atomic_write(out / f"{name}.png", lambda tmp, f=fig: f.savefig(tmp, format="png"))
+        plot(fig.add_subplot(), {name: res})
+        files.append(atomic_write(out / f"{figure}.png",
+                                  lambda tmp, f=fig: f.savefig(tmp, format="png")).name)
+    files += [*family_files(loaded.family or ""), "summary.json"]
+    atomic_write_json(out / "summary.json", {**res.summary(), "inputs": inputs, "files": files})
     err = res.tracking_error()
     print(f"{_status_line(res)}: RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} "
           f"mm, max closure residual {np.max(res.closure_residual):.2e} m -> {out}")
@@ -197,57 +299,74 @@ def _simulate(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
-    from .._io import atomic_write, atomic_write_json, check_destination
+    from .._io import atomic_write, atomic_write_json
+    from ..control.planner import minimum_jerk
     from ..control.stability import critical_gain
-    from ..io.loading import load_robot
     from ..simulation.sweep import SerialExecutor, gain_sweep
     from ..viz.plotting import plot_gain_sweep
-    from .tutorial import SWEEP_GAINS, tutorial_reference
 
-    check_destination(args.out / "sweep.json")  # before the work, not after it
-    robot = load_robot(args.robot)
-    ref = tutorial_reference()
-    gains = args.gains or SWEEP_GAINS
-    sweep = gain_sweep(robot, ref, gains, k=args.k, control_periods=(None, args.control_period),
-                       executor=SerialExecutor() if args.serial else None, progress=True,
-                       saturate=args.saturate)
-    q0 = robot.inverse_kinematics(ref.start)
-    threshold = critical_gain(robot, q0, args.control_period, args.k)
+    _prepare(args, SWEEP_FILES)
+    loaded = _robot(args, args.out)
+    robot = loaded.robot
+    start, goal, duration = _reach(args, loaded)
+    ref = minimum_jerk(start, goal, duration)
+    gains = list(args.gains or SWEEP_GAINS)
+    k = TUTORIAL_k if args.k is None else args.k
+    controllers = list(args.controllers or ("feedback", "feedforward"))
+    period = SAMPLED_PERIOD if args.control_period is None else args.control_period
+    loop = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
+    loop.pop("control_period")
+    sweep = gain_sweep(robot, ref, gains, k=k, controllers=controllers,
+                       control_periods=(None, period), progress=True,
+                       executor=SerialExecutor() if args.serial else None, **loop)
+    q0 = robot.inverse_kinematics(start)
+    threshold = critical_gain(robot, q0, period, k, delay=loop["control_delay"])
     out = args.out
     fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
     plot_gain_sweep(fig.add_subplot(), sweep, predicted_threshold=threshold)
     atomic_write(out / "gain_sweep.png", lambda tmp: fig.savefig(tmp, format="png"))
     rows = [r._asdict() for r in sweep.rows]
     atomic_write_json(out / "sweep.json",
-                      {"k": args.k, "predicted_threshold_K": threshold, "rows": rows})
-    counts = ", ".join(f"{sum(r.status == s for r in sweep.rows)} {s}"
-                       for s in ("ok", "unstable", "diverged"))
+                      {"k": k, "predicted_threshold_K": threshold, "rows": rows})
+    counts = {s: sum(r.status == s for r in sweep.rows) for s in ("ok", "unstable", "diverged")}
+    inputs = {"format": SWEEP_FORMAT, "robot": robot_description(loaded),
+              "reach": {"start_m": start.tolist(), "goal_m": goal.tolist(),
+                        "duration_s": float(duration)},
+              "controllers": controllers, "gains_K": gains, "k": k,
+              "units": {"K": "N m/rad", "k": "s"},
+              "simulation": {**loop, "control_periods": [0.0, period]},
+              "versions": versions()}
+    files = ["sweep.json", "gain_sweep.png", *family_files(loaded.family or ""), "summary.json"]
+    atomic_write_json(out / "summary.json",
+                      {"inputs": inputs, "runs": counts, "predicted_threshold_K": threshold,
+                       "files": files})
+    text = ", ".join(f"{n} {s}" for s, n in counts.items())
     saturated = max((r.saturated_fraction for r in sweep.rows), default=0.0)
-    print(f"{len(rows)} runs ({counts}; torque saturated at up to {saturated:.0%} of a "
+    print(f"{len(rows)} runs ({text}; torque saturated at up to {saturated:.0%} of a "
           f"run's samples); sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
 
 
 def _export_scene(args: argparse.Namespace) -> None:
-    from ..io.loading import load_robot
     from ..simulation.loop import SimulationResult
     from ..viz.scene import export_scene
 
-    if args.result is None:
-        path = export_scene(load_robot(args.robot), args.out)
-    else:
-        # Without --robot the result is drawn on the robot stored in it; a --robot is
-        # checked against the result (its loop must close at the result's states).
-        robot = None if args.robot is None else load_robot(args.robot)
-        path = export_scene(SimulationResult.load(args.result), args.out, robot=robot)
+    with tempfile.TemporaryDirectory(prefix="pinfivebar-robot-") as folder:
+        if args.result is None:
+            path = export_scene(_robot(args, folder).robot, args.out)
+        else:
+            # Without --robot the result is drawn on the robot stored in it; a --robot is
+            # checked against the result (its loop must close at the result's states).
+            robot = None if args.robot is None else _robot(args, folder).robot
+            path = export_scene(SimulationResult.load(args.result), args.out, robot=robot)
     print(f"wrote {path}")
 
 
 def _workspace(args: argparse.Namespace) -> None:
-    from ..io.loading import load_robot
     from ..viz.workspace_plot import save_workspace_figure
 
-    robot = load_robot(args.robot)
-    path = save_workspace_figure(robot, args.out, resolution=args.resolution)
+    with tempfile.TemporaryDirectory(prefix="pinfivebar-robot-") as folder:
+        path = save_workspace_figure(_robot(args, folder).robot, args.out,
+                                     resolution=args.resolution)
     print(f"wrote {path}")
 
 

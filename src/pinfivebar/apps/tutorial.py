@@ -37,15 +37,29 @@ from ..robot import Robot
 from ..simulation.loop import SimulationResult, simulate
 from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
 from ..simulation.thresholds import simulated_critical_gain
+from .inputs import LOOP_DEFAULTS, versions
+from .robots import LoadedRobot, robot_description
 from .tutorial_replay import write_replay_outputs
 
-__all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_K",
-           "TUTORIAL_START", "TUTORIAL_k", "TutorialResult", "run_tutorial",
-           "tutorial_reference"]
+__all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_FORMAT",
+           "TUTORIAL_K", "TUTORIAL_START", "TUTORIAL_k", "TutorialResult", "run_tutorial",
+           "tutorial_outputs", "tutorial_reference"]
+
+#: Format tag of the inputs the tutorial records in its ``summary.json``.
+TUTORIAL_FORMAT = "pinfivebar.tutorial/1"
 
 #: K values of the gain sweep [N m/rad]: the tutorial's 0.01..0.08 and on to 0.12, past
 #: the 100 Hz loop's threshold.
 SWEEP_GAINS = tuple(np.round(np.arange(0.01, 0.1201, 0.005), 4).tolist())
+
+
+def tutorial_outputs(scene: bool = True) -> tuple[str, ...]:
+    """Names of the files :func:`run_tutorial` writes (with or without the scene)."""
+    names = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
+             "feedback.npz", "feedforward.npz", "replay_joint_angles.png",
+             "replay_endpoint_xy.png", "replay_endpoint_path.png", "replay_vs_accurate.png",
+             "feedforward_errors.png", "onset_table.json", "onset_table.md", "summary.json")
+    return (*names, "scene.html") if scene else names
 
 
 @dataclass(frozen=True)
@@ -95,6 +109,7 @@ def run_tutorial(
     executor: Executor | None = None,
     progress: bool = False,
     scene: bool = True,
+    robot_info: dict | None = None,
 ) -> TutorialResult:
     """Run the tutorial's reach and write its figures, summary, results and scene.
 
@@ -106,6 +121,9 @@ def run_tutorial(
         progress: Show progress bars.
         scene: Also export the MeshCat scene of both reaches (feedback animated, the
             feedforward run as a faint second robot).
+        robot_info: The robot as ``summary.json`` records it under ``inputs``; default
+            :func:`~pinfivebar.apps.robots.robot_description` of the robot, named by its
+            file.
 
     Returns:
         The :class:`TutorialResult`.
@@ -148,7 +166,24 @@ def run_tutorial(
                                  SAMPLED_PERIOD).mass_matrix_eigenvalues
     sampled_rows = sweep.select("feedback", SAMPLED_PERIOD)
     results = {"feedback": feedback, "feedforward": feedforward}
+    if robot_info is None:
+        robot_info = robot_description(LoadedRobot(robot, str(robot.source), None, None))
+    law = {"K": TUTORIAL_K, "k": TUTORIAL_k, "kp": TUTORIAL_K, "kd": TUTORIAL_K * TUTORIAL_k,
+           "units": {"kp": "N m/rad", "kd": "N m s/rad"}}
+    dt = LOOP_DEFAULTS["dt"]
     summary = {
+        "inputs": {
+            "format": TUTORIAL_FORMAT,
+            "robot": robot_info,
+            "reach": {"start_m": ref.points[0].tolist(), "goal_m": ref.points[-1].tolist(),
+                      "duration_s": float(np.sum(ref.durations))},
+            "controllers": {"feedback": law, "feedforward": law},
+            "simulation": {**LOOP_DEFAULTS, "control_period": dt},
+            "sweep": {"gains": [float(g) for g in gains], "k": TUTORIAL_k,
+                      "control_periods_s": [0.0, SAMPLED_PERIOD], "saturate": False,
+                      "dt": dt},
+            "versions": versions(),
+        },
         "robot": str(robot.source),
         "start_endpoint_m": list(TUTORIAL_START),
         "start_angles_deg": np.degrees(q0).tolist(),

@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validation import as_finite_float, as_positive_float
+from ..backends.protocol import INTEGRATORS
 from ..control.controllers import CONTROLLERS, controller_class
 from ..control.planner import MinimumJerkPath
 from ..exceptions import InvalidInputError
@@ -103,8 +104,9 @@ class _Job(NamedTuple):
     dt: float
     duration: float | None
     saturate: bool
-
-
+    control_delay: int = 0
+    torque_limit: float | tuple[float, ...] | None = None
+    integrator: str = "rk4"
 
 
 def _run(job: _Job) -> SweepRow:
@@ -113,7 +115,9 @@ def _run(job: _Job) -> SweepRow:
     robot = thread_robot(job.robot_key, job.robot_blob)
     controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
-                   control_period=job.control_period or None, saturate=job.saturate)
+                   control_period=job.control_period or None, saturate=job.saturate,
+                   control_delay=job.control_delay, torque_limit=job.torque_limit,
+                   integrator=job.integrator)
     err = res.tracking_error()
     saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
     return SweepRow(job.controller, job.gain, job.control_period, res.status, err.rms,
@@ -131,6 +135,9 @@ def gain_sweep(
     dt: float = 1e-3,
     duration: float | None = None,
     saturate: bool = True,
+    control_delay: int = 0,
+    torque_limit: float | Iterable[float] | None = None,
+    integrator: str = "rk4",
     executor: Executor | None = None,
     progress: bool = False,
 ) -> SweepResult:
@@ -150,6 +157,12 @@ def gain_sweep(
         saturate: Clip torques to the URDF effort limits, as :func:`~pinfivebar.simulate`
             does by default (a loop held in a limit cycle by the clipping ends
             ``"unstable"``); False for the tutorial's unlimited motors.
+        control_delay: Control periods between sampling and applying a torque (see
+            :func:`~pinfivebar.simulate`); at every integration step for the continuous
+            runs (period None).
+        torque_limit: Motor torque limit [N m], one for all or one per motor, instead of
+            the URDF's (see :func:`~pinfivebar.simulate`).
+        integrator: The plant's fixed-step integrator (see :func:`~pinfivebar.simulate`).
         executor: Where the jobs run. Default: threads of this process (one per core,
             each with its own copy of the robot) when the robot runs on the compiled
             backend, which integrates without holding the GIL; a local process pool on
@@ -163,7 +176,7 @@ def gain_sweep(
 
     Raises:
         InvalidInputError: On unknown controllers, negative gains, a bad k, dt or
-            duration.
+            duration, control delay, torque limit or integrator.
     """
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
@@ -192,8 +205,18 @@ def gain_sweep(
         raise InvalidInputError(f"unknown controllers {unknown}; valid: {sorted(CONTROLLERS)}")
     periods = [0.0 if p is None else as_positive_float(p, "control_period [s]")
                for p in control_periods]
+    if isinstance(control_delay, bool) or not isinstance(control_delay, int | np.integer) \
+            or control_delay < 0:
+        raise InvalidInputError(
+            f"control_delay must be a whole number of control periods >= 0, got {control_delay!r}")
+    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+        raise InvalidInputError(
+            f"unknown integrator {integrator!r}; valid: {sorted(INTEGRATORS)}")
+    if torque_limit is not None and np.ndim(torque_limit) > 0:
+        torque_limit = tuple(float(t) for t in torque_limit)
     jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
-                 bool(saturate)) for c in controllers for p in periods for g in gains]
+                 bool(saturate), int(control_delay), torque_limit, integrator)
+            for c in controllers for p in periods for g in gains]
     own = executor is None
     if own:
         workers = os.cpu_count() or 1
