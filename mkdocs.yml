@@ -53,6 +53,7 @@ nav:
       - viz: reference/viz.md
       - apps: reference/apps.md
       - oracles: reference/oracles.md
+      - exceptions: reference/exceptions.md
 
 markdown_extensions:
   - admonition
