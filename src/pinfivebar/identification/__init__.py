@@ -9,9 +9,10 @@
 - :mod:`.model`: :class:`IdentifiedModel`, the dynamics predicted from the estimate.
 """
 
-from .base import BaseParameters, base_parameters
+from .base import BaseParameters, base_parameters, random_states
 from .derivatives import DerivativeEstimate, DerivativeFilter
 from .estimate import Identification, identify
+from .excitation import ExcitationPath, FourierExcitation, excitation_trajectory
 from .model import IdentifiedModel
 from .regressor import MotorRegressor, friction_regressor, model_parameters, parameter_names
 
@@ -19,12 +20,16 @@ __all__ = [
     "BaseParameters",
     "DerivativeEstimate",
     "DerivativeFilter",
+    "ExcitationPath",
+    "FourierExcitation",
     "Identification",
     "IdentifiedModel",
     "MotorRegressor",
     "base_parameters",
+    "excitation_trajectory",
     "friction_regressor",
     "identify",
     "model_parameters",
     "parameter_names",
+    "random_states",
 ]

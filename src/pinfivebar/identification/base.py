@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from .._validation import as_positive_float
 from ..exceptions import ClosureError, InvalidInputError, SingularityError
@@ -153,6 +152,8 @@ def reduce_columns(w: np.ndarray, names: tuple[str, ...], tolerance: float) -> B
     A column of zeros (a parameter that never acts, or one left out) is never a base
     column and has zeros in ``projection``.
     """
+    import scipy.linalg  # not needed by the rest of pinfivebar: imported here
+
     _, r, perm = scipy.linalg.qr(w, mode="economic", pivoting=True)
     diag = np.abs(np.diag(r))
     rank = int(np.count_nonzero(diag > tolerance * diag[0])) if diag[0] > 0.0 else 0

@@ -13,7 +13,10 @@ identification practice (Gautier and Khalil):
 2. **Central differences** of the filtered angles (:func:`numpy.gradient`, second order
    inside and at the ends) give the speeds, and of those the accelerations.
 3. **The same filter on the torques**, so that torques and accelerations have the same
-   (zero) phase and the same attenuation.
+   (zero) phase and the same attenuation; and on any regressor column that is not
+   smooth (the Coulomb ``sign(v)``, evaluated at the full rate on the estimated speeds):
+   *parallel filtering*, so that ``F(tau) = F(W) theta`` holds for those columns
+   although a step in them is smeared by the filter.
 4. **Trim** ``trim`` [s] at both ends, where the filter's start and end transients live.
 5. **Decimate** by ``decimation``: keep every k-th sample, so that the residuals of the
    least-squares problem are close to independent (filtered noise is correlated over
@@ -23,11 +26,11 @@ identification practice (Gautier and Khalil):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.signal
 
 from .._validation import as_positive_float
 from ..exceptions import InvalidInputError
@@ -44,6 +47,8 @@ class DerivativeEstimate(NamedTuple):
         v: Their speeds [rad/s], shape (M, n).
         a: Their accelerations [rad/s^2], shape (M, n).
         tau: Filtered torques [N m], shape (M, n).
+        columns: The extra columns asked for, filtered like the torques, shape
+            (M, n, k), or None.
     """
 
     t: np.ndarray
@@ -51,6 +56,7 @@ class DerivativeEstimate(NamedTuple):
     v: np.ndarray
     a: np.ndarray
     tau: np.ndarray
+    columns: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -85,13 +91,17 @@ class DerivativeFilter:
             raise InvalidInputError(
                 f"decimation must be a positive integer, got {self.decimation!r}")
 
-    def apply(self, t: np.ndarray, q: np.ndarray, tau: np.ndarray) -> DerivativeEstimate:
+    def apply(self, t: np.ndarray, q: np.ndarray, tau: np.ndarray,
+              columns: Callable[[np.ndarray], np.ndarray] | None = None) -> DerivativeEstimate:
         """Filter, differentiate, trim and decimate sampled angles and torques.
 
         Args:
             t: Uniformly spaced times [s], shape (N,).
             q: Measured motor angles [rad], shape (N, n).
             tau: Measured motor torques [N m], shape (N, n).
+            columns: Optional regressor columns as a function of the estimated speeds
+                [rad/s] (N, n) -> (N, n, k), evaluated at the full rate and filtered like
+                the torques (parallel filtering).
 
         Returns:
             The :class:`DerivativeEstimate`.
@@ -100,6 +110,8 @@ class DerivativeFilter:
             InvalidInputError: On non-uniform times, mismatched shapes, a cut-off at or
                 above the Nyquist frequency, or too few samples left after trimming.
         """
+        import scipy.signal  # slow to import (about 2 s): only where it is used
+
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
         tau = np.asarray(tau, dtype=float)
@@ -136,4 +148,5 @@ class DerivativeFilter:
         v = np.gradient(q_f, dt, axis=0, edge_order=2)
         acc = np.gradient(v, dt, axis=0, edge_order=2)
         keep = slice(skip, len(t) - skip, step)
-        return DerivativeEstimate(t[keep], q_f[keep], v[keep], acc[keep], tau_f[keep])
+        extra = None if columns is None else scipy.signal.filtfilt(b, a, columns(v), axis=0)[keep]
+        return DerivativeEstimate(t[keep], q_f[keep], v[keep], acc[keep], tau_f[keep], extra)

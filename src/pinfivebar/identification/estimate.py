@@ -25,7 +25,8 @@ Data come as exact states or as measured angles:
   torques [N m], each (N, n): used as they are;
 - ``(t, q, tau)``: sampled angles and torques; speeds and accelerations are estimated by
   a :class:`~.derivatives.DerivativeFilter` (zero-phase Butterworth low-pass, central
-  differences, the same filter on the torques, ends trimmed, decimated);
+  differences, the same filter on the torques and on the friction columns computed at
+  the full rate, ends trimmed, decimated);
 - a :class:`~pinfivebar.SimulationResult`: its times, angles (the encoder's readings
   when the result carries them, ``q_measured``, else the true ones) and applied torques,
   as ``(t, q, tau)``. Its torque ``tau[k]`` is held over ``[t_k, t_k+1)``: the torque
@@ -36,6 +37,7 @@ Data come as exact states or as measured angles:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -160,9 +162,12 @@ def identify(robot: Robot, data: Any, *, armature: bool = True, viscous: bool = 
     if base.names != regressor.names:
         raise InvalidInputError("base was computed for a robot with other parameters")
     n = robot.n_motors
-    q, v, a, tau = _collect(data, n, derivatives, angles)
+    def friction_columns(speeds: np.ndarray) -> np.ndarray:
+        return friction_regressor(speeds, viscous=viscous, coulomb=coulomb,
+                                  coulomb_tolerance=eps)
+
+    q, v, a, tau, friction = _collect(data, n, derivatives, angles, friction_columns)
     rigid = regressor(q, v, a)[..., base.columns]
-    friction = friction_regressor(v, viscous=viscous, coulomb=coulomb, coulomb_tolerance=eps)
     w = np.concatenate([rigid, friction], axis=2)
     n_samples, _, p = w.shape
     if n_samples * n < p:
@@ -205,16 +210,18 @@ def _weighted_least_squares(w: np.ndarray, tau: np.ndarray, weighted: bool
     return x, cov, sigma
 
 
-def _collect(data: Any, n: int, derivatives: DerivativeFilter, angles: str
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Stack the data sets in ``data`` as (q, v, a, tau), each (N, n)."""
+def _collect(data: Any, n: int, derivatives: DerivativeFilter, angles: str,
+             friction: Callable[[np.ndarray], np.ndarray]
+             ) -> tuple[np.ndarray, ...]:
+    """Stack the data sets in ``data`` as (q, v, a, tau), each (N, n), and the friction
+    columns (N, n, k): filtered like the torques for angle data."""
     sets = [data] if _is_one_set(data) else data
     if not isinstance(sets, list | tuple) or not sets:
         raise InvalidInputError(
             "data must be (q, v, a, tau), (t, q, tau), a SimulationResult or a non-empty "
             f"list of them; got {type(data).__name__}")
-    parts = [_one_set(item, n, derivatives, angles) for item in sets]
-    return tuple(np.concatenate([part[k] for part in parts]) for k in range(4))
+    parts = [_one_set(item, n, derivatives, angles, friction) for item in sets]
+    return tuple(np.concatenate([part[k] for part in parts]) for k in range(5))
 
 
 def _is_one_set(data: Any) -> bool:
@@ -226,7 +233,8 @@ def _is_one_set(data: Any) -> bool:
             and not any(isinstance(d, SimulationResult | tuple | list) for d in data))
 
 
-def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str):
+def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str,
+             friction: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, ...]:
     from ..simulation.result import SimulationResult
 
     if isinstance(item, SimulationResult):
@@ -238,17 +246,18 @@ def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str):
         q = item.q if angles == "true" or measured is None else measured
         tau = np.array(item.tau, dtype=float)
         tau[1:] = 0.5 * (tau[1:] + tau[:-1])  # zero-order hold: the torque around t_k
-        est = derivatives.apply(item.t, q, tau)
-        return _checked(est.q, est.v, est.a, est.tau, n)
+        est = derivatives.apply(item.t, q, tau, friction)
+        return (*_checked(est.q, est.v, est.a, est.tau, n), est.columns)
     if not isinstance(item, tuple) or len(item) not in (3, 4):
         raise InvalidInputError(
             f"a data set must be (q, v, a, tau), (t, q, tau) or a SimulationResult; got "
             f"{type(item).__name__}" + (f" of length {len(item)}" if hasattr(item, "__len__")
                                         else ""))
     if len(item) == 3:
-        est = derivatives.apply(*item)
-        return _checked(est.q, est.v, est.a, est.tau, n)
-    return _checked(*item, n)
+        est = derivatives.apply(*item, friction)
+        return (*_checked(est.q, est.v, est.a, est.tau, n), est.columns)
+    q, v, a, tau = _checked(*item, n)
+    return q, v, a, tau, friction(v)
 
 
 def _checked(q, v, a, tau, n: int):
