@@ -27,8 +27,9 @@ def refuse_json(constant: str):
 
 
 @pytest.fixture
-def files(tmp_path):
-    """Bad inputs: a damaged result, a .npy, a regular file, a FIFO and a directory."""
+def files(tmp_path, general_geometry):
+    """Bad inputs: a damaged result, a .npy, a regular file, a FIFO, a directory, JSON files
+    that are not a simulate summary and a five-bar's URDF without its sidecar."""
     good = tmp_path / "run"
     assert main(["simulate", "--out", str(good), "--duration", "0.1"]) == 0
     data = (good / "result.npz").read_bytes()
@@ -42,8 +43,15 @@ def files(tmp_path):
     os.mkfifo(fifo)
     folder = tmp_path / "folder.png"
     folder.mkdir()
+    sweep_summary = tmp_path / "sweep_summary.json"
+    sweep_summary.write_text(json.dumps({"inputs": {"format": "pinfivebar.sweep/1"}}))
+    plain_json = tmp_path / "plain.json"
+    plain_json.write_text(json.dumps({"status": "ok"}))
+    # A serial tree: a URDF without its sidecar.
+    general_geometry.write_urdf(tmp_path / "tree" / "general.urdf")
     return {"good": good / "result.npz", "damaged": damaged, "npy": npy, "file": plain,
-            "fifo": fifo, "folder": folder, "tmp": tmp_path}
+            "fifo": fifo, "folder": folder, "tmp": tmp_path, "sweep_summary": sweep_summary,
+            "plain_json": plain_json}
 
 
 CASES = [
@@ -101,6 +109,72 @@ def test_bad_arguments_give_one_line_and_exit_2(files, capsys, argv, message):
     assert stat.S_ISCHR(os.stat(os.devnull).st_mode)
     assert stat.S_ISFIFO(os.lstat(files["fifo"]).st_mode)
     assert files["folder"].is_dir() and files["file"].read_text() == "kept"
+
+
+FAMILY_LIST = "['tutorial', 'dextar', 'pantograph', 'vertical']"
+EXACT = [
+    (["simulate", "--robot", "dextr"],
+     f"--robot 'dextr': no such robot family or file; families: {FAMILY_LIST}, or the path "
+     "of a URDF (its sidecar beside it) or MJCF .xml file"),
+    (["sweep", "--robot", "Dextar", "--serial"],
+     f"--robot 'Dextar': no such robot family or file; families: {FAMILY_LIST}, or the path "
+     "of a URDF (its sidecar beside it) or MJCF .xml file"),
+    (["simulate", "--gravity", "0", "nan", "0"],
+     "gravity [m/s^2] must be finite, got [0.0, nan, 0.0]"),
+    (["simulate", "--K", "0.03", "--kp", "0.03"],
+     "give the gains as --K/--k (the tutorial's form: kp = K, kd = k K) or as --kp/--kd, not "
+     "both"),
+    (["simulate", "--k", "50", "--kd", "1"],
+     "give the gains as --K/--k (the tutorial's form: kp = K, kd = k K) or as --kp/--kd, not "
+     "both"),
+    (["simulate", "--controller", "computed-torque", "--K", "0.1"],
+     "--K/--k are the tutorial's PD gains; computed-torque takes --kp [1/s^2] and --kd [1/s] "
+     "(default: omega_n = 20 rad/s, critically damped: --kp 400 --kd 40)"),
+    (["simulate", "--from", "{tmp}/missing.json"],
+     "cannot read --from {tmp}/missing.json: No such file or directory"),
+    (["simulate", "--from", "{good}"], "--from {good} is not JSON (not UTF-8 text)"),
+    (["simulate", "--from", "{file}"],
+     "--from {file} is not JSON: Expecting value: line 1 column 1 (char 0)"),
+    (["simulate", "--from", "{sweep_summary}"],
+     "--from {sweep_summary} is the summary of a pinfivebar sweep run; --from reads the "
+     "summary.json of a simulate run (inputs of format 'pinfivebar.simulate/1')"),
+    (["simulate", "--from", "{plain_json}"],
+     "--from {plain_json} is not a pinfivebar summary; --from reads the summary.json of a "
+     "simulate run (inputs of format 'pinfivebar.simulate/1')"),
+    (["simulate", "--robot", "{tmp}/general.urdf", "--duration", "0.1"],
+     "{tmp}/general.urdf is not a five-bar (no loop closure): a reach of the endpoint needs "
+     "one"),
+    (["sweep", "--gains", "0.02", "--control-delay", "-1", "--serial"],
+     "control_delay must be a whole number of control periods >= 0, got -1"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), EXACT, ids=[" ".join(a) for a, _ in EXACT])
+def test_bad_inputs_give_their_exact_message(files, capsys, argv, message):
+    """The whole line, as a user reads it: the valid choices named, exit code 2."""
+    (files["tmp"] / "general.urdf").write_text(
+        (files["tmp"] / "tree" / "general.urdf").read_text())
+    names = {k: str(v) for k, v in files.items()}
+    argv = [a.format(**names) for a in argv]
+    capsys.readouterr()
+    out = files["tmp"] / "exact-out"
+    assert main([*argv, "--out", str(out)]) == 2
+    assert capsys.readouterr().err == f"pinfivebar {argv[0]}: error: {message.format(**names)}\n"
+    assert not (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("command", ["tutorial", "sweep"])
+def test_folder_subcommands_refuse_stale_outputs(tmp_path, capsys, command):
+    """tutorial and sweep check --out before any work, as simulate does."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.npz").write_bytes(b"an older run's")
+    assert main([command, "--serial", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == (
+        f"pinfivebar {command}: error: --out {out} holds 1 entries this run would not write "
+        "(result.npz); choose a new or empty folder, or give --force to delete the earlier "
+        "pinfivebar outputs among them\n")
+    assert (out / "result.npz").read_bytes() == b"an older run's"
 
 
 @pytest.mark.parametrize("argv", [

@@ -182,8 +182,10 @@ def _reach(args: argparse.Namespace, loaded: LoadedRobot) -> tuple[np.ndarray, n
     else:
         d_start, d_goal, duration = default_reach(loaded)
         start = d_start if args.start is None else np.array(args.start, dtype=float)
-        goal = (np.array(args.goal, dtype=float) if args.goal is not None
-                else start + (d_goal - d_start))
+        if args.goal is not None:
+            goal = np.array(args.goal, dtype=float)
+        else:
+            goal = d_goal if args.start is None else start + (d_goal - d_start)
     return start, goal, duration if args.duration is None else args.duration
 
 
