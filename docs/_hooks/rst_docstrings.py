@@ -1,4 +1,4 @@
-"""Griffe extension: the reStructuredText bits of pinfivebar's docstrings, as Markdown.
+r"""Griffe extension: the reStructuredText bits of pinfivebar's docstrings, as Markdown.
 
 The docstrings are Google style (``Args:``, ``Returns:``, ``Raises:``), read by
 mkdocstrings as Markdown, but they cross-reference with Sphinx roles
@@ -6,7 +6,7 @@ mkdocstrings as Markdown, but they cross-reference with Sphinx roles
 pink does. Before the docstrings are parsed this extension rewrites
 
 - a role ``:func:`~a.b.c``` as the code ``c`` (``a.b.c`` without the ``~``, a leading
-  ``.`` dropped), and ``:math:`x``` as inline maths ``\\(x\\)``;
+  ``.`` dropped), and ``:math:`x``` as inline maths ``\(x\)``;
 - a ``.. math::`` block (on the directive's line or indented below it) as a ``$$`` block
   for ``pymdownx.arithmatex``.
 
@@ -74,6 +74,7 @@ def markdown_docstring(text: str) -> str:
 class RstDocstrings(griffe.Extension):
     """Rewrite each object's docstring as it is loaded."""
 
-    def on_instance(self, *, obj: griffe.Object, **kwargs) -> None:  # noqa: D102
+    def on_instance(self, *, obj: griffe.Object, **kwargs) -> None:
+        """Rewrite ``obj``'s docstring, before anything parses it."""
         if obj.docstring is not None:
             obj.docstring.value = markdown_docstring(obj.docstring.value)
