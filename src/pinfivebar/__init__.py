@@ -43,6 +43,7 @@ from .io.loading import default_robot_path, load_robot
 from .io.mjcf import load_mjcf, write_mjcf
 from .model.geometry import FiveBarGeometry, Link
 from .model.legs import Legs, PlanarLeg
+from .model.motors import MotorModel
 from .model.settings import Settings
 from .model.singularities import SingularityMeasures, check_path, singularity_measures
 from .model.workspace import Workspace, compute_workspace
@@ -67,6 +68,7 @@ __all__ = [
     "MemoryLimitError",
     "MinimumJerkPath",
     "MotorDynamics",
+    "MotorModel",
     "OutputPathError",
     "PDController",
     "PinFiveBarError",

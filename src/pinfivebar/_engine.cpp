@@ -36,6 +36,7 @@
 #endif
 #define IN_PART(k) (PINFIVEBAR_PART == 0 || PINFIVEBAR_PART == (k))
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -67,6 +68,10 @@ enum LawKind : int { GRAVITY_PD = 1, FEEDFORWARD_TASK = 2, FEEDFORWARD_JOINT = 3
 // Fixed-step integrators (module attributes of the same names): RK4, classical fourth order;
 // EULER, explicit y += h f(y); SEMI_IMPLICIT_EULER, v += h a(q, v) then q += h v (symplectic).
 enum Method : int { RK4 = 0, EULER = 1, SEMI_IMPLICIT_EULER = 2 };
+
+// Relative size of a singular value of the stuck joints' rows counted as zero (Coulomb friction;
+// pinfivebar.backends.coulomb.RANK_TOLERANCE).
+constexpr double COULOMB_RANK_TOLERANCE = 1e-12;
 
 // Failures carrying one number, raised in Python as <Type>(message, value).
 struct ValuedFailure : std::runtime_error {
@@ -141,6 +146,8 @@ public:
          const Eigen::VectorXd & armature, const Eigen::Vector3d & gravity,
          const std::vector<int> & motor_idx, const Settings & settings);
   ~Engine();
+  // Friction of the tree's joints, tree order: viscous [N m s/rad] and Coulomb [N m] (>= 0).
+  void set_friction(const Eigen::VectorXd & damping, const Eigen::VectorXd & coulomb);
   void set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int joint_b,
                    const Eigen::Matrix4d & placement_b, const std::vector<int> & passive_idx,
                    double det_tolerance);
@@ -184,6 +191,7 @@ private:
 // pinocchio/multibody.hpp itself (Pinocchio 4.1): there is no narrower include.
   #include <pinocchio/multibody.hpp>
   #if IN_PART(3)
+    #include <Eigen/SVD>
     #include <pinocchio/algorithm/crba.hpp>
   #endif
   #if IN_PART(3) || IN_PART(4)
@@ -253,6 +261,13 @@ struct State {
   Eigen::VectorXd tb, free_a;
   Eigen::Vector3d tip_a = Eigen::Vector3d::Zero(), tip_b = Eigen::Vector3d::Zero();
   Eigen::Vector2d jdot_v = Eigen::Vector2d::Zero();
+  // Friction (set_friction): the viscous torque -damping v at every stage; the Coulomb torques
+  // of the joints coulomb_idx, by maximal dissipation once per step (coulomb_torque), into fric
+  // (tree order) and held over the step (see pinfivebar.model.motors).
+  Eigen::VectorXd damping, fric;
+  bool damped = false;
+  std::vector<int> coulomb_idx;
+  std::vector<double> coulomb;
 
   explicit State(const Settings & st) : settings(st) {}
   int n_motors() const { return static_cast<int>(motor_idx.size()); }
@@ -279,6 +294,8 @@ struct State {
   // then tb and (closed) jdot_v (part 4, rnea on the same pass's placements).
   void stage_mass(const Eigen::VectorXd & qv);
   void stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv);
+  // Part 3: fric from stage 0 (q, v, a) of a step h, after evaluate() left tm and pjc there.
+  void coulomb_torque(const Eigen::VectorXd & stage0, double h);
   // Part 4 (rnea).
   Eigen::VectorXd bias(const Eigen::VectorXd & v);
 };
@@ -364,6 +381,7 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
   for (auto & stage : s.stage) stage.setZero(3 * s.nv);
   s.tm.setZero(s.nv, s.nv), s.tllt.compute(Eigen::MatrixXd::Identity(s.nv, s.nv));
   s.minv_jt.setZero(s.nv, 2), s.tb.setZero(s.nv), s.free_a.setZero(s.nv);
+  s.damping.setZero(s.nv), s.fric.setZero(s.nv);
 }
 
 Engine::~Engine() = default;
@@ -373,6 +391,19 @@ int Engine::n_motors() const { return s_->n_motors(); }
 // The origins of two frames, given by their parent joint ids and placements, coincide: a planar
 // loop (x, y) closed by two passive joints. |det J_p| < det_tolerance [m^2/rad^2 for revolute
 // passive joints] is a parallel singularity. A second call replaces the closure.
+void Engine::set_friction(const Eigen::VectorXd & damping, const Eigen::VectorXd & coulomb) {
+  State & s = *s_;
+  require(damping.size() == s.nv && coulomb.size() == s.nv, "damping and coulomb must have shape (nv,)");
+  require(damping.allFinite() && coulomb.allFinite() && (damping.array() >= 0.0).all() && (coulomb.array() >= 0.0).all(),
+          "damping and coulomb must be finite and >= 0");
+  std::lock_guard<std::mutex> lock(busy_);
+  s.damping = damping, s.damped = (damping.array() != 0.0).any();
+  s.coulomb_idx.clear(), s.coulomb.clear();
+  for (int j = 0; j < s.nv; ++j)
+    if (coulomb[j] != 0.0) s.coulomb_idx.push_back(j), s.coulomb.push_back(coulomb[j]);
+  s.fric.setZero(s.nv);
+}
+
 void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int joint_b,
                          const Eigen::Matrix4d & placement_b, const std::vector<int> & passive_idx,
                          double det_tolerance) {
@@ -572,6 +603,71 @@ Eigen::MatrixXd Engine::tree_mass_matrix(const Eigen::VectorXd & q) {
   return m;
 }
 
+// H (v_free - v+) / h on the motors, v_free = v + h a from stage 0 and v+ the minimiser of
+// 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |s_j^T v| over the 3^k faces (each joint with
+// Coulomb friction sliding forward, backward or stuck), in the order and with the rank rule of
+// pinfivebar.backends.coulomb (the Python backend's copy); H and S from stage 0's tm and pjc.
+void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
+  const int n = n_motors(), k = static_cast<int>(coulomb_idx.size());
+  Eigen::MatrixXd sm = Eigen::MatrixXd::Zero(nv, n);
+  for (int c = 0; c < n; ++c) sm(motor_idx[static_cast<std::size_t>(c)], c) = 1.0;
+  if (closed) {
+    Matrix2x jm(2, n);
+    for (int c = 0; c < n; ++c) jm.col(c) = pjc.col(motor_idx[static_cast<std::size_t>(c)]);
+    const Matrix2x sp = -passive_block(pjc).partialPivLu().solve(jm);
+    sm.row(p0) = sp.row(0), sm.row(p1) = sp.row(1);
+  }
+  const Eigen::MatrixXd hm = sm.transpose() * tm * sm;
+  Eigen::VectorXd vfree(n);
+  for (int c = 0; c < n; ++c) {
+    const int j = motor_idx[static_cast<std::size_t>(c)];
+    vfree[c] = st[nv + j] + h * st[2 * nv + j];
+  }
+  Eigen::MatrixXd rows(k, n);
+  Eigen::VectorXd hc(k), signs(k);
+  for (int i = 0; i < k; ++i) rows.row(i) = sm.row(coulomb_idx[static_cast<std::size_t>(i)]), hc[i] = h * coulomb[static_cast<std::size_t>(i)];
+  const Eigen::VectorXd rhs = hm * vfree;
+  Eigen::VectorXd best = Eigen::VectorXd::Zero(n), v(n);
+  double best_value = std::numeric_limits<double>::infinity();
+  int faces = 1;
+  for (int i = 0; i < k; ++i) faces *= 3;
+  for (int face = 0; face < faces; ++face) {
+    int code = face, n_stuck = 0;
+    for (int i = 0; i < k; ++i, code /= 3) {
+      signs[i] = code % 3 == 0 ? 0.0 : (code % 3 == 1 ? 1.0 : -1.0);
+      n_stuck += signs[i] == 0.0;
+    }
+    const Eigen::VectorXd g = rows.transpose() * hc.cwiseProduct(signs);
+    Eigen::MatrixXd basis = Eigen::MatrixXd::Identity(n, n);
+    if (n_stuck > 0) {
+      Eigen::MatrixXd a(n_stuck, n);
+      for (int i = 0, r = 0; i < k; ++i)
+        if (signs[i] == 0.0) a.row(r++) = rows.row(i);
+      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+      const Eigen::VectorXd & sv = svd.singularValues();
+      int rank = 0;
+      for (int i = 0; i < sv.size(); ++i) rank += sv[i] > COULOMB_RANK_TOLERANCE * std::max(1.0, sv[0]);
+      basis = svd.matrixV().rightCols(n - rank);
+    }
+    if (basis.cols() == 0) {
+      v.setZero();
+    } else {
+      const Eigen::MatrixXd reduced = basis.transpose() * hm * basis;
+      v = basis * reduced.partialPivLu().solve(basis.transpose() * (rhs - g));
+    }
+    const Eigen::VectorXd speeds = rows * v;
+    bool on_face = true;
+    for (int i = 0; i < k; ++i) on_face = on_face && (signs[i] == 0.0 || signs[i] * speeds[i] > 0.0);
+    if (!on_face) continue;
+    const Eigen::VectorXd dv = v - vfree;
+    const double value = 0.5 * dv.dot(hm * dv) + hc.dot(speeds.cwiseAbs());
+    if (value < best_value) best = v, best_value = value;
+  }
+  const Eigen::VectorXd f = hm * (vfree - best) / h;
+  fric.setZero(nv);
+  for (int c = 0; c < n; ++c) fric[motor_idx[static_cast<std::size_t>(c)]] = f[c];
+}
+
 // (Part 3 holds it to keep part 4, the largest, under ~1.45 GB of compiler memory.)
 // The motor torques of a model-based law at sample i, state y (tree), into commands[i]; the
 // tree torque s.tau (unclipped). The state becomes the current configuration.
@@ -716,6 +812,8 @@ namespace {
     s.stage_mass(s.qs);
     s.stage_bias(s.qs, s.vs);
     s.free_a = s.tau - s.tb;
+    if (s.damped) s.free_a.noalias() -= s.damping.cwiseProduct(s.vs);
+    if (!s.coulomb_idx.empty()) s.free_a -= s.fric;
     s.tllt.solveInPlace(s.free_a);
     if (s.closed) {
       s.minv_jt = s.pjc.transpose();
@@ -735,6 +833,8 @@ namespace {
     const int n2 = 2 * s.nv;
     Eigen::VectorXd & s0 = s.stage[0];
     s0.head(n2) = y;
+    const bool coulomb = !s.coulomb_idx.empty();
+    if (coulomb) s.fric.setZero();
     evaluate(s, s0);
     if (s.closed) {
       if ((s.tip_a - s.tip_b).norm() > s.settings.projection_threshold) {
@@ -745,6 +845,10 @@ namespace {
       }
       tp.row(i).head<3>() = s.tip_a.transpose();
       tp.row(i).tail<3>() = s.tip_b.transpose();
+    }
+    if (coulomb) {  // held over the step, from the speeds one step ahead
+      s.coulomb_torque(s0, h);
+      evaluate(s, s0);
     }
     // The updates are written as the Python backend evaluates them (the same roundings).
     if (method == EULER) {
@@ -941,6 +1045,7 @@ PYBIND11_MODULE(_engine, m) {
          py::arg("settings"))
     .def("set_closure", &Engine::set_closure, py::arg("joint_a"), py::arg("placement_a"), py::arg("joint_b"),
          py::arg("placement_b"), py::arg("passive_idx"), py::arg("det_tolerance"))
+    .def("set_friction", &Engine::set_friction, py::arg("damping"), py::arg("coulomb"))
     .def("close", &Engine::close, py::arg("guess"))
     .def("set_configuration", &Engine::set_configuration, py::arg("q_full"))
     .def("configuration", &Engine::configuration)

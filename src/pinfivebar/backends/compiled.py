@@ -1,8 +1,8 @@
 """The compiled backend: the robot's tree rebuilt in C++ (``pinfivebar._engine``).
 
 :class:`CompiledBackend` copies every quantity of the Pinocchio model that the Python
-backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the loop
-closure -- and the :class:`~pinfivebar.model.settings.Settings` into the extension's
+backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the joints'
+friction (``damping``, ``friction``), the loop closure -- and the :class:`~pinfivebar.model.settings.Settings` into the extension's
 ``Engine``, which runs Pinocchio's C++ templates (``crba``, ``rnea``, frame Jacobians
 and their time variation) on a joint collection of revolute and prismatic joints only,
 and steps the loop's equations of motion by solving their KKT system exactly (the system
@@ -107,6 +107,9 @@ class CompiledBackend:
                 self._engine.set_closure(int(fa.parentJoint), fa.placement.homogeneous,
                                          int(fb.parentJoint), fb.placement.homogeneous,
                                          list(topology.passive_idx), topology.det_tolerance)
+            damping, coulomb = (np.array(x, dtype=float) for x in (model.damping, model.friction))
+            if np.any(damping != 0.0) or np.any(coulomb != 0.0):
+                self._engine.set_friction(damping, coulomb)
         except (ValueError, IndexError) as exc:
             raise BackendError(f"the compiled engine refused the model: {exc}") from exc
         except (AttributeError, TypeError) as exc:  # an extension of another version

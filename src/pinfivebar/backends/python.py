@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from ..exceptions import SingularityError
 from ..model.settings import Settings
+from .coulomb import coulomb_speeds
 from .protocol import (LAWS, Status, Topology, closure_failure, mass_matrix_error,
                        type2_singularity)
 
@@ -88,6 +89,11 @@ class PythonBackend:
         pin.initConstraintDynamics(model, self._cdata, self._cms, self._cds)
         self._prox = settings.proximal()
         self._buffers = _stage_buffers(model.nq)
+        # Friction of the tree's joints (model.damping, model.friction: see model.motors).
+        damping, coulomb = (np.array(x, dtype=float) for x in (model.damping, model.friction))
+        self._damping = damping if np.any(damping != 0.0) else None
+        self._coulomb_idx = np.flatnonzero(coulomb != 0.0)
+        self._coulomb = coulomb[self._coulomb_idx]
         self.key: tuple[float, ...] | None = None
         self._q: np.ndarray | None = None
         self._forget()
@@ -228,6 +234,22 @@ class PythonBackend:
         return h, bias, ja @ s, dja @ s + ja @ s_dot
 
     # ----------------------------------------------------------------- stepping
+    def _coulomb_torque(self, q_full: np.ndarray, v_free: np.ndarray, h: float) -> np.ndarray:
+        """Motor torques [N m] of the joints' Coulomb friction over the next step.
+
+        ``H (v_free - v+) / h`` with ``v+`` the maximal-dissipation speeds of
+        :func:`~.coulomb.coulomb_speeds`, H and S at ``q_full`` (motor coordinates).
+        """
+        model, m, p = self._model, self._m, self._p
+        s = np.zeros((model.nv, self._n))
+        s[m, np.arange(self._n)] = 1.0
+        if self._topology.closed:
+            jc = self._closure_terms(q_full)[1]
+            s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
+        mass = s.T @ pin.crba(model, self._data, q_full) @ s
+        v_plus = coulomb_speeds(mass, v_free, s[self._coulomb_idx], self._coulomb, h)
+        return mass @ (v_free - v_plus) / h
+
     def _project(self, y: np.ndarray) -> bool:
         """Project a drifting state y = (q, v) back onto the loop in place.
 
@@ -336,6 +358,15 @@ class PythonBackend:
         c_half, c_full = np.array([1.0, 0.5 * h]), np.array([1.0, h])
         if lim is not None:
             lo, lim_hi = -lim, float(np.min(lim))
+        damping, coulomb = self._damping, len(self._coulomb_idx) > 0
+        friction = damping is not None or coulomb
+        if friction:  # the stage torque: the step's torque minus viscous friction
+            tau_step = np.zeros(model.nv)
+            if damping is None:
+                damping = np.zeros(model.nv)
+
+            def ft(v):
+                return tau_step - damping * v
         y0[:] = states[start]
         for i in range(start, stop):
             if gain is not None and (i - start) % every == 0:
@@ -343,16 +374,22 @@ class PythonBackend:
                 tl = tau.tolist()
                 if not (-lim_hi <= min(tl) and max(tl) <= lim_hi):
                     np.minimum(np.maximum(tau, lo), lim, out=tau)
-            _copy(a0, fd(model, cdata, q0, v0, tau, cms, cds, prox))
+            if friction:
+                tau_step[:] = tau
+            _copy(a0, fd(model, cdata, q0, v0, ft(v0) if friction else tau, cms, cds, prox))
             if closed:
                 err = tip_a - tip_b
                 if err.dot(err) > threshold2:
                     if not self._project(y0):
                         return Status.PROJECTION, i
                     states[i] = y0
-                    _copy(a0, fd(model, cdata, q0, v0, tau, cms, cds, prox))
+                    _copy(a0, fd(model, cdata, q0, v0, ft(v0) if friction else tau, cms, cds,
+                                 prox))
                 tips[i, :3] = tip_a
                 tips[i, 3:] = tip_b
+            if coulomb:  # held over the step, from the speeds one step ahead
+                tau_step[self._m] -= self._coulomb_torque(q0, v0[self._m] + h * a0[self._m], h)
+                _copy(a0, fd(model, cdata, q0, v0, ft(v0), cms, cds, prox))
             if method:  # the Euler steps, rounded as the engine rounds them
                 if method == 1:
                     np.multiply(h, stages[0, nq:], out=tmp)
@@ -368,11 +405,11 @@ class PythonBackend:
                     return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
                 continue
             _dot(c_half, yk0, out=y1)
-            _copy(a1, fd(model, cdata, q1, v1, tau, cms, cds, prox))
+            _copy(a1, fd(model, cdata, q1, v1, ft(v1) if friction else tau, cms, cds, prox))
             _dot(c_half, yk1, out=y2)
-            _copy(a2, fd(model, cdata, q2, v2, tau, cms, cds, prox))
+            _copy(a2, fd(model, cdata, q2, v2, ft(v2) if friction else tau, cms, cds, prox))
             _dot(c_full, yk2, out=y3)
-            _copy(a3, fd(model, cdata, q3, v3, tau, cms, cds, prox))
+            _copy(a3, fd(model, cdata, q3, v3, ft(v3) if friction else tau, cms, cds, prox))
             _dot(weights, k_rows, out=tmp)
             np.add(y0, tmp, out=y0)
             states[i + 1] = y0

@@ -11,6 +11,7 @@ import yaml
 
 from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
+from ..model.motors import MotorModel
 from ..model.settings import Settings
 from ..robot import Robot
 from .validation import check_link_inertials, check_moving_bodies, require_file, scan_urdf
@@ -78,6 +79,30 @@ def _parse_sidecar(content: dict, path: Path
     return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity
 
 
+def parse_motor_models(content: dict, motors: list[str], path: Path
+                       ) -> tuple[MotorModel, ...] | None:
+    """The sidecar's ``motors:`` entry (pinfivebar's; other readers ignore it), or None.
+
+    It maps each motor joint of ``name_mot`` to the fields of a
+    :class:`~pinfivebar.MotorModel`, e.g. ``motors: {motor_left: {gear_ratio: 20,
+    rotor_inertia: 1.0e-5}, ...}``; every motor must be listed.
+
+    Raises:
+        RobotFileError: On an entry that is not such a mapping or a bad value.
+    """
+    entry = content.get("motors")
+    if entry is None:
+        return None
+    if not isinstance(entry, dict) or sorted(map(str, entry)) != sorted(motors):
+        raise RobotFileError(
+            f"sidecar {path}: motors must map each motor joint {motors} to its motor model "
+            f"fields, got {entry!r}")
+    try:
+        return tuple(MotorModel.from_dict(entry[name]) for name in motors)
+    except InvalidInputError as exc:
+        raise RobotFileError(f"sidecar {path}: motors: {exc}") from exc
+
+
 def _build_model(path: Path, settings: Settings) -> pin.Model:
     """Pinocchio's model of a URDF, with the file's text and inertias checked."""
     require_file(path, "URDF")
@@ -104,7 +129,8 @@ def load_robot(
 
     A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
     loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
-    (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``) is looked for beside
+    (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``; pinfivebar also reads
+    ``gravity`` and ``motors``, see :func:`parse_motor_models`) is looked for beside
     the URDF with the same stem; a URDF without one loads as a serial tree whose joints
     are all motors. Pass ``sidecar`` to name it explicitly (then it must exist).
 
@@ -156,11 +182,14 @@ def load_robot(
         sidecar_path = Path(sidecar)
         if not sidecar_path.is_file():
             raise RobotFileError(f"sidecar file not found: {sidecar_path}")
+    motor_models = None
     if sidecar_path is None:
         closure, file_gravity = None, None
         motors = [model.names[j] for j in range(1, model.njoints)]
     else:
-        closure, motors, file_gravity = _parse_sidecar(_read_sidecar(sidecar_path), sidecar_path)
+        content = _read_sidecar(sidecar_path)
+        closure, motors, file_gravity = _parse_sidecar(content, sidecar_path)
+        motor_models = parse_motor_models(content, motors, sidecar_path)
     g = gravity if gravity is not None else file_gravity
     if g is not None:
         # The sidecar's gravity is checked already: a bad value here is the argument's.
@@ -168,4 +197,4 @@ def load_robot(
         model.gravity = pin.Motion(g, np.zeros(3))
     return Robot(model, motors, closure, source=urdf, working_mode=working_mode,
                  backend=backend, settings=settings,
-                 assembly_mode=assembly_mode)
+                 assembly_mode=assembly_mode, motors=motor_models)

@@ -17,6 +17,7 @@ Pinocchio's MJCF parser ignores ``<option gravity>`` and joint velocity limits, 
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -90,6 +91,15 @@ def _visual(name: str, link: Link, z: float, radius: float) -> str:
             'contype="0" conaffinity="0" group="1"/>')
 
 
+def _motor_attributes(geometry: FiveBarGeometry, k: int) -> str:
+    """MuJoCo's ``armature``, ``damping`` and ``frictionloss`` of motor ``k`` ("" if ideal)."""
+    if geometry.motors is None:
+        return ""
+    motor = geometry.motors[k]
+    return (f' armature="{_f(motor.reflected_inertia)}" damping="{_f(motor.viscous_friction)}"'
+            f' frictionloss="{_f(motor.coulomb_friction)}"')
+
+
 def mjcf_string(geometry: FiveBarGeometry) -> str:
     """Return the MJCF of a five-bar as text.
 
@@ -99,7 +109,9 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
     Returns:
         MJCF text with joints ``motor_left``, ``passive_left``, ``motor_right``,
         ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop closure as a
-        ``connect`` equality and one motor actuator per motor joint.
+        ``connect`` equality and one motor actuator per motor joint; the geometry's
+        motors as the motor joints' ``armature`` (reflected inertia), ``damping``
+        (viscous friction) and ``frictionloss`` (Coulomb friction).
 
     Raises:
         InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
@@ -111,17 +123,21 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
     lengths = [geometry.proximal_left.length, geometry.distal_left.length,
                geometry.proximal_right.length, geometry.distal_right.length]
     radius = 0.02 * sum(lengths) / 4.0
-    effort = _f(geometry.motor_effort_limit)
+    efforts = [_f(geometry.motor_effort_limit if m is None or m.torque_limit is None
+                  or math.isinf(m.torque_limit) else m.torque_limit)
+               for m in (geometry.motors or (None, None))]
     legs = zip(SIDES, geometry.motor_positions, (geometry.proximal_left, geometry.proximal_right),
                (geometry.distal_left, geometry.distal_right), MOTOR_JOINTS, PASSIVE_JOINTS,
                CLOSURE_FRAMES, strict=True)
     body_lines = []
     for k, (side, (xm, ym), proximal, distal, motor, passive, tip) in enumerate(legs):
+        effort = efforts[k]
         z_prox, z_dist = -2.5 * radius * k + 0.0, 2.5 * radius * (1 + k)
         body_lines += [
             f'      <body name="proximal_{side}" pos="{_f(xm)} {_f(ym)} 0">',
             f'        <joint name="{motor}" type="hinge" axis="0 0 1" limited="false" '
-            f'actuatorfrclimited="true" actuatorfrcrange="-{effort} {effort}"/>',
+            f'actuatorfrclimited="true" actuatorfrcrange="-{effort} {effort}"'
+            f'{_motor_attributes(geometry, k)}/>',
             f"        {_inertial(proximal)}",
             f"        {_visual(f'proximal_{side}', proximal, z_prox, radius)}",
             f'        <body name="distal_{side}" pos="{_f(proximal.length)} 0 0">',
@@ -137,7 +153,7 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
                 f'  <keyframe>\n    <key name="home" qpos="{_vec(home)}"/>\n  </keyframe>\n')
     actuators = "\n".join(
         f'    <motor name="{m}" joint="{m}" gear="1" ctrllimited="true" '
-        f'ctrlrange="-{effort} {effort}"/>' for m in MOTOR_JOINTS)
+        f'ctrlrange="-{effort} {effort}"/>' for m, effort in zip(MOTOR_JOINTS, efforts, strict=True))
     base_rgba = _vec(COLOURS["base"])
     return (
         f'<mujoco model="{geometry.name}">\n'

@@ -156,4 +156,30 @@ def sidecar_yaml(geometry: FiveBarGeometry) -> str:
         "type: ['3d']\n"
         f"name_mot: ['{MOTOR_JOINTS[0]}', '{MOTOR_JOINTS[1]}']\n"
         f"gravity: [{gx}, {gy}, {gz}]\n"
+        + _motors_yaml(geometry)
     )
+
+
+def _motors_yaml(geometry: FiveBarGeometry) -> str:
+    """The sidecar's ``motors:`` entry (pinfivebar's), or "" for ideal motors."""
+    if geometry.motors is None:
+        return ""
+    lines = ["# Motors behind their gearboxes (pinfivebar.MotorModel fields; SI, joint side\n"
+             "# except the rotor inertia, motor side).\n", "motors:\n"]
+    for joint, motor in zip(MOTOR_JOINTS, geometry.motors, strict=True):
+        fields = ", ".join(f"{k}: {_yaml_value(v)}" for k, v in motor.as_dict().items())
+        lines.append(f"  {joint}: {{{fields}}}\n")
+    return "".join(lines)
+
+
+def _yaml_value(value: float | str | None) -> str:
+    """A float as YAML 1.1 reads it back exactly (``1e-05`` would be a string there)."""
+    if value is None:
+        return "null"
+    if isinstance(value, str):
+        return value
+    text = _f(value)
+    mantissa, _, exponent = text.partition("e")
+    if exponent and "." not in mantissa:
+        text = f"{mantissa}.0e{exponent}"
+    return text

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..exceptions import GeometryError
+from .motors import MotorModel
 
 __all__ = ["FiveBarGeometry", "Link"]
 
@@ -102,6 +103,8 @@ class FiveBarGeometry:
         motor_effort_limit: Torque limit of each motor in [N m], written to the URDF.
         motor_velocity_limit: Speed limit of each joint in [rad/s], written to the URDF.
         name: Robot name written to the URDF.
+        motors: The left and right motors (:class:`~pinfivebar.MotorModel`), written to
+            the sidecar's ``motors:`` entry and to the MJCF; None: ideal motors.
     """
 
     base_separation: float
@@ -113,6 +116,7 @@ class FiveBarGeometry:
     motor_effort_limit: float = 5.0
     motor_velocity_limit: float = 20.0
     name: str = field(default="fivebar")
+    motors: tuple[MotorModel, MotorModel] | None = None
 
     def __post_init__(self) -> None:
         sep = _finite(self.base_separation, "base_separation [m]")
@@ -136,6 +140,15 @@ class FiveBarGeometry:
                            _positive(self.motor_velocity_limit, "motor_velocity_limit [rad/s]"))
         if not isinstance(self.name, str) or not self.name.replace("_", "").isalnum():
             raise GeometryError(f"name must be an alphanumeric identifier, got {self.name!r}")
+        if self.motors is not None:
+            motors = self.motors
+            if isinstance(motors, MotorModel):
+                motors = (motors, motors)
+            if (not isinstance(motors, (tuple, list)) or len(motors) != 2
+                    or not all(isinstance(m, MotorModel) for m in motors)):
+                raise GeometryError(f"motors must be a pinfivebar.MotorModel or a pair of them "
+                                    f"(left, right), got {self.motors!r}")
+            object.__setattr__(self, "motors", tuple(motors))
         self._check_assembly()
 
     # ------------------------------------------------------------------ checks

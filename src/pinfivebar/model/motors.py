@@ -1,0 +1,128 @@
+"""Motors behind gearboxes: rotor inertia, friction and torque limits of each actuated joint.
+
+A :class:`MotorModel` describes one motor as the joint sees it through its gearbox:
+
+- the rotor's inertia ``I_r`` [kg m^2] (motor side) reflected through the gear ratio ``N``
+  adds ``N^2 I_r`` to the joint's diagonal of the mass matrix: Pinocchio's *armature*,
+  which ``crba``, ``rnea`` and ``constraintDynamics`` include;
+- viscous friction ``b`` [N m s/rad] and Coulomb friction ``c`` [N m], joint side, oppose
+  the joint's speed: ``tau_f = b v + c sign(v)``; they go to Pinocchio's ``damping`` and
+  ``friction`` vectors of the model (the ones a URDF's ``<dynamics damping friction>``
+  fills for the passive joints);
+- the torque limit [N m], joint side: the model's ``effortLimit`` (the simulator's
+  default saturation).
+
+How friction enters the simulation (both backends, :mod:`pinfivebar.backends`): the
+viscous term at every integrator stage, as a torque ``-b v`` of the stage's speeds; the
+Coulomb term once per step by *maximal dissipation* (a time-stepping stick/slip law, as
+in Moreau's and Stewart-Trinkle's schemes). With ``v_free`` the motor speeds one step
+``h`` ahead without Coulomb friction and ``H`` the mass matrix in motor coordinates, the
+speeds after the step are
+
+.. math::
+
+    v^+ = \\arg\\min_v \\tfrac12 (v - v_{free})^T H (v - v_{free})
+          + h \\sum_j c_j |s_j^T v|
+
+(``s_j``: row ``j`` of ``S``, the speed of joint ``j``), solved exactly (a convex problem
+in ``n`` motor speeds: the minimum over the faces where each joint slides forward,
+backward or sticks). The friction torque ``H (v_free - v^+) / h`` is then held over the
+step, like a control torque. A joint whose driving torque stays below ``c`` sticks
+exactly (its speed is driven to zero at every step, no chattering and no creep); a
+sliding joint gets ``c sign(v)``. The friction torque changes only at step boundaries, so
+the law is first order in time where a joint starts or stops sliding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from ..exceptions import InvalidInputError
+
+__all__ = ["MotorModel"]
+
+
+def _nonnegative(value: object, name: str, unit: str, allow_inf: bool = False) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"MotorModel {name} must be a number [{unit}], got {value!r}"
+                                ) from exc
+    if math.isnan(out) or (math.isinf(out) and not allow_inf) or out < 0.0:
+        valid = ">= 0 (inf: none)" if allow_inf else "finite and >= 0"
+        raise InvalidInputError(f"MotorModel {name} must be {valid} [{unit}], got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class MotorModel:
+    """One motor with its gearbox, as the joint it drives sees it.
+
+    Attributes:
+        rotor_inertia: Inertia of the rotor about its axis, motor side [kg m^2].
+        gear_ratio: Motor turns per joint turn [-] (> 0; 1 for a direct drive).
+        viscous_friction: Viscous friction coefficient, joint side [N m s/rad].
+        coulomb_friction: Coulomb (dry) friction torque, joint side [N m].
+        torque_limit: Largest joint torque the motor gives, joint side [N m] (inf: none;
+            None: keep the robot's, the URDF's effort limit).
+    """
+
+    rotor_inertia: float = 0.0
+    gear_ratio: float = 1.0
+    viscous_friction: float = 0.0
+    coulomb_friction: float = 0.0
+    torque_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rotor_inertia",
+                           _nonnegative(self.rotor_inertia, "rotor_inertia", "kg m^2"))
+        ratio = _nonnegative(self.gear_ratio, "gear_ratio", "-")
+        if ratio == 0.0:
+            raise InvalidInputError(f"MotorModel gear_ratio must be > 0 [-], got {self.gear_ratio!r}")
+        object.__setattr__(self, "gear_ratio", ratio)
+        object.__setattr__(self, "viscous_friction",
+                           _nonnegative(self.viscous_friction, "viscous_friction", "N m s/rad"))
+        object.__setattr__(self, "coulomb_friction",
+                           _nonnegative(self.coulomb_friction, "coulomb_friction", "N m"))
+        if self.torque_limit is not None:
+            limit = _nonnegative(self.torque_limit, "torque_limit", "N m", allow_inf=True)
+            if limit == 0.0:
+                raise InvalidInputError(f"MotorModel torque_limit must be > 0 (inf: none) "
+                                        f"[N m], got {self.torque_limit!r}")
+            object.__setattr__(self, "torque_limit", limit)
+
+    @property
+    def reflected_inertia(self) -> float:
+        """The rotor's inertia seen at the joint, ``gear_ratio^2 rotor_inertia`` [kg m^2]."""
+        return self.gear_ratio ** 2 * self.rotor_inertia
+
+    def as_dict(self) -> dict[str, float | str | None]:
+        """The fields as a plain mapping for YAML/JSON (a torque limit of inf as "inf")."""
+        out = asdict(self)
+        if out["torque_limit"] is not None and math.isinf(out["torque_limit"]):
+            out["torque_limit"] = "inf"
+        return out
+
+    @classmethod
+    def from_dict(cls, values: object) -> MotorModel:
+        """A motor from a mapping of its fields (the sidecar's ``motors:`` entries).
+
+        Raises:
+            InvalidInputError: On a value that is not a mapping, an unknown key or a bad value.
+        """
+        if not isinstance(values, dict):
+            raise InvalidInputError(
+                f"a motor must be a mapping of {sorted(_FIELDS)}, got {values!r}")
+        unknown = sorted(set(values) - set(_FIELDS))
+        if unknown:
+            raise InvalidInputError(
+                f"unknown motor fields {unknown}; valid fields: {sorted(_FIELDS)}")
+        kwargs = dict(values)
+        if kwargs.get("torque_limit") == "inf":
+            kwargs["torque_limit"] = math.inf
+        return cls(**kwargs)
+
+
+_FIELDS = ("rotor_inertia", "gear_ratio", "viscous_friction", "coulomb_friction",
+           "torque_limit")
