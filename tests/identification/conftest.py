@@ -1,5 +1,7 @@
-"""Robots for the identification tests: nominal ones and "true" ones whose inertial
-parameters differ by tens of percent, plus one optimised excitation per robot.
+"""Robots for the identification tests: nominal, "true" (perturbed) and an excitation.
+
+Nominal robots, "true" ones whose inertial parameters differ by tens of percent, and
+one excitation optimised on each nominal robot.
 
 The true robot's links get seeded random factors in [0.6, 1.4] on mass, centre-of-mass
 distance and inertia (the link lengths, hence the kinematics, are the nominal ones),
@@ -23,9 +25,10 @@ PERIOD, HARMONICS = 4.0, 3
 
 def perturbed(geometry: FiveBarGeometry, rng: np.random.Generator) -> FiveBarGeometry:
     """The geometry with each link's mass, com distance and inertia scaled by U(0.6, 1.4)."""
-    def link(l: Link) -> Link:
+    def link(nominal: Link) -> Link:
         f = rng.uniform(0.6, 1.4, 3)
-        return Link(l.length, l.mass * f[0], l.com_distance * f[1], l.inertia * f[2])
+        return Link(nominal.length, nominal.mass * f[0], nominal.com_distance * f[1],
+                    nominal.inertia * f[2])
 
     return FiveBarGeometry(geometry.base_separation, link(geometry.proximal_left),
                            link(geometry.distal_left), link(geometry.proximal_right),
@@ -57,13 +60,23 @@ class Case:
                                                 max_evaluations=250, seed=1)
 
 
+_CASES: dict[tuple[str, str], Case] = {}
+
+
+def _case(name: str, backend: str, tmp_path_factory) -> Case:
+    """The case of a robot family on a backend, built once per session."""
+    if (name, backend) not in _CASES:
+        _CASES[name, backend] = Case(name, tmp_path_factory.mktemp(name), backend)
+    return _CASES[name, backend]
+
+
 @pytest.fixture(scope="session", params=sorted(GEOMETRIES))
 def case(request, tmp_path_factory, backend) -> Case:
     """Each robot family, once per backend."""
-    return Case(request.param, tmp_path_factory.mktemp(request.param), backend)
+    return _case(request.param, backend, tmp_path_factory)
 
 
 @pytest.fixture(scope="session")
 def vertical(tmp_path_factory, backend) -> Case:
     """The vertical DexTAR-style robot alone (for the slower statistical tests)."""
-    return Case("vertical", tmp_path_factory.mktemp("vertical_only"), backend)
+    return _case("vertical", backend, tmp_path_factory)

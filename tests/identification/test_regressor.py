@@ -17,8 +17,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinfivebar.identification import (MotorRegressor, base_parameters, friction_regressor,
-                                       model_parameters, parameter_names, random_states)
+from pinfivebar.identification import (
+    MotorRegressor,
+    base_parameters,
+    friction_regressor,
+    model_parameters,
+    parameter_names,
+    random_states,
+)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

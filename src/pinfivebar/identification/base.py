@@ -62,8 +62,10 @@ class BaseParameters:
 
     @property
     def base_names(self) -> tuple[str, ...]:
-        """Each base parameter as its combination of full parameters, e.g.
-        ``"motor_left.Izz + 1 motor_left.armature + 0.04 passive_left.m"``."""
+        """Each base parameter as its combination of full parameters.
+
+        For example ``"motor_left.Izz + 1 motor_left.armature + 0.04 passive_left.m"``.
+        """
         out = []
         for k, row in enumerate(self.projection):
             head = self.names[self.columns[k]]

@@ -17,7 +17,8 @@ identification practice (Gautier and Khalil):
    smooth (the Coulomb ``sign(v)``, evaluated at the full rate on the estimated speeds):
    *parallel filtering*, so that ``F(tau) = F(W) theta`` holds for those columns
    although a step in them is smeared by the filter.
-4. **Trim** ``trim`` [s] at both ends, where the filter's start and end transients live.
+4. **Trim** ``trim`` [s] at both ends, where the filter's start and end transients live
+   (the signals are extended by odd reflection over that length before filtering).
 5. **Decimate** by ``decimation``: keep every k-th sample, so that the residuals of the
    least-squares problem are close to independent (filtered noise is correlated over
    about ``1 / (2 f_c)``): the standard deviations that the estimate reports assume it.
@@ -143,10 +144,17 @@ class DerivativeFilter:
             raise InvalidInputError(
                 f"{len(t)} samples ({t[-1] - t[0]:.6g} s) are too few to filter and trim "
                 f"{trim:.6g} s at each end")
-        q_f = scipy.signal.filtfilt(b, a, q, axis=0)
-        tau_f = scipy.signal.filtfilt(b, a, tau, axis=0)
+        # Odd extension over the trimmed length: the transients start from a continuous
+        # value and slope and have decayed by the first kept sample.
+        pad = min(len(t) - 1, max(skip, 3 * max(len(a), len(b))))
+
+        def lowpass(x: np.ndarray) -> np.ndarray:
+            return scipy.signal.filtfilt(b, a, x, axis=0, padtype="odd", padlen=pad)
+
+        q_f = lowpass(q)
+        tau_f = lowpass(tau)
         v = np.gradient(q_f, dt, axis=0, edge_order=2)
         acc = np.gradient(v, dt, axis=0, edge_order=2)
         keep = slice(skip, len(t) - skip, step)
-        extra = None if columns is None else scipy.signal.filtfilt(b, a, columns(v), axis=0)[keep]
+        extra = None if columns is None else lowpass(columns(v))[keep]
         return DerivativeEstimate(t[keep], q_f[keep], v[keep], acc[keep], tau_f[keep], extra)

@@ -213,8 +213,10 @@ def _weighted_least_squares(w: np.ndarray, tau: np.ndarray, weighted: bool
 def _collect(data: Any, n: int, derivatives: DerivativeFilter, angles: str,
              friction: Callable[[np.ndarray], np.ndarray]
              ) -> tuple[np.ndarray, ...]:
-    """Stack the data sets in ``data`` as (q, v, a, tau), each (N, n), and the friction
-    columns (N, n, k): filtered like the torques for angle data."""
+    """Stack the data sets in ``data`` as (q, v, a, tau), each (N, n), and friction columns.
+
+    The friction columns (N, n, k) are filtered like the torques for angle data.
+    """
     sets = [data] if _is_one_set(data) else data
     if not isinstance(sets, list | tuple) or not sets:
         raise InvalidInputError(

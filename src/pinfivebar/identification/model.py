@@ -86,8 +86,10 @@ class IdentifiedModel:
         return self._rigid(q, zero, zero)
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Rigid-body and armature torques ``H a + bias`` [N m] (no friction), as
-        :meth:`pinfivebar.Robot.inverse_dynamics`."""
+        """Rigid-body and armature torques ``H a + bias`` [N m], without friction.
+
+        The same quantity as :meth:`pinfivebar.Robot.inverse_dynamics`.
+        """
         return self._rigid(q, v, a)
 
     def friction_torque(self, v: np.ndarray) -> np.ndarray:
