@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 import math
+from importlib import metadata
 
 import numpy as np
 import pytest
 
-from pinfivebar import SimulationResult
+from pinfivebar import SimulationResult, default_robot_path
 from pinfivebar.apps.cli import main
+from pinfivebar.apps.tutorial import tutorial_outputs
 
 ROBOT = ("--robot", "--gravity", "--working-mode", "--assembly-mode")
 REACH = ("--start", "--goal", "--duration")
@@ -199,3 +202,22 @@ def test_tutorial(tmp_path, capsys):
     replayed = summary["worked_solution"]["replay"]["feedback"]["max_endpoint_error_m"]
     assert f"worked solution replayed, feedback: max error {replayed * 1e3:.4f} mm" in stdout
     assert "  its feedback loop oscillates from K = " in stdout
+    # Its inputs are recorded: the embedded robot by its files' hashes, reach, gains, sweep.
+    inputs = summary["inputs"]
+    urdf = default_robot_path()
+    assert inputs["format"] == "pinfivebar.tutorial/1"
+    assert inputs["robot"]["name"] == "tutorial"
+    assert inputs["robot"]["files_sha256"] == {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in (urdf, urdf.with_suffix(".yaml"))}
+    np.testing.assert_allclose([inputs["reach"]["start_m"], inputs["reach"]["goal_m"]],
+                               [[0.273, 0.273], [0.073, 0.173]], rtol=0, atol=1e-15)
+    assert inputs["reach"]["duration_s"] == 2.0
+    assert inputs["controllers"]["feedback"]["K"] == 0.02
+    assert inputs["controllers"]["feedforward"]["k"] == 100.0
+    assert inputs["sweep"]["control_periods_s"] == [0.0, 0.01]
+    assert inputs["sweep"]["saturate"] is False
+    assert inputs["versions"]["pinfivebar"] == metadata.version("pinfivebar")
+    written = sorted(p.name for p in out.iterdir())
+    assert written == sorted([*summary["files"].values(), "summary.json"])
+    assert written == sorted(tutorial_outputs(scene=False))

@@ -311,3 +311,20 @@ def test_summary_records_versions(tmp_path):
     assert summary["inputs"]["versions"]["pinfivebar"] == metadata.version("pinfivebar")
     assert summary["inputs"]["versions"]["pinocchio"] == pinocchio.__version__
     assert summary["inputs"]["versions"]["numpy"] == np.__version__
+
+
+def test_workspace_and_scene_take_a_family_with_its_options(tmp_path):
+    """``workspace`` draws the family robot in the modes given, as the library draws it."""
+    from pinfivebar.viz.workspace_plot import save_workspace_figure
+
+    png = tmp_path / "cli.png"
+    assert main(["workspace", "--robot", "pantograph", "--working-mode", "++",
+                 "--resolution", "30", "--out", str(png)]) == 0
+    urdf = FiveBarGeometry.pantograph().write_urdf(tmp_path / "api" / "pantograph.urdf")
+    direct = save_workspace_figure(pinfivebar.load_robot(urdf, working_mode="++"),
+                                   tmp_path / "api.png", resolution=30)
+    assert png.read_bytes() == direct.read_bytes()
+    scene = tmp_path / "vertical.html"
+    assert main(["export-scene", "--robot", "vertical", "--gravity", "0", "0", "-9.81",
+                 "--out", str(scene)]) == 0
+    assert "<html" in scene.read_text(errors="replace").lower()

@@ -94,6 +94,10 @@ def test_robot_object_or_path(tutorial_robot):
     ({"k": -100.0}, "k [s] must be >= 0, got -100.0"),
     ({"dt": 0.0}, "dt [s] must be > 0, got 0.0"),
     ({"duration": -1.0}, "duration [s] must be > 0, got -1.0"),
+    ({"control_delay": 0.5},
+     "control_delay must be a whole number of control periods >= 0, got 0.5"),
+    ({"integrator": "leapfrog"},
+     "unknown integrator 'leapfrog'; valid: ['euler', 'rk4', 'semi-implicit-euler']"),
 ])
 def test_bad_sweep_arguments(tutorial_urdf, kwargs, message):
     """Unknown controllers and bad gains, k, steps or periods raise InvalidInputError
@@ -106,6 +110,25 @@ def test_bad_sweep_arguments(tutorial_urdf, kwargs, message):
     args = {"gains": [0.02], "executor": NoJobs(), **kwargs}
     with pytest.raises(InvalidInputError, match=f"^{re.escape(message)}$"):
         gain_sweep(tutorial_urdf, tutorial_reference(), **args)
+
+
+def test_delay_limit_and_integrator_reach_every_run(tutorial_robot):
+    """control_delay, torque_limit and integrator are those of simulate() in each row."""
+    ref = tutorial_reference()
+    settings = {"control_delay": 1, "torque_limit": (0.3, 1.0), "integrator": "euler"}
+    sweep = gain_sweep(tutorial_robot, ref, [0.02, 0.3], controllers=["feedback", "pd+gravity"],
+                       duration=0.3, executor=SerialExecutor(), **settings)
+    cls = {"feedback": PDController, "pd+gravity": pinfivebar.GravityCompensatedPDController}
+    for row in sweep.rows:
+        res = simulate(tutorial_robot, cls[row.controller](ref, row.gain, 100.0 * row.gain),
+                       duration=0.3, control_period=row.control_period or None, **settings)
+        err = res.tracking_error()
+        np.testing.assert_equal([row.status, row.rms_error, row.max_error, row.diverged_at],
+                                [res.status, err.rms, err.max, res.diverged_at])
+    # The settings matter: without them the rows differ.
+    plain = gain_sweep(tutorial_robot, ref, [0.02, 0.3], controllers=["feedback", "pd+gravity"],
+                       duration=0.3, executor=SerialExecutor())
+    assert [r.max_error for r in plain.rows] != [r.max_error for r in sweep.rows]
 
 
 def _direct(robot, gain, period):
