@@ -227,7 +227,9 @@ class Controller:
         Args:
             robot: The robot to control.
             times: Times [s] at which :meth:`torque` will be called (increasing).
-            tolerance: Singularity tolerance for the reference path.
+            tolerance: Singularity tolerance [-] for the reference path: the smallest
+                dimensionless singularity measure it may come to (see
+                :mod:`pinfivebar.singularities`).
 
         Raises:
             WorkspaceError: If the reference leaves the workspace.
