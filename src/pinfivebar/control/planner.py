@@ -60,7 +60,8 @@ class MinimumJerkPath:
     """A path through via points, each segment a rest-to-rest minimum-jerk motion.
 
     Attributes:
-        points: Via points, shape (k + 1, n): start, intermediate points, goal.
+        points: Via points [m] (task space) or [rad] (joint space), shape (k + 1, n):
+            start, intermediate points, goal.
         durations: Duration of each of the k segments in [s].
         space: ``"task"`` (endpoint positions [m]) or ``"joint"`` (motor angles [rad]).
         start_time: Time at which the first segment starts in [s].
@@ -134,7 +135,7 @@ class MinimumJerkPath:
         """Positions, velocities and accelerations at time(s) ``t`` [s].
 
         Args:
-            t: A scalar time or an array of N times.
+            t: A scalar time or an array of N times [s].
 
         Returns:
             A :class:`TrajectorySample` with arrays of shape (n,) or (N, n).
