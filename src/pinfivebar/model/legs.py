@@ -58,8 +58,8 @@ class PlanarLeg(NamedTuple):
         motor: Motor axis position (x, y) [m].
         proximal: Motor axis to elbow (passive axis) [m].
         distal: Elbow to closure point [m].
-        motor_sign: +1 if the motor axis points along +z of the plane, else -1.
-        passive_sign: The same for the passive axis.
+        motor_sign: +1 if the motor axis points along +z of the plane, else -1 [-].
+        passive_sign: The same for the passive axis [-].
         proximal_offset: Angle of (elbow - motor) at q = 0 [rad].
         distal_offset: Angle of (tip - elbow) at zero motor and passive angles [rad].
     """
@@ -162,7 +162,7 @@ class Legs(NamedTuple):
         Args:
             q_left: Left motor angle [rad].
             q_right: Right motor angle [rad].
-            sigma: Assembly sign (+1 or -1, see :mod:`pinfivebar.modes`).
+            sigma: Assembly sign, +1 or -1 [-] (see :mod:`pinfivebar.modes`).
             coincidence: Distance [m] below which two elbows coincide and two circles
                 touch.
 
@@ -216,7 +216,8 @@ class Legs(NamedTuple):
 
         Args:
             point: Endpoint (x, y) [m]; with ``ARRAYS`` two arrays of any shape.
-            signs: Elbow signs of the working mode (see :mod:`pinfivebar.modes`).
+            signs: Elbow signs of the working mode, each +1 or -1 [-] (see
+                :mod:`pinfivebar.modes`).
             xp: ``FLOATS`` or ``ARRAYS``.
             time: Times of the points [s] (arrays only), named in errors.
             margin: Distance [m] from the edge of a leg's annulus within which a point is
