@@ -50,7 +50,7 @@ class Settings:
         prox_max_iterations: Its iteration limit.
         ik_tolerance: Endpoint error [m] at which inverse kinematics stops.
         ik_max_iterations: Newton iterations allowed for inverse kinematics.
-        engine_check_tolerance: Largest relative difference between the compiled
+        engine_check_tolerance: Largest relative difference [-] between the compiled
             engine's tree dynamics and Pinocchio's Python model at the load-time check.
         inertia_tolerance: Relative tolerance [-] of the load-time check of a link's
             inertia: the triangle inequality ``I_1 + I_2 >= I_3 (1 - tol)`` of the
