@@ -68,7 +68,7 @@ class SingularityMeasures(NamedTuple):
             assembly mode.
         condition_number: Condition number of the endpoint Jacobian in motor
             coordinates (dimensionless, >= 1; ``inf`` at a type 2 singularity).
-        legs: ``(s_L, s_R)``, the sines of the elbow angles; their signs are the
+        legs: ``(s_L, s_R)``, the sines of the elbow angles [-]; their signs are the
             working mode.
     """
 
