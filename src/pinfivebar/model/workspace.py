@@ -41,15 +41,15 @@ class Workspace:
         y: Grid ordinates [m], shape (ny,).
         reachable: True where the endpoint is reachable in this working *and* assembly
             mode, shape (ny, nx).
-        boundary: Reachable cells with a non-reachable 4-neighbour (or on the grid's
-            edge), shape (ny, nx).
+        boundary: True on the reachable cells with a non-reachable 4-neighbour (or on the
+            grid's edge), shape (ny, nx).
         working_reachable: True where both legs reach (either assembly mode).
-        type1: Type 1 measure ``min(|s_L|, |s_R|)`` (NaN where a leg cannot reach).
-        type2: Type 2 measure with this working mode's elbows (NaN where a leg cannot
+        type1: Type 1 measure ``min(|s_L|, |s_R|)`` [-] (NaN where a leg cannot reach).
+        type2: Type 2 measure with this working mode's elbows [-] (NaN where a leg cannot
             reach); its sign is the assembly mode reached.
-        serial_margin: ``min_k sin^2(elbow angle_k)`` extended smoothly outside the legs'
-            annuli (negative there): its zero contour is the type 1 singularity curves.
-        condition_number: Condition number of the endpoint Jacobian (NaN outside
+        serial_margin: ``min_k sin^2(elbow angle_k)`` [-] extended smoothly outside the
+            legs' annuli (negative there): its zero contour is the type 1 singularity curves.
+        condition_number: Condition number of the endpoint Jacobian [-] (NaN outside
             ``reachable``, ``inf`` where singular).
         working_mode: Working mode of the legs (see :mod:`pinfivebar.model.modes`).
         assembly_mode: Assembly mode.
