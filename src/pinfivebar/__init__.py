@@ -1,21 +1,80 @@
-"""pinfivebar: planar five-bar and parallelogram robots on Pinocchio.
+"""pinfivebar: model, simulate and control planar five-bar and parallelogram robots.
 
-Load a robot (:func:`load_robot`: a URDF of the tree plus its loop-closure sidecar),
-plan a reach (:func:`minimum_jerk`), pick a controller (:class:`PDController`,
-:class:`FeedforwardPDController`, :class:`ComputedTorqueController`,
-:class:`GravityCompensatedPDController`) and :func:`simulate` it. The layers, each a
-subpackage importing only those below it:
+A five-bar is a closed chain: two motors on a base each drive a proximal link, a distal
+link hinges at each proximal tip, and the two distal tips meet at the endpoint. pinfivebar
+describes it as a URDF of the *tree* (the loop cut at the endpoint) plus a small YAML
+sidecar that names the loop closure and the motors (the Extended-URDF convention of
+Gepetto's example-parallel-robots), builds it in Pinocchio, and computes everything from
+Pinocchio's rigid-body algorithms -- no hand-written dynamics -- in *motor coordinates*
+``q = (q_L, q_R)`` [rad]. SI units and radians throughout; degrees only in printouts and
+plots.
 
-- ``model``: geometry, working/assembly modes, the planar legs, settings, kinematics,
-  singularities, workspace;
-- ``backends``: the Python reference and the compiled engine behind one protocol
-  (:func:`available_backends`);
+The workflow, load -> plan -> control -> simulate -> look::
+
+    import pinfivebar as pf
+
+    robot = pf.load_robot()                                  # the tutorial's robot
+    reach = pf.minimum_jerk([0.273, 0.273], [0.073, 0.173], duration=2.0)  # [m], [s]
+    controller = pf.FeedforwardPDController.from_tutorial_gains(reach, K=0.02, k=100)
+    result = pf.simulate(robot, controller)                  # RK4, dt = 1 ms
+    print(result.summary())                                  # errors [m], status
+    pf.export_scene(robot, "reach.html", results=[result])   # MeshCat, one HTML file
+
+Main entry points:
+
+- :class:`FiveBarGeometry`, :class:`Link`: a five-bar's dimensions and inertias
+  (families ``tutorial()``, ``dextar()``, ``pantograph()``, ``vertical()``);
+  ``write_urdf(path)`` writes the URDF and its sidecar. :class:`MotorModel`: a motor
+  behind its gearbox (rotor inertia, friction, torque limit).
+- :func:`load_robot`: a URDF and its sidecar (or an MJCF file, :func:`load_mjcf`) ->
+  :class:`Robot`, with working and assembly modes, gravity, a backend and
+  :class:`Settings` (every tolerance).
+- :class:`Robot`: the motor-coordinate model -- ``mass_matrix``, ``bias_forces``,
+  ``gravity_forces``, ``forward_dynamics``, ``inverse_dynamics``, ``endpoint``,
+  ``jacobian``, ``inverse_kinematics``, ``full_configuration`` (the passive joints),
+  ``null_space`` (S, with ``H = S^T M S``), ``closure_residual``.
+- :func:`minimum_jerk`, :func:`minimum_jerk_path`: rest-to-rest references in task space
+  (the endpoint [m]) or joint space [rad] (:class:`MinimumJerkPath`).
+- Controllers, small objects with one method ``torque(t, q, v)``: :class:`PDController`,
+  :class:`FeedforwardPDController`, :class:`ComputedTorqueController`,
+  :class:`GravityCompensatedPDController`; subclass :class:`Controller` for your own.
+- :func:`simulate`: the constrained dynamics of the loop, a sampled (zero-order hold)
+  controller with optional delay, torque saturation -> :class:`SimulationResult` (arrays,
+  ``status`` ``"ok"``, ``"unstable"`` or ``"diverged"`` with its reason,
+  ``tracking_error()``, ``summary()``, ``save``/``load`` as ``.npz``).
+  :func:`simulate_batch` runs many on threads; ``pinfivebar.sweep.gain_sweep`` runs a
+  gain sweep on any ``concurrent.futures.Executor`` (a process pool, a Dask cluster).
+- :func:`export_scene`: a self-contained MeshCat HTML page of a robot or of runs;
+  ``pinfivebar.plotting`` and ``pinfivebar.workspace`` draw figures;
+  :func:`compute_workspace`, :func:`singularity_measures` and :func:`check_path` map
+  the workspace and its type 1 / type 2 singularities.
+- ``pinfivebar.stability``: the eigenvalues of the linearised sampled loop and the gain
+  at which it turns unstable. :func:`available_backends`: which engines this install has.
+- Errors are :class:`PinFiveBarError` subclasses (:class:`GeometryError`,
+  :class:`RobotFileError`, :class:`WorkspaceError`, :class:`SingularityError`, ...) that
+  carry their numbers.
+
+The layers, each a subpackage importing only those below it:
+
+- ``model``: geometry and URDF text, motors, modes, the planar legs, settings,
+  kinematics, singularities, workspace;
+- ``backends``: the motor terms and the stepper behind one protocol -- ``"python"`` (the
+  reference, on Pinocchio's Python bindings) and ``"compiled"`` (the same in C++); both
+  give the same numbers;
 - ``robot``: the :class:`Robot` facade;
-- ``io``: URDF/sidecar and MJCF loading;
+- ``io``: URDF/sidecar and MJCF loading, the robot stored with a result;
 - ``control``: planner, controllers, stability of the sampled loop;
-- ``simulation``: the simulation loop, its result, gain sweeps;
+- ``simulation``: the simulation loop, its result, batches, sweeps, thresholds;
+- ``identification``: the robot's dynamic parameters estimated from measured runs;
 - ``viz``: figures and the MeshCat scene;
-- ``apps``: the tutorial and the command line.
+- ``apps``: the tutorial reproduced end to end and the ``pinfivebar`` command line;
+- ``oracles``: the tutorial's handwritten model and its sympy derivation (test oracles).
+
+Documentation: the README (install, a short example, what is inside), the notebook
+``notebooks/walkthrough.ipynb`` (the course tutorial worked through), and the site built
+from ``docs/`` and these docstrings (``pip install ".[docs]" && mkdocs serve``):
+getting started, the walkthrough, how-to guides, explanations and the API reference.
+On the command line: ``pinfivebar --help``.
 """
 
 from .backends import available_backends
