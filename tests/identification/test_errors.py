@@ -64,8 +64,6 @@ def test_identify_errors(robot):
 def test_measured_angles_need_a_result_that_has_them(robot):
     path = pinfivebar.minimum_jerk([-2.1, 2.6], [-2.0, 2.5], 0.3, space="joint")
     run = pinfivebar.simulate(robot, pinfivebar.PDController(path, 1.0, 0.1))
-    if hasattr(run, "q_measured"):
-        pytest.skip("simulation results carry measured angles now")
     with raises("angles='measured' but the simulation result has no measured angles "
                 "(q_measured); valid for it: 'auto' or 'true'"):
         identify(robot, run, angles="measured")

@@ -161,3 +161,31 @@ def test_weighting_follows_the_noisier_motor(vertical):
             if weighted:
                 assert result.residual_std[1] > 10.0 * result.residual_std[0]
     assert np.mean(errors[True]) < 0.5 * np.mean(errors[False])
+
+
+def test_identification_of_a_robot_with_motors(vertical):
+    """The simulator's own motors (armature, viscous and Coulomb friction) identified.
+
+    The true robot is the nominal one with :class:`MotorModel` s: reflected inertia,
+    viscous friction at every integrator stage and Coulomb friction by maximal
+    dissipation per step (first order in time where a motor reverses), so the
+    recovered values are close, not exact.
+    """
+    from pinfivebar.model.motors import MotorModel
+
+    motors = (MotorModel(1e-5, 15.0, VISCOUS[0], COULOMB[0]),
+              MotorModel(1.5e-5, 15.0, VISCOUS[1], COULOMB[1]))
+    true = vertical.nominal.with_motors(motors)
+    ex = vertical.excitation
+    omega = 2.0 * math.pi * 20.0
+    run = pinfivebar.simulate(true, pinfivebar.ComputedTorqueController(
+        ex.reference(3), omega**2, 2.0 * omega))
+    assert run.status == "ok" and not run.saturated.any()
+    result = identify(vertical.nominal, run, derivatives=ex.derivative_filter())
+    np.testing.assert_allclose(result.viscous, VISCOUS, rtol=0.05)
+    np.testing.assert_allclose(result.coulomb, COULOMB, rtol=0.05)
+    check = excitation_trajectory(vertical.nominal, 3.0, 4, max_evaluations=1, seed=11)
+    s = check.sample(np.arange(0.0, check.period, 0.01))
+    expected = np.array([true.inverse_dynamics(q, v, a) + true.friction_torque(q, v)
+                         for q, v, a in zip(*s, strict=True)])
+    assert relative(result.model.motor_torque(*s) - expected, expected) <= 1e-2

@@ -42,10 +42,11 @@ class BaseParameters:
 
     Attributes:
         names: The full parameters' names (:func:`~.regressor.parameter_names`), (P,).
-        columns: Indices of the base (independent) columns in the full set, (r,).
-        projection: ``T``, shape (r, P): base values ``beta = T p`` of full values ``p``.
+        columns: Indices [-] of the base (independent) columns in the full set, (r,).
+        projection: ``T``, shape (r, P): base values ``beta = T p`` of full values ``p``
+            (entries in [1], [m] or [m^2]: lengths of the kinematics).
         rank: Number of base parameters r.
-        tolerance: Relative tolerance of the rank decision (on ``|R_kk| / |R_00|``).
+        tolerance: Relative tolerance of the rank decision (on ``|R_kk| / |R_00|``) [-].
     """
 
     names: tuple[str, ...]

@@ -48,8 +48,8 @@ class DerivativeEstimate(NamedTuple):
         v: Their speeds [rad/s], shape (M, n).
         a: Their accelerations [rad/s^2], shape (M, n).
         tau: Filtered torques [N m], shape (M, n).
-        columns: The extra columns asked for, filtered like the torques, shape
-            (M, n, k), or None.
+        columns: The extra columns asked for (in their own units, e.g. [rad/s] or [-]),
+            filtered like the torques, shape (M, n, k), or None.
     """
 
     t: np.ndarray

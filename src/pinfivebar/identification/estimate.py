@@ -29,9 +29,10 @@ Data come as exact states or as measured angles:
   the full rate, ends trimmed, decimated);
 - a :class:`~pinfivebar.SimulationResult`: its times, angles (the encoder's readings
   when the result carries them, ``q_measured``, else the true ones) and applied torques,
-  as ``(t, q, tau)``. Its torque ``tau[k]`` is held over ``[t_k, t_k+1)``: the torque
-  at ``t_k`` seen by a central difference is the mean of ``tau[k-1]`` and ``tau[k]``,
-  which is used;
+  as ``(t, q, tau)``, taken at the control ticks (every ``control_period``: readings and
+  torques are held between them). Its torque ``tau[k]`` is held over ``[t_k, t_k+1)``:
+  the torque at ``t_k`` seen by a central difference is the mean of ``tau[k-1]`` and
+  ``tau[k]``, which is used;
 - a list of any of these (several runs, stacked).
 """
 
@@ -67,14 +68,14 @@ class Identification:
     Attributes:
         base: The base set the parameters refer to (names, projection of the full set).
         parameters: Base parameter values ``beta``, shape (r,) [kg, kg m, kg m^2].
-        parameters_std: Their standard deviations, shape (r,).
+        parameters_std: Their standard deviations, shape (r,) [kg, kg m, kg m^2].
         viscous: Viscous friction coefficients ``b`` [N m s/rad], shape (n,) (NaN if not
             identified).
         viscous_std: Their standard deviations [N m s/rad].
         coulomb: Coulomb friction torques ``c`` [N m], shape (n,) (NaN if not identified).
         coulomb_std: Their standard deviations [N m].
         covariance: Covariance of all unknowns (base parameters, then viscous, then
-            Coulomb coefficients), shape (p, p).
+            Coulomb coefficients), shape (p, p) [products of their units].
         residual_std: Standard deviation of each motor's torque residual [N m], shape (n,)
             (after weighting).
         condition_number: Condition number of the stacked, unweighted regressor [-].
@@ -241,14 +242,19 @@ def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str,
 
     if isinstance(item, SimulationResult):
         measured = getattr(item, "q_measured", None)
+        if measured is not None and np.size(measured) == 0:
+            measured = None  # a run without a sensor: the controller read the true angles
         if angles == "measured" and measured is None:
             raise InvalidInputError(
                 "angles='measured' but the simulation result has no measured angles "
                 "(q_measured); valid for it: 'auto' or 'true'")
         q = item.q if angles == "true" or measured is None else measured
-        tau = np.array(item.tau, dtype=float)
+        # Readings and torques change at the control ticks only: use those samples.
+        step = max(1, round(item.control_period / item.dt)) if item.dt > 0 else 1
+        tau = np.array(item.tau, dtype=float)[::step]
         tau[1:] = 0.5 * (tau[1:] + tau[:-1])  # zero-order hold: the torque around t_k
-        est = derivatives.apply(item.t, q, tau, friction)
+        est = derivatives.apply(np.asarray(item.t)[::step], np.asarray(q)[::step], tau,
+                                friction)
         return (*_checked(est.q, est.v, est.a, est.tau, n), est.columns)
     if not isinstance(item, tuple) or len(item) not in (3, 4):
         raise InvalidInputError(

@@ -62,9 +62,9 @@ class FourierExcitation:
         sine: Coefficients ``a_il`` [rad/s], shape (n, H).
         cosine: Coefficients ``b_il`` [rad/s], shape (n, H).
         start_time: Time ``t_0`` at which the series' phase is zero [s].
-        condition_number: Condition number of the stacked base regressor over one
+        condition_number: Condition number [-] of the stacked base regressor over one
             period, as optimised (NaN if not computed).
-        initial_condition_number: The same at the optimisation's feasible start.
+        initial_condition_number: The same [-] at the optimisation's feasible start.
     """
 
     centre: np.ndarray
