@@ -165,7 +165,7 @@ def test_bad_inputs_give_their_exact_message(files, capsys, argv, message):
 
 @pytest.mark.parametrize("command", ["tutorial", "sweep"])
 def test_folder_subcommands_refuse_stale_outputs(tmp_path, capsys, command):
-    """tutorial and sweep check --out before any work, as simulate does."""
+    """The tutorial and the sweep check --out before any work, as simulate does."""
     out = tmp_path / "out"
     out.mkdir()
     (out / "result.npz").write_bytes(b"an older run's")

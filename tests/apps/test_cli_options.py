@@ -165,8 +165,11 @@ def test_default_reach_lies_in_the_family_workspace(tmp_path, family, planar_fiv
 
 
 def test_tutorial_gains_and_direct_gains_agree(tmp_path):
-    """``--K 0.03 --k 50`` is from_tutorial_gains(ref, 0.03, 50); ``--kp 0.03 --kd 1.5`` is
-    PDController(ref, 0.03, 1.5): the same law (kd = k K) up to the rounding of k K."""
+    """The tutorial's form and kp/kd are the same law, each the Python API's.
+
+    ``--K 0.03 --k 50`` is ``from_tutorial_gains(ref, 0.03, 50)``, ``--kp 0.03 --kd 1.5`` is
+    ``PDController(ref, 0.03, 1.5)``: equal up to the rounding of k K.
+    """
     short = ["--duration", "0.2"]
     a, sa = run(tmp_path, "a", "--K", "0.03", "--k", "50", *short)
     b, sb = run(tmp_path, "b", "--kp", "0.03", "--kd", "1.5", *short)
@@ -219,8 +222,10 @@ def test_loop_options_reach_simulate(tmp_path):
 
 
 def test_from_repeats_the_run_and_options_beside_it_win(tmp_path):
-    """``--from out1/summary.json`` saves the same arrays; options given beside it replace
-    the recorded ones, the others are kept."""
+    """``--from out1/summary.json`` saves the same arrays; options beside it win.
+
+    The options given beside it replace the recorded ones, the others are kept.
+    """
     argv = ["--robot", "pantograph", "--controller", "pd+gravity", "--kp", "0.05", "--kd",
             "0.004", "--duration", "0.2", "--control-period", "0.002", "--control-delay", "1",
             "--torque-limit", "0.15", "--integrator", "euler"]
@@ -286,8 +291,10 @@ def test_sweep_takes_the_robot_reach_controllers_and_loop(tmp_path):
 
 
 def test_out_folder_with_other_files_is_refused_or_cleared_with_force(tmp_path, capsys):
-    """A run may rewrite its own outputs; other outputs are refused, --force deletes them
-    (and only them: a file of the user's stays)."""
+    """A run may rewrite its own outputs; others are refused, or deleted with --force.
+
+    Only the earlier pinfivebar outputs are deleted: a file of the user's stays.
+    """
     out = tmp_path / "out"
     run(tmp_path, "out", "--robot", "dextar", "--duration", "0.2")
     run(tmp_path, "out", "--robot", "dextar", "--duration", "0.2")  # the same files again
@@ -328,3 +335,32 @@ def test_workspace_and_scene_take_a_family_with_its_options(tmp_path):
     assert main(["export-scene", "--robot", "vertical", "--gravity", "0", "0", "-9.81",
                  "--out", str(scene)]) == 0
     assert "<html" in scene.read_text(errors="replace").lower()
+
+
+def test_sweep_of_a_five_bar_file_runs_the_default_reach_of_its_geometry(tmp_path):
+    """``sweep --robot <a DexTAR URDF>`` runs; its reach is the dextar family's."""
+    urdf = FiveBarGeometry.dextar().write_urdf(tmp_path / "files" / "my_dextar.urdf")
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--robot", str(urdf), "--gains", "0.02", "--controllers",
+                 "feedback", "--duration", "0.2", "--serial", "--out", str(out)]) == 0
+    _, family = run(tmp_path, "family", "--robot", "dextar", "--duration", "0.2")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["inputs"]["reach"] == family["inputs"]["reach"]
+    assert summary["inputs"]["robot"]["name"] == str(urdf)
+    assert summary["runs"]["diverged"] == 0
+
+
+def test_from_notes_other_versions(tmp_path, capsys):
+    """A summary written by other versions is repeated, with a one-line note on stderr."""
+    run(tmp_path, "out1", "--duration", "0.2")
+    path = tmp_path / "out1" / "summary.json"
+    content = json.loads(path.read_text())
+    content["inputs"]["versions"]["numpy"] = "1.0.0"
+    path.write_text(json.dumps(content))
+    capsys.readouterr()
+    run(tmp_path, "out2", "--from", str(path))
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"pinfivebar simulate: note: {path} was written with pinfivebar "
+                          f"{metadata.version('pinfivebar')}, pinocchio ")
+    assert "numpy 1.0.0, python" in err and f"numpy {np.__version__}, python" in err

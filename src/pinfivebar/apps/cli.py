@@ -246,6 +246,12 @@ def _apply_recorded(args: argparse.Namespace, arguments: dict) -> bool:
     return robot_given
 
 
+def _versions_text(names: object) -> str:
+    if not isinstance(names, dict):
+        return "unrecorded versions"
+    return ", ".join(f"{k} {v}" for k, v in names.items())
+
+
 def _simulate(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
@@ -262,6 +268,10 @@ def _simulate(args: argparse.Namespace) -> None:
     robot = loaded.robot
     if recorded is not None and not robot_given:
         check_robot_files(robot, recorded["robot"]["files_sha256"], args.from_)
+    if recorded is not None and recorded.get("versions") != versions():
+        print(f"pinfivebar simulate: note: {args.from_} was written with "
+              f"{_versions_text(recorded.get('versions'))}; this run uses "
+              f"{_versions_text(versions())}", file=sys.stderr)
     start, goal, duration = _reach(args, loaded)
     name = args.controller or "feedback"
     gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
