@@ -8,7 +8,9 @@ pink does. Before the docstrings are parsed this extension rewrites
 - a role ``:func:`~a.b.c``` as the code ``c`` (``a.b.c`` without the ``~``, a leading
   ``.`` dropped), and ``:math:`x``` as inline maths ``\(x\)``;
 - a ``.. math::`` block (on the directive's line or indented below it) as a ``$$`` block
-  for ``pymdownx.arithmatex``.
+  for ``pymdownx.arithmatex``;
+- a paragraph ending in ``::`` (an indented literal block follows) as ending in ``:``;
+  Markdown shows the indented block as code.
 
 ``help()`` and the source keep the docstrings as written.
 """
@@ -22,6 +24,7 @@ import griffe
 _ROLE = re.compile(r":(?:py:)?(?:func|class|mod|meth|attr|data|exc|obj|const):`(~?)([^`]+)`")
 _MATH_ROLE = re.compile(r":math:`([^`]+)`")
 _MATH_DIRECTIVE = re.compile(r"^(\s*)\.\. math::\s*(.*)$")
+_LITERAL = re.compile(r"(?<=\S)::$", re.M)
 
 
 def _role(match: re.Match) -> str:
@@ -68,7 +71,7 @@ def markdown_docstring(text: str) -> str:
     text = _ROLE.sub(_role, text)
     if ".. math::" in text:
         text = "\n".join(_math_blocks(text.split("\n")))
-    return text
+    return _LITERAL.sub(":", text)
 
 
 class RstDocstrings(griffe.Extension):
