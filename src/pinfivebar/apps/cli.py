@@ -1,5 +1,13 @@
 """Command line: ``pinfivebar {tutorial,simulate,sweep,export-scene,workspace}``.
 
+The subcommands share their option groups (:mod:`pinfivebar.apps.cli_options`: robot,
+reach, controller, simulated loop, output); the robot is a file or a named family
+(:mod:`pinfivebar.apps.robots`) and the inputs are resolved and recorded by
+:mod:`pinfivebar.apps.inputs`. ``tutorial``, ``simulate`` and ``sweep`` write into an
+output folder, which must be new, empty or hold only files the run rewrites (``--force``
+deletes earlier pinfivebar outputs), and write there a strict ``summary.json`` of every
+input; ``simulate --from summary.json`` repeats a run.
+
 Every error -- a bad argument, an error of the package's family, a request larger than
 the available memory, a file that cannot be read or written -- is printed as one line on
 stderr with exit code 2 (no traceback); outputs are written where asked (folders are

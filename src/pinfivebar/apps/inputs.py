@@ -91,9 +91,12 @@ def simulate_kwargs(args, dt: float) -> dict:
     """Keyword arguments of :func:`~pinfivebar.simulate` from the loop options, resolved.
 
     This is the one place where the command line's loop options become ``simulate``'s
-    arguments: an option added to ``simulate`` gets its argument in the parser, its
-    default in :data:`LOOP_DEFAULTS` and its line here, and is then recorded in
-    ``summary.json`` and read back by ``--from`` like the others.
+    arguments (``sweep`` hands the same ones to ``gain_sweep``, the control period
+    aside): an option added to ``simulate`` (a velocity estimate, say) gets its argument
+    in :func:`~pinfivebar.apps.cli_options.add_loop_options` (default None), its default
+    in :data:`LOOP_DEFAULTS` and its line here; ``simulate`` then records it in
+    ``summary.json`` and ``--from`` reads it back (:data:`~pinfivebar.apps.cli.RECORDED`
+    lists every key of :data:`LOOP_DEFAULTS`), with nothing else to change.
 
     Args:
         args: The parsed options (None where not given).
