@@ -26,8 +26,10 @@ import pytest
 
 import pinfivebar
 from pinfivebar.identification import (
+    MotorRegressor,
     base_parameters,
     excitation_trajectory,
+    friction_regressor,
     identify,
     model_parameters,
     random_states,
@@ -91,8 +93,11 @@ def test_noise_free_identification_predicts_a_fresh_trajectory(case, validation,
                                    + model.friction_torque(check.velocity))
     else:
         assert np.all(np.isnan(result.viscous)) and np.all(np.isnan(result.coulomb))
-    assert result.condition_number == pytest.approx(case.excitation.condition_number,
-                                                    rel=0.5)
+    w = MotorRegressor(case.nominal)(*s)[..., result.base.columns]
+    if with_friction:
+        w = np.concatenate([w, friction_regressor(s.velocity)], axis=2)
+    assert result.condition_number == pytest.approx(
+        np.linalg.cond(w.reshape(-1, w.shape[2])), rel=1e-9)
 
 
 def test_identification_from_a_recorded_run(case, validation):
