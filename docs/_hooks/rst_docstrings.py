@@ -10,7 +10,9 @@ pink does. Before the docstrings are parsed this extension rewrites
 - a ``.. math::`` block (on the directive's line or indented below it) as a ``$$`` block
   for ``pymdownx.arithmatex``;
 - a paragraph ending in ``::`` (an indented literal block follows) as ending in ``:``;
-  Markdown shows the indented block as code.
+  Markdown shows the indented block as code;
+- the body of a numbered item, indented by 3 spaces under ``1. `` as reST has it, by 4
+  as Python-Markdown needs it (else nested lists and blocks fall out of the item).
 
 ``help()`` and the source keep the docstrings as written.
 """
@@ -25,6 +27,7 @@ _ROLE = re.compile(r":(?:py:)?(?:func|class|mod|meth|attr|data|exc|obj|const):`(
 _MATH_ROLE = re.compile(r":math:`([^`]+)`")
 _MATH_DIRECTIVE = re.compile(r"^(\s*)\.\. math::\s*(.*)$")
 _LITERAL = re.compile(r"(?<=\S)::$", re.M)
+_NUMBERED = re.compile(r"^(\s*)\d+\. ")
 
 
 def _role(match: re.Match) -> str:
@@ -65,13 +68,30 @@ def _math_blocks(lines: list[str]) -> list[str]:
     return out
 
 
+def _numbered_items(lines: list[str]) -> list[str]:
+    out: list[str] = []
+    base = None  # indentation of the current numbered item's number
+    for line in lines:
+        match = _NUMBERED.match(line)
+        if match:
+            base = len(match.group(1))
+        elif base is not None and line.strip():
+            if _indent(line) >= base + 3:
+                line = " " + line
+            else:
+                base = None
+        out.append(line)
+    return out
+
+
 def markdown_docstring(text: str) -> str:
     """The docstring ``text`` with its roles and math directives in Markdown."""
     text = _MATH_ROLE.sub(lambda m: f"\\({m.group(1)}\\)", text)
     text = _ROLE.sub(_role, text)
+    lines = _numbered_items(text.split("\n"))
     if ".. math::" in text:
-        text = "\n".join(_math_blocks(text.split("\n")))
-    return _LITERAL.sub(":", text)
+        lines = _math_blocks(lines)
+    return _LITERAL.sub(":", "\n".join(lines))
 
 
 class RstDocstrings(griffe.Extension):
