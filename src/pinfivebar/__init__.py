@@ -108,6 +108,7 @@ from .model.singularities import SingularityMeasures, check_path, singularity_me
 from .model.workspace import Workspace, compute_workspace
 from .robot import MotorDynamics, Robot
 from .simulation import SimulationResult, TrackingError, simulate, simulate_batch
+from .simulation.sensors import EncoderModel
 from .viz.scene import export_scene
 
 __version__ = "0.1.0"
@@ -117,6 +118,7 @@ __all__ = [
     "ClosureError",
     "ComputedTorqueController",
     "Controller",
+    "EncoderModel",
     "FeedforwardPDController",
     "FiveBarGeometry",
     "GeometryError",

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 import re
 import shutil
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from numpy.polynomial import Polynomial
+from scipy.integrate import simpson
 from scipy.optimize import brentq
 
 import pinfivebar
@@ -335,13 +337,22 @@ def double_pendulum(tmp_path_factory, backend):
 
 
 def test_serial_robot_conserves_total_energy(double_pendulum):
-    """The double pendulum swinging freely under gravity keeps T + U to 1e-6 relative."""
-    robot = double_pendulum
+    """The double pendulum swinging freely under gravity keeps T + U to 1e-6 relative.
+
+    Its URDF declares ``<dynamics damping="0.05">`` on both joints: without that damping
+    the energy is conserved; with it, it falls by the integral of ``0.05 |v|^2``.
+    """
+    damped = double_pendulum
+    np.testing.assert_array_equal(damped.model.damping, [0.05, 0.05])
+    robot = pickle.loads(pickle.dumps(damped))
+    robot.model.damping[:] = 0.0
     assert not robot.is_closed and robot.n_motors == 2
     q0 = np.array([0.5, -0.3])
     hold = minimum_jerk(q0, q0, 2.0, space="joint")
+    lossy = simulate(damped, PDController(hold, 0.0, 0.0), v0=[1.0, 0.0], dt=5e-4,
+                     max_error=1e6)
     res = simulate(robot, PDController(hold, 0.0, 0.0), v0=[1.0, 0.0], dt=5e-4, max_error=1e6)
-    assert res.ok
+    assert res.ok and lossy.ok
     assert np.all(np.isnan(res.x)) and np.all(res.closure_residual == 0.0)
     np.testing.assert_array_equal(res.q_full, res.q)
     model = robot.model
@@ -352,6 +363,12 @@ def test_serial_robot_conserves_total_energy(double_pendulum):
     assert np.ptp(potential) > 0.1  # gravity did work back and forth
     scale = max(abs(total[0]), kinetic.max())
     assert np.max(np.abs(total - total[0])) / scale < 1e-6
+    lossy_total = np.array([pin.computeKineticEnergy(model, data, q, v)
+                            + pin.computePotentialEnergy(model, data, q)
+                            for q, v in zip(lossy.q, lossy.v)])
+    dissipated = simpson(0.05 * np.sum(lossy.v ** 2, axis=1), x=lossy.t)
+    assert lossy_total[0] - lossy_total[-1] == pytest.approx(dissipated, rel=1e-6)
+    assert dissipated > 0.05 * scale
     # The tracking error of a serial robot is measured in joint space.
     err = np.linalg.norm(res.q - res.q_desired, axis=1)
     assert res.tracking_error().max == pytest.approx(err.max())

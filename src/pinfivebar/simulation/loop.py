@@ -42,6 +42,7 @@ from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .oscillation import first_oscillation
 from .result import SimulationResult, TrackingError
+from .sensors import EncoderModel
 
 __all__ = ["SimulationResult", "TrackingError", "simulate"]
 
@@ -95,6 +96,7 @@ def simulate(
     max_speed: float | None = None,
     max_error: float = 0.5 * math.pi,
     integrator: str = "rk4",
+    sensor: EncoderModel | None = None,
 ) -> SimulationResult:
     """Simulate a robot under a controller.
 
@@ -121,6 +123,11 @@ def simulate(
             ``"euler"`` (explicit, first order) or ``"semi-implicit-euler"`` (first order,
             symplectic). Each keeps the loop closed at the acceleration level and projects
             the drift back onto the loop.
+        sensor: What the controller reads (:class:`~pinfivebar.EncoderModel`): quantised,
+            noisy angles and the speed estimated from them at each control tick; None:
+            the true state. The result keeps both (``q``/``v`` and
+            ``q_measured``/``v_measured``). A model-based controller then evaluates its
+            model at the measured angles.
 
     Returns:
         The :class:`SimulationResult`. A run that blows up stops early with status
@@ -143,6 +150,9 @@ def simulate(
     if not isinstance(integrator, str) or integrator not in INTEGRATORS:
         raise InvalidInputError(
             f"unknown integrator {integrator!r}; valid: {', '.join(map(repr, INTEGRATORS))}")
+    if sensor is not None and not isinstance(sensor, EncoderModel):
+        raise InvalidInputError(
+            f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")
     check_simulation_memory(robot, controller, duration, dt)
     times, dt, every, delay, max_error = _schedule(controller, duration, dt, control_period,
                                                    control_delay, max_error)
@@ -157,7 +167,8 @@ def simulate(
         max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
     lim = _torque_limit(robot, saturate, torque_limit)
-    run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator])
+    run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator],
+               sensor)
     run.states[0] = np.concatenate([robot.full_configuration(q0), robot.full_velocity(q0, v0)])
     status, valid, error = run.integrate()
     return _assemble(run, status, valid, error, dt, max_error)
@@ -191,10 +202,13 @@ class _Run:
     """The arrays of one run and the control schedule that fills them."""
 
     def __init__(self, robot: Robot, controller: Controller, times: np.ndarray, every: int,
-                 delay: int, lim: np.ndarray | None, max_speed: float, method: int) -> None:
+                 delay: int, lim: np.ndarray | None, max_speed: float, method: int,
+                 sensor: EncoderModel | None = None) -> None:
         self.robot, self.controller, self.times = robot, controller, times
         self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
         self.method = method
+        self.sensor = sensor
+        self.measured: np.ndarray | None = None  # (ticks, 2 n): readings and speed estimates
         self.impl = robot.implementation
         nv = robot.model.nv
         n_samples = len(times)
@@ -212,7 +226,8 @@ class _Run:
         lim_tree = np.full(robot.model.nv, np.inf)
         if self.lim is not None:
             lim_tree[iq] = self.lim
-        affine = controller.affine_law() if self.delay == 0 else None
+        direct = self.delay == 0 and self.sensor is None  # the law sees the true state
+        affine = controller.affine_law() if direct else None
         if affine is not None:
             offsets, gain = affine
             offsets_tree = np.zeros((len(offsets), robot.model.nv))
@@ -227,7 +242,7 @@ class _Run:
             ticks = np.arange(0, valid, every)
             self.tau_cmd[ticks] = offsets[ticks] - self.states[ticks][:, iqv] @ gain.T
             return status, valid, ""
-        law = controller.model_law() if self.delay == 0 else None
+        law = controller.model_law() if direct else None
         if law is not None:
             status, valid = self.impl.run_model_law(
                 self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
@@ -245,14 +260,24 @@ class _Run:
         iv = nq + iq
         t_list = self.times.tolist()
         status, valid = Status.OK, 0
+        reader = (None if self.sensor is None
+                  else self.sensor.reader(robot.n_motors, every * self.h))
+        measured: list[np.ndarray] = []
         for i in range(0, n_steps, every):
             y = self.states[i]
-            if uses_model:
-                robot.use_configuration(y[:nq])
+            if reader is None:
+                q_c, v_c = y[iq], y[iv]
+                if uses_model:
+                    robot.use_configuration(y[:nq])
+            else:  # the controller's model then closes the loop at the readings itself
+                q_c, v_c = reader.read(y[iq])
+                measured.append(np.concatenate([q_c, v_c]))
             try:
-                out = controller.torque(t_list[i], y[iq], y[iv])
+                out = controller.torque(t_list[i], q_c, v_c)
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 self._log(log)
+                if measured:
+                    self.measured = np.array(measured)
                 return Status.CONTROLLER, i + 1, str(exc)
             tau = _as_torque(out, controller, t_list[i], robot.n_motors)
             if not math.isfinite(sum(tau.tolist())):  # NaN or inf in the command
@@ -270,6 +295,8 @@ class _Run:
             if status != Status.OK:
                 break
         self._log(log)
+        if measured:
+            self.measured = np.array(measured)
         return status, n_steps + 1 if status == Status.OK else valid, ""
 
     def _law_error(self, status: Status, valid: int) -> str:
@@ -328,11 +355,19 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     if stop == len(times) and stop > 1:
         tau_c[-1] = tau_c[-2]
     tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
+    n = robot.n_motors
+    if run.measured is None:
+        q_meas = v_meas = np.empty((0, n))
+    else:  # each tick's reading held until the next tick
+        tick = np.minimum(np.arange(stop) // every, len(run.measured) - 1)
+        q_meas, v_meas = run.measured[tick, :n], run.measured[tick, n:]
     reason = status.reason(max_speed=run.max_speed, error=error)
     unstable = None
     if status == Status.OK:
         ticks = np.arange(0, len(times) - 1, every)  # the last sample starts no step
-        found = first_oscillation(times[ticks], run.tau_cmd[ticks])
+        floor = (0.0 if run.sensor is None else
+                 run.sensor.command_noise(controller.kp, controller.kd, every * dt))
+        found = first_oscillation(times[ticks], run.tau_cmd[ticks], floor=floor)
         unstable = None if found is None else found[0]
     bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
     if np.any(bad):  # the first event ends the run: here the tracking error bound
@@ -364,7 +399,8 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         diverged_at=float(times[stop - 1]) if diverged else float("nan"), reason=reason,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
-        robot_record=record_json(robot))
+        robot_record=record_json(robot), q_measured=q_meas[:stop].copy(),
+        v_measured=v_meas[:stop].copy())
 
 
 def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:

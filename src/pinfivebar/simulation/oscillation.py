@@ -76,12 +76,16 @@ class Oscillation(NamedTuple):
                 f"largest command; {self.sustain:.2f} of its level half a window before)")
 
 
-def command_oscillation(times: np.ndarray, commands: np.ndarray) -> Oscillation | None:
+def command_oscillation(times: np.ndarray, commands: np.ndarray,
+                        floor: float | np.ndarray = 0.0) -> Oscillation | None:
     """Judge a run by its commands at the control ticks.
 
     Args:
         times: Tick times [s], shape (n,).
         commands: Commanded torques at those ticks [N m], shape (n, n_motors).
+        floor: RMS of the second difference [N m] (scalar or per motor) that the noise of
+            the controller's readings alone explains (a sensor's,
+            :meth:`~pinfivebar.EncoderModel.command_noise`): an oscillation must exceed it.
 
     Returns:
         The :class:`Oscillation` if the run was unstable, else None.
@@ -100,7 +104,7 @@ def command_oscillation(times: np.ndarray, commands: np.ndarray) -> Oscillation 
         return None
     relative = second / scale
     sustain = np.divide(second, first, out=np.full_like(second, np.inf), where=first > 0.0)
-    unstable = (relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO)
+    unstable = (relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO) & (second > floor)
     if np.any(unstable):
         level = 0.25 * second
         present = [np.mean(np.abs(part) >= level, axis=0) >= PRESENT_FRACTION
@@ -114,7 +118,8 @@ def command_oscillation(times: np.ndarray, commands: np.ndarray) -> Oscillation 
 
 
 def first_oscillation(times: np.ndarray, commands: np.ndarray,
-                      first: int = FIRST_JUDGED_TICKS) -> tuple[Oscillation, int] | None:
+                      first: int = FIRST_JUDGED_TICKS, floor: float | np.ndarray = 0.0
+                      ) -> tuple[Oscillation, int] | None:
     """The rule of :func:`command_oscillation` applied to the run up to every tick.
 
     The run up to tick ``end`` (``first <= end <= n``) is judged as
@@ -127,6 +132,7 @@ def first_oscillation(times: np.ndarray, commands: np.ndarray,
         times: Tick times [s], shape (n,).
         commands: Commanded torques at those ticks [N m], shape (n, n_motors).
         first: The first prefix length judged.
+        floor: As for :func:`command_oscillation` [N m].
 
     Returns:
         ``(oscillation, end)`` for the shortest unstable prefix, or None.
@@ -152,10 +158,10 @@ def first_oscillation(times: np.ndarray, commands: np.ndarray,
         relative = second_rms / scale[:, None]
         sustain = np.where(first_rms > 0.0, second_rms / first_rms, np.inf)
     unstable = ((relative >= AMPLITUDE_RATIO) & (sustain >= SUSTAIN_RATIO)
-                & (scale[:, None] > 0.0) & np.isfinite(second_rms))
+                & (scale[:, None] > 0.0) & np.isfinite(second_rms) & (second_rms > floor))
     for k in np.flatnonzero(np.any(unstable, axis=1)):  # candidates, checked in full
         end = int(ends[k])
-        osc = command_oscillation(times[:end], c[:end])
+        osc = command_oscillation(times[:end], c[:end], floor)
         if osc is not None:
             return osc, end
     return None

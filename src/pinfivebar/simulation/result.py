@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import NamedTuple
 
@@ -60,6 +60,10 @@ class SimulationResult:
         robot_record: The robot itself as JSON: the text of its URDF (or MJCF) and
             sidecar, its gravity and modes (:class:`pinfivebar.io.record.RobotRecord`;
             "" if it has no readable file, and in results saved before it existed).
+        q_measured: The motor angles the controller read [rad], shape (N, n), each control
+            tick's reading held until the next (a run with a ``sensor``); shape (0, n)
+            without a sensor (the controller read ``q``).
+        v_measured: The speeds it estimated from them [rad/s], the same way.
     """
 
     t: np.ndarray
@@ -82,6 +86,8 @@ class SimulationResult:
     control_period: float
     robot_source: str
     robot_record: str = ""
+    q_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    v_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
 
     @property
     def ok(self) -> bool:
@@ -250,6 +256,14 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
         raise RobotFileError(
             f"{path} is not a valid saved SimulationResult: t must be finite, non-decreasing "
             f"times [s]")
+    for name in ("q_measured", "v_measured"):
+        if name in raw:
+            value = raw[name]
+            if (value.ndim != 2 or value.shape[0] not in (0, n_samples) or value.shape[1] != n
+                    or value.dtype.kind not in "iuf"):
+                raise fail(name, f"an array of real numbers of shape (N, n) = ({n_samples}, "
+                                 f"{n}) (a run with a sensor) or (0, {n})")
+            values[name] = value.astype(float, copy=False)
     if values.get("robot_record"):
         from ..io.record import RobotRecord
 
