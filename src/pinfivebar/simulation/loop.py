@@ -367,6 +367,8 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         ticks = np.arange(0, len(times) - 1, every)  # the last sample starts no step
         floor = (0.0 if run.sensor is None else
                  run.sensor.command_noise(controller.kp, controller.kd, every * dt))
+        if run.sensor is not None and run.lim is not None:  # chatter between the limits
+            floor = np.minimum(floor, run.lim)              # is never explained by noise
         found = first_oscillation(times[ticks], run.tau_cmd[ticks], floor=floor)
         unstable = None if found is None else found[0]
     bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error

@@ -91,7 +91,9 @@ class EncoderModel:
         ``s = sqrt(resolution^2 / 12 + noise_std^2)``, through ``tau = -kp e_k - kd (e_k -
         e_{k-1}) / T`` (no low-pass filter: an upper bound with one). The simulator's
         oscillation test (:mod:`pinfivebar.simulation.oscillation`) calls a run unstable
-        only above it, so that a stable loop chattering on a coarse encoder is not.
+        only above it (and above the torque limit: a command chattering between the
+        limits is not explained by noise), so that a stable loop chattering on a coarse
+        encoder is not.
 
         Args:
             kp: Proportional gains [N m/rad], shape (n,).
