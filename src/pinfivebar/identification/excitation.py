@@ -28,7 +28,8 @@ friction columns) over ``samples`` points of a period, subject to, at every samp
 The search is scipy's Nelder-Mead on ``log10(cond)`` plus a quadratic penalty on the
 constraints' violations, from a seeded random start shrunk until it is feasible; the
 best feasible point met is kept, then checked again on a grid ``check_factor`` times
-finer (and shrunk towards the centre until it passes there).
+finer (and moved towards the start, then the start shrunk towards the centre, until it
+passes there).
 """
 
 from __future__ import annotations
@@ -360,12 +361,16 @@ def excitation_trajectory(robot: Robot, period: float = 10.0, harmonics: int = 5
                                      "xatol": 1e-6, "fatol": 1e-6})
     x = design.best[1]
     fine = np.arange(samples * check_factor) * period / (samples * check_factor)
-    for _ in range(40):  # the finer check: shrink towards the start until it passes
+    # The finer check: move towards the start, then shrink the start, until it passes.
+    candidates = [0.5**k * x + (1.0 - 0.5**k) * x0 for k in range(12)]
+    candidates += [0.7**k * x0 for k in range(40)]
+    for x in candidates:
         if design.evaluate(x, fine)[0] == 0.0:
             break
-        x = 0.5 * (x + x0)
     else:
-        x = x0
+        raise InvalidInputError(
+            f"no excitation around centre {centre.tolist()} rad passes the constraints on "
+            f"{len(fine)} samples; lower the margin or the bounds' demands")
     cond = design.evaluate(x)[1]
     half = x.size // 2
     return FourierExcitation(centre, period, x[:half].reshape(n, harmonics),
