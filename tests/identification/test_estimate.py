@@ -10,6 +10,10 @@ inertias off by factors in [0.6, 1.4] and motor armatures; its torques come from
   recovers the true base values (the true full parameters projected) and b, c;
 - a recorded run (computed-torque control of the true robot along the excitation):
   accelerations from the angles by the derivative filter, torques to 1e-3;
+- the simulator's motors (armature, viscous and Coulomb friction): friction within 5 %,
+  torques with friction to 1e-2; the simulator's encoders: the readings are used and
+  the torques come back to 1e-3;
+- weighted least squares beats ordinary least squares when one motor is noisier;
 - encoder noise (quantisation to 2 pi / counts rad plus Gaussian angle noise) and
   Gaussian torque noise over 40 seeds: the normalised errors ``(estimate - truth) /
   std`` of all coefficients fall within 2 std in >= 90 % of the cases (95.4 % for a
@@ -194,3 +198,23 @@ def test_identification_of_a_robot_with_motors(vertical):
     expected = np.array([true.inverse_dynamics(q, v, a) + true.friction_torque(q, v)
                          for q, v, a in zip(*s, strict=True)])
     assert relative(result.model.motor_torque(*s) - expected, expected) <= 1e-2
+
+
+def test_identification_from_encoder_readings(vertical):
+    """A run read through the simulator's encoders: identify() takes the readings."""
+    ex = vertical.excitation
+    omega = 2.0 * math.pi * 20.0
+    sensor = pinfivebar.EncoderModel(2**14, 1e-4, seed=3, velocity_cutoff=50.0)
+    run = pinfivebar.simulate(vertical.true, pinfivebar.ComputedTorqueController(
+        ex.reference(3), omega**2, 2.0 * omega), sensor=sensor)
+    assert run.status == "ok" and run.q_measured.shape == run.q.shape
+    options = {"viscous": False, "coulomb": False, "derivatives": ex.derivative_filter()}
+    auto = identify(vertical.nominal, run, **options)
+    measured = identify(vertical.nominal, run, angles="measured", **options)
+    true = identify(vertical.nominal, run, angles="true", **options)
+    np.testing.assert_array_equal(auto.parameters, measured.parameters)
+    assert np.all(auto.residual_std > 5.0 * true.residual_std)  # the readings' noise
+    check = excitation_trajectory(vertical.nominal, 3.0, 4, max_evaluations=1, seed=11)
+    s = check.sample(np.arange(0.0, check.period, 0.01))
+    expected = torques(vertical.true, s)
+    assert relative(auto.model.inverse_dynamics(*s) - expected, expected) <= 1e-3
