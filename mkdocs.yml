@@ -50,6 +50,7 @@ nav:
       - io: reference/io.md
       - control: reference/control.md
       - simulation: reference/simulation.md
+      - identification: reference/identification.md
       - viz: reference/viz.md
       - apps: reference/apps.md
       - oracles: reference/oracles.md

@@ -56,9 +56,7 @@ EXEMPT: dict[str, str] = {
 #: Failing docstrings in files owned by an engineer who is changing them now
 #: (robot.py, backends/, simulation/loop.py, _engine.cpp): "qualified name": what fails.
 #: They fix them there; the test fails when one passes, so that it leaves the list.
-PENDING: dict[str, str] = {
-    "Robot.revision": "the summary line runs on to a second line (no period at its end)",
-}
+PENDING: dict[str, str] = {}
 
 
 def public_objects() -> dict[str, object]:

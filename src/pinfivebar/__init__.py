@@ -77,6 +77,7 @@ getting started, the walkthrough, how-to guides, explanations and the API refere
 On the command line: ``pinfivebar --help``.
 """
 
+from . import identification
 from .backends import available_backends
 from .control.controllers import (
     ComputedTorqueController,

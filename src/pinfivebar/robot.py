@@ -37,9 +37,10 @@ from .exceptions import (
 )
 from .model.kinematics import inverse_kinematics, solve_jacobian
 from .model.legs import Legs, read_legs
-from .model.motors import MotorModel
+from .model.motors import MotorModel, apply_motors, check_motors, motors_match
 from .model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
 from .model.settings import Settings
+from .robot_motors import MotorMethods
 
 __all__ = ["MotorDynamics", "Robot"]
 
@@ -63,7 +64,7 @@ class MotorDynamics(NamedTuple):
     jacobian_derivative: np.ndarray | None
 
 
-class Robot:
+class Robot(MotorMethods):
     """A robot tree in Pinocchio, with an optional loop closure, in motor coordinates.
 
     Use :func:`pinfivebar.load_robot` to build one from a URDF and its sidecar.
@@ -114,8 +115,8 @@ class Robot:
         self._backend_request = backend
         self._motors = None
         if motors is not None:
-            self._motors = _check_motors(motors, len(self.motor_joints))
-            model = _apply_motors(model, self.motor_joints, self._motors)
+            self._motors = check_motors(motors, len(self.motor_joints))
+            model = apply_motors(model, self.motor_joints, self._motors)
         self.model = model
         self._build()
 
@@ -138,49 +139,15 @@ class Robot:
         self._coincidence = (self._settings.coincidence_tolerance
                              * (self._legs.length_scale if self._legs else 1.0))
         self._impl = make_backend(self._backend_request, model, self._topology, self._settings)
-        if self._motors is not None and not _motors_match(model, self.motor_v_idx, self._motors):
+        if self._motors is not None and not motors_match(model, self.motor_v_idx, self._motors):
             self._motors = None  # robot.model was changed since: its arrays are the truth
 
     @property
-    def motors(self) -> tuple[MotorModel, ...] | None:
-        """The motors declared (sidecar ``motors:`` or :meth:`with_motors`), or None.
-
-        Their reflected inertia, friction and torque limit are in ``model.armature``,
-        ``model.damping``, ``model.friction`` and ``model.effortLimit``; a later change of
-        those arrays in ``robot.model`` drops the declaration (None).
-        """
-        self._sync()
-        return self._motors
-
-    def with_motors(self, motors: MotorModel | tuple[MotorModel, ...] | list[MotorModel]
-                    ) -> Robot:
-        """A copy of this robot with motor models (same modes, backend and settings).
-
-        Args:
-            motors: One :class:`~pinfivebar.MotorModel` per motor, in motor order, or one
-                for every motor.
-
-        Returns:
-            The new robot; its mass matrix includes each motor's reflected inertia
-            ``gear_ratio^2 rotor_inertia`` and its simulations the motors' friction.
-
-        Raises:
-            InvalidInputError: If ``motors`` is not MotorModel(s), one per motor.
-        """
-        return Robot(self.model, self.motor_joints, self.closure_frames, source=self.source,
-                     working_mode=self.working_mode, assembly_mode=self.assembly_mode,
-                     backend=self.backend, settings=self._settings, motors=motors)
-
-    def _sync(self) -> None:
-        """Rebuild from ``self.model`` if it changed since the backend was built."""
-        if self.model != self._snapshot:
-            self._build()
-
-    # ----------------------------------------------------------------- properties
-    @property
     def revision(self) -> int:
-        """How many times the robot was rebuilt from ``model`` (0 at load): a change of
-        ``robot.model`` shows here, so caches of derived data can key on it."""
+        """How many times the robot was rebuilt from ``model`` (0 at load).
+
+        A change of ``robot.model`` shows here, so caches of derived data can key on it.
+        """
         self._sync()
         return self._revision
 
@@ -351,24 +318,6 @@ class Robot:
         self._at(q)
         return self._impl.inverse_dynamics(v, a)
 
-    def friction_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).
-
-        ``S^T (b * v_tree + c * sign(v_tree))`` with ``v_tree = S v`` and the joints'
-        viscous ``b`` (``model.damping``) and Coulomb ``c`` (``model.friction``)
-        coefficients: the torque the motors must add to keep moving at ``v``. (A joint at
-        rest gets 0 here; in a simulation it sticks, see :mod:`pinfivebar.model.motors`.)
-
-        Args:
-            q: Motor angles [rad], shape (n,).
-            v: Motor speeds [rad/s], shape (n,).
-        """
-        s = self.null_space(q)
-        v_tree = s @ self._vector(v, "v")
-        model = self.model
-        return s.T @ (np.asarray(model.damping) * v_tree
-                      + np.asarray(model.friction) * np.sign(v_tree))
-
     def motor_dynamics(self, q: np.ndarray, v: np.ndarray) -> MotorDynamics:
         """Mass matrix, bias forces, endpoint Jacobian and its derivative in one pass."""
         v = self._vector(v, "v")
@@ -532,48 +481,3 @@ def _rebuild_robot(model: pin.Model, motor_joints: tuple[str, ...],
     """Unpickle a :class:`Robot` (see :meth:`Robot.__reduce__`)."""
     return Robot(model, motor_joints, closure_frames, source=source, working_mode=working_mode,
                  assembly_mode=assembly_mode, backend=backend, settings=settings, motors=motors)
-
-
-def _check_motors(motors, n: int) -> tuple[MotorModel, ...]:
-    """``motors`` as a tuple of n MotorModel (one given: the same for all)."""
-    if isinstance(motors, MotorModel):
-        return (motors,) * n
-    if not isinstance(motors, (tuple, list)) or not all(isinstance(m, MotorModel) for m in motors):
-        raise InvalidInputError(
-            f"motors must be a pinfivebar.MotorModel or a list of {n} of them, got {motors!r}")
-    if len(motors) != n:
-        raise InvalidInputError(f"motors must list one MotorModel per motor ({n}), got "
-                                f"{len(motors)}")
-    return tuple(motors)
-
-
-def _apply_motors(model: pin.Model, motor_joints: tuple[str, ...],
-                  motors: tuple[MotorModel, ...]) -> pin.Model:
-    """A copy of ``model`` with the motors' armature, friction and limits on their joints."""
-    out = pin.Model(model)
-    names = list(out.names)
-    for joint, motor in zip(motor_joints, motors, strict=True):
-        if joint not in names:  # _read_topology reports it with the valid names
-            return out
-        i = int(out.joints[out.getJointId(joint)].idx_v)
-        out.armature[i] = motor.reflected_inertia
-        out.damping[i] = motor.viscous_friction
-        out.friction[i] = motor.coulomb_friction
-        out.upperDryFrictionLimit[i] = motor.coulomb_friction
-        out.lowerDryFrictionLimit[i] = -motor.coulomb_friction
-        if motor.torque_limit is not None:
-            out.effortLimit[i] = motor.torque_limit
-            out.upperEffortLimit[i] = motor.torque_limit
-            out.lowerEffortLimit[i] = -motor.torque_limit
-    return out
-
-
-def _motors_match(model: pin.Model, idx: np.ndarray, motors: tuple[MotorModel, ...]) -> bool:
-    """True if the model's motor-joint arrays hold the motors' values."""
-    for i, motor in zip(idx.tolist(), motors, strict=True):
-        limit_ok = motor.torque_limit is None or model.effortLimit[i] == motor.torque_limit
-        if not (model.armature[i] == motor.reflected_inertia
-                and model.damping[i] == motor.viscous_friction
-                and model.friction[i] == motor.coulomb_friction and limit_ok):
-            return False
-    return True

@@ -234,22 +234,6 @@ class PythonBackend:
         return h, bias, ja @ s, dja @ s + ja @ s_dot
 
     # ----------------------------------------------------------------- stepping
-    def _coulomb_torque(self, q_full: np.ndarray, v_free: np.ndarray, h: float) -> np.ndarray:
-        """Motor torques [N m] of the joints' Coulomb friction over the next step.
-
-        ``H (v_free - v+) / h`` with ``v+`` the maximal-dissipation speeds of
-        :func:`~.coulomb.coulomb_speeds`, H and S at ``q_full`` (motor coordinates).
-        """
-        model, m, p = self._model, self._m, self._p
-        s = np.zeros((model.nv, self._n))
-        s[m, np.arange(self._n)] = 1.0
-        if self._topology.closed:
-            jc = self._closure_terms(q_full)[1]
-            s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
-        mass = s.T @ pin.crba(model, self._data, q_full) @ s
-        v_plus = coulomb_speeds(mass, v_free, s[self._coulomb_idx], self._coulomb, h)
-        return mass @ (v_free - v_plus) / h
-
     def _project(self, y: np.ndarray) -> bool:
         """Project a drifting state y = (q, v) back onto the loop in place.
 
@@ -388,7 +372,10 @@ class PythonBackend:
                 tips[i, :3] = tip_a
                 tips[i, 3:] = tip_b
             if coulomb:  # held over the step, from the speeds one step ahead
-                tau_step[self._m] -= self._coulomb_torque(q0, v0[self._m] + h * a0[self._m], h)
+                jc = self._closure_terms(q0)[1] if closed else None
+                tau_step[self._m] -= _coulomb_torque(
+                    model, self._data, jc, self._m, self._p, self._coulomb_idx, self._coulomb,
+                    q0, v0[self._m] + h * a0[self._m], h)
                 _copy(a0, fd(model, cdata, q0, v0, ft(v0), cms, cds, prox))
             if method:  # the Euler steps, rounded as the engine rounds them
                 if method == 1:
@@ -417,6 +404,26 @@ class PythonBackend:
             if not vv < max_speed2:  # also catches NaN
                 return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
         return Status.OK, stop
+
+
+def _coulomb_torque(model: pin.Model, data: pin.Data, jc: np.ndarray | None, m: np.ndarray,
+                    p: np.ndarray, joints: np.ndarray, friction: np.ndarray,
+                    q_full: np.ndarray, v_free: np.ndarray, h: float) -> np.ndarray:
+    """Motor torques [N m] of the joints' Coulomb friction over the next step.
+
+    ``H (v_free - v+) / h`` with ``v+`` the maximal-dissipation speeds of
+    :func:`~.coulomb.coulomb_speeds` for the Coulomb torques ``friction`` of the tree
+    joints ``joints``; H and S at ``q_full`` (motor coordinates), S from the planar
+    closure Jacobian ``jc`` there (None: a serial tree, S = I).
+    """
+    n = len(m)
+    s = np.zeros((model.nv, n))
+    s[m, np.arange(n)] = 1.0
+    if jc is not None:
+        s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
+    mass = s.T @ pin.crba(model, data, q_full) @ s
+    v_plus = coulomb_speeds(mass, v_free, s[joints], friction, h)
+    return mass @ (v_free - v_plus) / h
 
 
 def _stage_buffers(nq: int) -> tuple:

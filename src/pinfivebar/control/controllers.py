@@ -414,18 +414,43 @@ class ComputedTorqueController(Controller):
     """Computed torque: tau = H(q) (a_d + Kd e_dot + Kp e) + b(q, q_dot).
 
     Here the gains shape the error dynamics: Kp in [1/s^2], Kd in [1/s].
+
+    Args:
+        reference: The path to follow.
+        kp: Error stiffness, scalar or per joint [1/s^2].
+        kd: Error damping, scalar or per joint [1/s].
+        model: The model the law inverts instead of the robot's own rigid-body model: any
+            object with ``motor_torque(q, v, a)`` [N m] (motor angles [rad], speeds
+            [rad/s], accelerations [rad/s^2]), such as an identified model
+            (:class:`pinfivebar.identification.IdentifiedModel`) or a :class:`Robot`
+            (:meth:`Robot.motor_torque` adds its friction). None: ``H a + b`` of the
+            simulated robot.
+        **kwargs: Other arguments of :class:`Controller` (``velocity_estimate``).
     """
 
     name = "computed-torque"
 
+    def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
+                 kd: float | np.ndarray, *, model: object | None = None, **kwargs) -> None:
+        super().__init__(reference, kp, kd, **kwargs)
+        if model is not None and not callable(getattr(model, "motor_torque", None)):
+            raise InvalidInputError(
+                f"model must have a motor_torque(q, v, a) method (an IdentifiedModel or a "
+                f"Robot), got {type(model).__name__}")
+        self.model = model
+        if model is not None:
+            self.uses_model = False  # the simulated robot's terms are not needed
+
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         qd, vd, ad = self.desired(t)
-        terms = self.robot.motor_dynamics(q, v)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
+        if self.model is not None:
+            return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
+        terms = self.robot.motor_dynamics(q, v)
         return terms.mass_matrix @ a + terms.bias_forces
 
     def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(ComputedTorqueController):
+        if self.model is not None or not self._law_is_own(ComputedTorqueController):
             return None
         s = self.samples
         return ModelLaw("computed-torque", np.zeros_like(s.a), s.a + self.kd * s.v + self.kp * s.q,

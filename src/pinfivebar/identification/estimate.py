@@ -48,7 +48,7 @@ from ..exceptions import InvalidInputError
 from .base import BaseParameters, base_parameters
 from .derivatives import DerivativeFilter
 from .model import IdentifiedModel
-from .regressor import MotorRegressor, _states, friction_regressor
+from .regressor import MotorRegressor, stacked_states, friction_regressor
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -269,7 +269,7 @@ def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str,
 
 
 def _checked(q, v, a, tau, n: int):
-    q, v, a, _ = _states(q, v, a, n)
+    q, v, a, _ = stacked_states(q, v, a, n)
     try:
         tau = np.asarray(tau, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .base import BaseParameters
-from .regressor import MotorRegressor, _states, friction_regressor
+from .regressor import MotorRegressor, stacked_states, friction_regressor
 
 __all__ = ["IdentifiedModel"]
 
@@ -70,7 +70,7 @@ class IdentifiedModel:
         """Mass matrix H(q) [kg m^2], shape (n, n) (or (N, n, n)), from the parameters."""
         q = np.asarray(q, dtype=float)
         qs = np.atleast_2d(q)
-        _states(qs, qs, qs, self.n_motors)
+        stacked_states(qs, qs, qs, self.n_motors)
         cols = self.base.columns
         out = np.array([np.einsum("jip,p->ij", self.regressor.mass_matrix_columns(x)[..., cols],
                                   self.parameters) for x in qs])

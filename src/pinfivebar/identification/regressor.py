@@ -189,7 +189,7 @@ class MotorRegressor:
         Raises:
             InvalidInputError: On arrays of different or wrong shapes, or non-finite values.
         """
-        q, v, a, single = _states(q, v, a, self.n_motors)
+        q, v, a, single = stacked_states(q, v, a, self.n_motors)
         out = np.empty((len(q), self.n_motors, self.n_parameters))
         for k in range(len(q)):
             out[k] = self._row(*self.tree_state(q[k], v[k], a[k]), a[k], gravity)
@@ -215,7 +215,7 @@ class MotorRegressor:
                          for j in range(self.n_motors)])
 
 
-def _states(q, v, a, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+def stacked_states(q, v, a, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """q, v, a as (N, n) finite float arrays and whether one state was given."""
     arrays = []
     for name, value in (("q", q), ("v", v), ("a", a)):

@@ -38,9 +38,12 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+import pinocchio as pin
+
 from ..exceptions import InvalidInputError
 
-__all__ = ["MotorModel"]
+__all__ = ["MotorModel", "apply_motors", "check_motors", "motors_match"]
 
 
 def _nonnegative(value: object, name: str, unit: str, allow_inf: bool = False) -> float:
@@ -126,3 +129,48 @@ class MotorModel:
 
 _FIELDS = ("rotor_inertia", "gear_ratio", "viscous_friction", "coulomb_friction",
            "torque_limit")
+
+
+def check_motors(motors, n: int) -> tuple[MotorModel, ...]:
+    """``motors`` as a tuple of n MotorModel (one given: the same for all)."""
+    if isinstance(motors, MotorModel):
+        return (motors,) * n
+    if not isinstance(motors, (tuple, list)) or not all(isinstance(m, MotorModel) for m in motors):
+        raise InvalidInputError(
+            f"motors must be a pinfivebar.MotorModel or a list of {n} of them, got {motors!r}")
+    if len(motors) != n:
+        raise InvalidInputError(f"motors must list one MotorModel per motor ({n}), got "
+                                f"{len(motors)}")
+    return tuple(motors)
+
+
+def apply_motors(model: pin.Model, motor_joints: tuple[str, ...],
+                  motors: tuple[MotorModel, ...]) -> pin.Model:
+    """A copy of ``model`` with the motors' armature, friction and limits on their joints."""
+    out = pin.Model(model)
+    names = list(out.names)
+    for joint, motor in zip(motor_joints, motors, strict=True):
+        if joint not in names:  # _read_topology reports it with the valid names
+            return out
+        i = int(out.joints[out.getJointId(joint)].idx_v)
+        out.armature[i] = motor.reflected_inertia
+        out.damping[i] = motor.viscous_friction
+        out.friction[i] = motor.coulomb_friction
+        out.upperDryFrictionLimit[i] = motor.coulomb_friction
+        out.lowerDryFrictionLimit[i] = -motor.coulomb_friction
+        if motor.torque_limit is not None:
+            out.effortLimit[i] = motor.torque_limit
+            out.upperEffortLimit[i] = motor.torque_limit
+            out.lowerEffortLimit[i] = -motor.torque_limit
+    return out
+
+
+def motors_match(model: pin.Model, idx: np.ndarray, motors: tuple[MotorModel, ...]) -> bool:
+    """True if the model's motor-joint arrays hold the motors' values."""
+    for i, motor in zip(idx.tolist(), motors, strict=True):
+        limit_ok = motor.torque_limit is None or model.effortLimit[i] == motor.torque_limit
+        if not (model.armature[i] == motor.reflected_inertia
+                and model.damping[i] == motor.viscous_friction
+                and model.friction[i] == motor.coulomb_friction and limit_ok):
+            return False
+    return True
