@@ -113,6 +113,11 @@ def test_bad_arguments_give_one_line_and_exit_2(files, capsys, argv, message):
 
 FAMILY_LIST = "['tutorial', 'dextar', 'pantograph', 'vertical']"
 EXACT = [
+    (["simulate", "--encoder-noise", "1e-4", "--velocity-cutoff", "30"],
+     "--encoder-noise and --velocity-cutoff need --encoder-counts (the encoder's counts per "
+     "revolution)"),
+    (["simulate", "--encoder-counts", "0"],
+     "EncoderModel counts_per_revolution must be an integer >= 1 [-], got 0"),
     (["simulate", "--robot", "dextr"],
      f"--robot 'dextr': no such robot family or file; families: {FAMILY_LIST}, or the path "
      "of a URDF (its sidecar beside it) or MJCF .xml file"),

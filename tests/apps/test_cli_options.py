@@ -285,6 +285,9 @@ def test_sweep_takes_the_robot_reach_controllers_and_loop(tmp_path):
     assert inputs["controllers"] == ["feedback", "pd+gravity"] and inputs["k"] == 50.0
     assert inputs["simulation"] == {"dt": 0.001, "control_delay": 1, "saturate": True,
                                     "torque_limit": 0.3, "integrator": "euler",
+                                    "velocity_estimate": "measured", "encoder_counts": None,
+                                    "encoder_noise": 0.0, "encoder_seed": 0,
+                                    "velocity_cutoff": None,
                                     "control_periods": [0.0, 0.005]}
     assert inputs["reach"] == {"start_m": [0.0, -0.15], "goal_m": [-0.02, -0.2],
                                "duration_s": 0.2}
@@ -364,3 +367,45 @@ def test_from_notes_other_versions(tmp_path, capsys):
     assert err.startswith(f"pinfivebar simulate: note: {path} was written with pinfivebar "
                           f"{metadata.version('pinfivebar')}, pinocchio ")
     assert "numpy 1.0.0, python" in err and f"numpy {np.__version__}, python" in err
+
+
+def test_sensor_options_reach_simulate_and_are_repeated_by_from(tmp_path):
+    """--encoder-* and --velocity-estimate are simulate()'s sensor and the controller's."""
+    ref = tutorial_reach(0.3)
+    robot = pinfivebar.load_robot()
+    argv = ["--duration", "0.3", "--control-period", "0.01", "--encoder-counts", "4096",
+            "--encoder-noise", "2e-4", "--encoder-seed", "5", "--velocity-cutoff", "40"]
+    res, summary = run(tmp_path, "enc", *argv)
+    sensor = pinfivebar.EncoderModel(4096, noise_std=2e-4, seed=5, velocity_cutoff=40.0)
+    expected = simulate(robot, PDController(ref, 0.02, 2.0), control_period=0.01,
+                        sensor=sensor)
+    same_run(res, expected)
+    np.testing.assert_array_equal(res.q_measured, expected.q_measured)
+    recorded = summary["inputs"]["simulation"]
+    assert (recorded["encoder_counts"], recorded["encoder_noise"], recorded["encoder_seed"],
+            recorded["velocity_cutoff"]) == (4096, 2e-4, 5, 40.0)
+    again, _ = run(tmp_path, "enc2", "--from", str(tmp_path / "enc" / "summary.json"))
+    same_run(res, again)
+    np.testing.assert_array_equal(again.q_measured, res.q_measured)
+    lagged, summary = run(tmp_path, "bd", "--duration", "0.3", "--control-period", "0.01",
+                          "--velocity-estimate", "backward_difference")
+    same_run(lagged, simulate(robot, PDController(ref, 0.02, 2.0,
+                                                  velocity_estimate="backward_difference"),
+                              control_period=0.01))
+    assert summary["inputs"]["simulation"]["velocity_estimate"] == "backward_difference"
+
+
+def test_sweep_takes_the_sensor_options(tmp_path):
+    """A sweep read through encoders: every row is simulate() with the same sensor."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--duration", "0.3", "--controllers", "feedback", "--gains", "0.02",
+                 "--encoder-counts", "2048", "--encoder-seed", "1", "--encoder-noise", "1e-4",
+                 "--serial", "--out", str(out)]) == 0
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    robot = pinfivebar.load_robot()
+    ref = tutorial_reach(0.3)
+    sensor = pinfivebar.EncoderModel(2048, noise_std=1e-4, seed=1)
+    for r in rows:
+        res = simulate(robot, PDController(ref, 0.02, 2.0), sensor=sensor,
+                       control_period=r["control_period"] or None)
+        assert (r["status"], r["max_error"]) == (res.status, res.tracking_error().max)

@@ -40,6 +40,7 @@ from .inputs import (
     read_simulate_inputs,
     resolve_gains,
     simulate_kwargs,
+    split_loop,
     versions,
 )
 from .robots import (
@@ -284,8 +285,10 @@ def _simulate(args: argparse.Namespace) -> None:
     name = args.controller or "feedback"
     gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
     kwargs = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
+    simulate_args, controller_args = split_loop(kwargs)
     ref = minimum_jerk(start, goal, duration)
-    res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"]), **kwargs)
+    res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"],
+                                                 **controller_args), **simulate_args)
     limit = kwargs["torque_limit"]
     arguments = {
         "robot": loaded.family or str(Path(loaded.name).resolve()),
@@ -336,9 +339,11 @@ def _sweep(args: argparse.Namespace) -> None:
     period = SAMPLED_PERIOD if args.control_period is None else args.control_period
     loop = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
     loop.pop("control_period")
+    sweep_args, controller_args = split_loop(loop)
     sweep = gain_sweep(robot, ref, gains, k=k, controllers=controllers,
                        control_periods=(None, period), progress=True,
-                       executor=SerialExecutor() if args.serial else None, **loop)
+                       executor=SerialExecutor() if args.serial else None, **sweep_args,
+                       **controller_args)
     q0 = robot.inverse_kinematics(start)
     threshold = critical_gain(robot, q0, period, k, delay=loop["control_delay"])
     out = args.out

@@ -105,6 +105,24 @@ def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False) -> None
                         "as simulate() and gain_sweep() do)")
     g.add_argument("--integrator", choices=sorted(INTEGRATORS), default=None,
                    help=f"the plant's fixed-step integrator (default: {d['integrator']})")
+    g = p.add_argument_group("what the controller reads")
+    g.add_argument("--velocity-estimate", choices=("measured", "backward_difference"),
+                   default=None,
+                   help="the speed the controller uses: the measured one, or the backward "
+                        "difference of the sampled angles over the control period [rad/s] "
+                        f"(default: {d['velocity_estimate']}; with an encoder the speed is "
+                        "always estimated from its readings)")
+    g.add_argument("--encoder-counts", type=int, default=None, metavar="N",
+                   help="read the angles through incremental encoders of N counts per joint "
+                        "revolution [-] (default: the true state)")
+    g.add_argument("--encoder-noise", type=float, default=None, metavar="RAD",
+                   help="standard deviation of the encoders' angle jitter [rad] (default: "
+                        f"{d['encoder_noise']:g})")
+    g.add_argument("--encoder-seed", type=int, default=None, metavar="SEED",
+                   help=f"seed of that jitter [-] (default: {d['encoder_seed']})")
+    g.add_argument("--velocity-cutoff", type=float, default=None, metavar="HZ",
+                   help="cutoff of a first-order low-pass on the encoders' speed estimate "
+                        "[Hz] (default: none, the plain backward difference)")
 
 
 def add_output_options(p: argparse.ArgumentParser, *, folder: bool = True) -> None:

@@ -23,7 +23,7 @@ from ..control.tutorial_reach import TUTORIAL_K, TUTORIAL_k
 from ..exceptions import InvalidInputError, OutputPathError
 
 __all__ = ["CT_NATURAL_FREQUENCY", "LOOP_DEFAULTS", "SIMULATE_FORMAT", "prepare_output_folder",
-           "read_simulate_inputs", "resolve_gains", "simulate_kwargs", "versions"]
+           "read_simulate_inputs", "resolve_gains", "simulate_kwargs", "split_loop", "versions"]
 
 #: Natural frequency omega_n [rad/s] of the computed-torque controller's default error
 #: dynamics, critically damped: kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]. An error
@@ -31,7 +31,12 @@ __all__ = ["CT_NATURAL_FREQUENCY", "LOOP_DEFAULTS", "SIMULATE_FORMAT", "prepare_
 CT_NATURAL_FREQUENCY = 20.0
 #: Default of each loop option of :func:`~pinfivebar.simulate` (None: see its help).
 LOOP_DEFAULTS = {"dt": 1e-3, "control_period": None, "control_delay": 0, "saturate": True,
-                 "torque_limit": None, "integrator": "rk4"}
+                 "torque_limit": None, "integrator": "rk4", "velocity_estimate": "measured",
+                 "encoder_counts": None, "encoder_noise": 0.0, "encoder_seed": 0,
+                 "velocity_cutoff": None}
+#: The loop options that describe what the controller reads (see :func:`split_loop`).
+SENSOR_OPTIONS = ("velocity_estimate", "encoder_counts", "encoder_noise", "encoder_seed",
+                  "velocity_cutoff")
 #: Format tag of the inputs a ``simulate`` run records (what ``--from`` reads).
 SIMULATE_FORMAT = "pinfivebar.simulate/1"
 
@@ -113,7 +118,38 @@ def simulate_kwargs(args, dt: float) -> dict:
     period = value("control_period")
     return {"dt": dt, "control_period": dt if period is None else period,
             "control_delay": value("control_delay"), "saturate": value("saturate"),
-            "torque_limit": limit, "integrator": value("integrator")}
+            "torque_limit": limit, "integrator": value("integrator"),
+            **{name: value(name) for name in SENSOR_OPTIONS}}
+
+
+def split_loop(loop: dict) -> tuple[dict, dict]:
+    """The loop options as (``simulate`` arguments, controller arguments).
+
+    :func:`simulate_kwargs` keeps them plain (numbers and strings, recorded in
+    ``summary.json`` as they are); this turns the encoder options into ``simulate``'s
+    ``sensor`` (an :class:`~pinfivebar.EncoderModel`, or None without
+    ``--encoder-counts``) and the velocity estimate into the controller's argument.
+
+    Raises:
+        InvalidInputError: On encoder options without ``--encoder-counts``, or bad values.
+    """
+    from ..simulation.sensors import EncoderModel
+
+    simulate_args = {k: v for k, v in loop.items() if k not in SENSOR_OPTIONS}
+    counts = loop.get("encoder_counts")
+    if counts is None:
+        extra = [f"--{n.replace('_', '-')}" for n in ("encoder_noise", "velocity_cutoff")
+                 if loop.get(n) not in (None, LOOP_DEFAULTS[n])]
+        if extra:
+            raise InvalidInputError(f"{' and '.join(extra)} need --encoder-counts (the "
+                                    "encoder's counts per revolution)")
+        sensor = None
+    else:
+        sensor = EncoderModel(int(counts), noise_std=loop.get("encoder_noise", 0.0),
+                              seed=loop.get("encoder_seed", 0),
+                              velocity_cutoff=loop.get("velocity_cutoff"))
+    simulate_args["sensor"] = sensor
+    return simulate_args, {"velocity_estimate": loop.get("velocity_estimate", "measured")}
 
 
 def read_simulate_inputs(path: str | os.PathLike) -> dict:

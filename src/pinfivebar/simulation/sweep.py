@@ -32,6 +32,7 @@ from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
 from .batch import thread_robot
+from .sensors import EncoderModel
 
 __all__ = ["SerialExecutor", "SweepResult", "SweepRow", "gain_sweep"]
 
@@ -107,17 +108,20 @@ class _Job(NamedTuple):
     control_delay: int = 0
     torque_limit: float | tuple[float, ...] | None = None
     integrator: str = "rk4"
+    sensor: EncoderModel | None = None
+    velocity_estimate: str = "measured"
 
 
 def _run(job: _Job) -> SweepRow:
     from .loop import simulate
 
     robot = thread_robot(job.robot_key, job.robot_blob)
-    controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain)
+    controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain,
+                                                  velocity_estimate=job.velocity_estimate)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate,
                    control_delay=job.control_delay, torque_limit=job.torque_limit,
-                   integrator=job.integrator)
+                   integrator=job.integrator, sensor=job.sensor)
     err = res.tracking_error()
     saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
     return SweepRow(job.controller, job.gain, job.control_period, res.status, err.rms,
@@ -138,6 +142,8 @@ def gain_sweep(
     control_delay: int = 0,
     torque_limit: float | Iterable[float] | None = None,
     integrator: str = "rk4",
+    sensor: EncoderModel | None = None,
+    velocity_estimate: str = "measured",
     executor: Executor | None = None,
     progress: bool = False,
 ) -> SweepResult:
@@ -163,6 +169,10 @@ def gain_sweep(
         torque_limit: Motor torque limit [N m], one for all or one per motor, instead of
             the URDF's (see :func:`~pinfivebar.simulate`).
         integrator: The plant's fixed-step integrator (see :func:`~pinfivebar.simulate`).
+        sensor: What the controllers read (an :class:`~pinfivebar.EncoderModel`; see
+            :func:`~pinfivebar.simulate`); None: the true state.
+        velocity_estimate: The controllers' speed estimate, ``"measured"`` or
+            ``"backward_difference"`` (see :class:`~pinfivebar.Controller`).
         executor: Where the jobs run. Default: threads of this process (one per core,
             each with its own copy of the robot) when the robot runs on the compiled
             backend, which integrates without holding the GIL; a local process pool on
@@ -214,8 +224,15 @@ def gain_sweep(
             f"unknown integrator {integrator!r}; valid: {sorted(INTEGRATORS)}")
     if torque_limit is not None and np.ndim(torque_limit) > 0:
         torque_limit = tuple(float(t) for t in torque_limit)
+    if sensor is not None and not isinstance(sensor, EncoderModel):
+        raise InvalidInputError(
+            f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")
+    if velocity_estimate not in ("measured", "backward_difference"):
+        raise InvalidInputError(f"unknown velocity_estimate {velocity_estimate!r}; valid: "
+                                f"['measured', 'backward_difference']")
     jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
-                 bool(saturate), int(control_delay), torque_limit, integrator)
+                 bool(saturate), int(control_delay), torque_limit, integrator, sensor,
+                 velocity_estimate)
             for c in controllers for p in periods for g in gains]
     own = executor is None
     if own:
