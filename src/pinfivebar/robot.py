@@ -142,6 +142,12 @@ class Robot(MotorMethods):
         if self._motors is not None and not motors_match(model, self.motor_v_idx, self._motors):
             self._motors = None  # robot.model was changed since: its arrays are the truth
 
+    def _sync(self) -> None:
+        """Rebuild from ``self.model`` if it changed since the backend was built."""
+        if self.model != self._snapshot:
+            self._build()
+
+    # ----------------------------------------------------------------- properties
     @property
     def revision(self) -> int:
         """How many times the robot was rebuilt from ``model`` (0 at load).

@@ -44,16 +44,10 @@ class MotorMethods:
         Raises:
             InvalidInputError: If ``motors`` is not MotorModel(s), one per motor.
         """
-        return type(self)(self.model, self.motor_joints, self.closure_frames, source=self.source,
-                     working_mode=self.working_mode, assembly_mode=self.assembly_mode,
-                     backend=self.backend, settings=self._settings, motors=motors)
-
-    def _sync(self) -> None:
-        """Rebuild from ``self.model`` if it changed since the backend was built."""
-        if self.model != self._snapshot:
-            self._build()
-
-    # ----------------------------------------------------------------- properties
+        return type(self)(self.model, self.motor_joints, self.closure_frames,
+                          source=self.source, working_mode=self.working_mode,
+                          assembly_mode=self.assembly_mode, backend=self.backend,
+                          settings=self._settings, motors=motors)
 
     def friction_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).
