@@ -27,7 +27,8 @@ PACKAGE = SRC / "pinfivebar"
 #: directly under pinfivebar/ (the package ``__init__`` and re-export modules) is 9.
 RANKS = {
     "exceptions": 0, "_validation": 0, "_io": 0, "_memory": 0, "_engine": 0,
-    "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "robot_motors": 3, "io": 4,
+    "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "robot_motors": 3,
+    "robot_closure": 3, "io": 4,
     "control": 5, "simulation": 6, "identification": 6.5, "viz": 7, "apps": 8,
 }
 TOP_LEVEL_RANK = 9

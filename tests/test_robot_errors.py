@@ -118,11 +118,11 @@ def test_sidecar_missing_key(urdf):
 
 
 def test_sidecar_unsupported_closure_type(urdf):
-    """A 6d closure is refused with the valid types."""
+    """A closure type other than 3d and 6d is refused with the valid types."""
     with pytest.raises(RobotFileError,
-                       match=re.escape("closure type '6d' is not supported for a planar loop; "
-                                       "valid types: ['3d']")):
-        load_with_sidecar(urdf, SIDECAR.replace("3d", "6d"))
+                       match=re.escape("closure type 'planar' is not supported; "
+                                       "valid types: ['3d', '6d']")):
+        load_with_sidecar(urdf, SIDECAR.replace("3d", "planar"))
 
 
 def test_sidecar_with_two_loops(urdf):

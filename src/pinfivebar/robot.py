@@ -30,16 +30,18 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_vector
-from .backends import Topology, make_backend
+from .backends import make_backend
+from .backends.topology import read_topology
 from .exceptions import (
     InvalidInputError,
-    RobotFileError,
 )
 from .model.kinematics import inverse_kinematics, solve_jacobian
-from .model.legs import Legs, read_legs
-from .model.motors import MotorModel, apply_motors, check_motors, motors_match
+from .model.legs import Legs
+from .model.loop_kinematics import loop_inverse_kinematics
 from .model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
+from .model.motors import MotorModel, apply_motors, check_motors, motors_match
 from .model.settings import Settings
+from .robot_closure import ClosureMethods
 from .robot_motors import MotorMethods
 
 __all__ = ["MotorDynamics", "Robot"]
@@ -64,7 +66,7 @@ class MotorDynamics(NamedTuple):
     jacobian_derivative: np.ndarray | None
 
 
-class Robot(MotorMethods):
+class Robot(ClosureMethods, MotorMethods):
     """A robot tree in Pinocchio, with an optional loop closure, in motor coordinates.
 
     Use :func:`pinfivebar.load_robot` to build one from a URDF and its sidecar.
@@ -81,6 +83,15 @@ class Robot(MotorMethods):
         motors: One :class:`~pinfivebar.MotorModel` per motor (or one for all), written
             into a copy of ``model`` (armature, damping, friction, effort limit of the
             motor joints); None keeps the model's values.
+        closure_type: ``"3d"`` (the frames' origins coincide) or ``"6d"`` (a weld).
+        effector: Frame of the endpoint of a general loop (None: a frame named
+            ``effector``, ``end_effector`` or ``tool``, else the first closure frame).
+
+    A loop other than the planar five-bar (:mod:`pinfivebar.backends.topology`) is a
+    *general loop* (:attr:`loop`; :attr:`legs` is None): its closure is solved
+    numerically from the previous configuration, its endpoint lives in the mechanism's
+    plane and :meth:`inverse_kinematics` starts from the current configuration (the
+    working and assembly modes do not apply).
 
     Attributes:
         model: Pinocchio model of the tree.
@@ -99,14 +110,16 @@ class Robot(MotorMethods):
                  source: str | Path | None = None, working_mode: str = "+-",
                  assembly_mode: str = "+", backend: str = "auto",
                  settings: Settings | None = None,
-                 motors: MotorModel | tuple[MotorModel, ...] | list[MotorModel] | None = None
-                 ) -> None:
+                 motors: MotorModel | tuple[MotorModel, ...] | list[MotorModel] | None = None,
+                 closure_type: str = "3d", effector: str | None = None) -> None:
         if settings is not None and not isinstance(settings, Settings):
             raise InvalidInputError(
                 f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
         self.source = Path(source) if source is not None else None
         self.motor_joints = tuple(motor_joints)
         self.closure_frames = None if closure_frames is None else tuple(closure_frames)
+        self.closure_type = str(closure_type).lower()
+        self._effector = effector
         self.working_mode = working_mode
         self.assembly_mode = assembly_mode
         self._signs = check_working_mode(working_mode)
@@ -126,9 +139,10 @@ class Robot(MotorMethods):
         self._snapshot = pin.Model(model)
         self._revision = getattr(self, "_revision", -1) + 1
         self.data = model.createData()
-        self._topology, self._legs = _read_topology(model, self.motor_joints,
-                                                    self.closure_frames, self._settings,
-                                                    self.source)
+        self._topology, self._legs = read_topology(model, self.motor_joints,
+                                                   self.closure_frames, self._settings,
+                                                   self.source, self.closure_type,
+                                                   self._effector)
         self.motor_v_idx = np.array(self._topology.motor_idx, dtype=int)
         self.passive_v_idx = np.array(self._topology.passive_idx, dtype=int)
         self.n_motors = len(self.motor_joints)
@@ -136,8 +150,7 @@ class Robot(MotorMethods):
         self.velocity_limit = np.array(model.velocityLimit)[self.motor_v_idx].copy()
         self.endpoint_frame = model.frames[self._topology.endpoint_id].name
         self._shape = (self.n_motors,)
-        self._coincidence = (self._settings.coincidence_tolerance
-                             * (self._legs.length_scale if self._legs else 1.0))
+        self._coincidence = self._settings.coincidence_tolerance * self.length_scale
         self._impl = make_backend(self._backend_request, model, self._topology, self._settings)
         if self._motors is not None and not motors_match(model, self.motor_v_idx, self._motors):
             self._motors = None  # robot.model was changed since: its arrays are the truth
@@ -205,11 +218,18 @@ class Robot(MotorMethods):
         Raises:
             InvalidInputError: On a mode that is not valid (``""`` included).
         """
-        return Robot(self.model, self.motor_joints, self.closure_frames, source=self.source,
-                     working_mode=self.working_mode if working_mode is None else working_mode,
-                     assembly_mode=(self.assembly_mode if assembly_mode is None
-                                    else assembly_mode),
-                     backend=self.backend, settings=self._settings, motors=self._motors)
+        return self._copy(
+            working_mode=self.working_mode if working_mode is None else working_mode,
+            assembly_mode=self.assembly_mode if assembly_mode is None else assembly_mode)
+
+    def _copy(self, **changes) -> Robot:
+        """A new robot of this one's constructor arguments (backend: the one in use)."""
+        args = dict(source=self.source, working_mode=self.working_mode,
+                    assembly_mode=self.assembly_mode, backend=self.backend,
+                    settings=self._settings, motors=self._motors,
+                    closure_type=self.closure_type, effector=self._effector)
+        args.update(changes)
+        return type(self)(self.model, self.motor_joints, self.closure_frames, **args)
 
     def __reduce__(self) -> tuple:
         """Pickle as the constructor's arguments (the Pinocchio model pickles itself).
@@ -220,10 +240,12 @@ class Robot(MotorMethods):
         """
         return (_rebuild_robot, (self.model, self.motor_joints, self.closure_frames,
                                  self.source, self.working_mode, self.assembly_mode,
-                                 self.backend, self._settings, self._motors))
+                                 self.backend, self._settings, self._motors,
+                                 self.closure_type, self._effector))
 
     def __repr__(self) -> str:
-        kind = "five-bar" if self.is_closed else "tree"
+        kind = ("tree" if not self.is_closed else "five-bar" if self._legs is not None
+                else f"{self.closure_type} loop")
         return (f"Robot({self.model.name!r}, {kind}, motors={list(self.motor_joints)}, "
                 f"working_mode={self.working_mode!r}, assembly_mode={self.assembly_mode!r}, "
                 f"backend={self.backend!r})")
@@ -335,16 +357,19 @@ class Robot(MotorMethods):
         """Endpoint position (x, y) [m] for motor angles q [rad] (the first closure frame)."""
         q_full = self.full_configuration(q)
         pin.forwardKinematics(self.model, self.data, q_full)
-        return pin.updateFramePlacement(self.model, self.data,
-                                        self._topology.endpoint_id).translation[:2].copy()
+        point = pin.updateFramePlacement(self.model, self.data,
+                                         self._topology.endpoint_id).translation
+        loop = self._topology.loop
+        return point[:2].copy() if loop is None else loop.to_plane(point)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Endpoint Jacobian dx/dq in motor coordinates, shape (2, n) [m/rad]."""
         q_full = self.full_configuration(q)
         s = self._impl.null_space()
         pin.computeJointJacobians(self.model, self.data, q_full)
-        return pin.getFrameJacobian(self.model, self.data, self._topology.endpoint_id,
-                                    _LWA)[:2] @ s
+        j = pin.getFrameJacobian(self.model, self.data, self._topology.endpoint_id, _LWA)
+        loop = self._topology.loop
+        return (j[:2] if loop is None else loop.plane.T @ j[:3]) @ s
 
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Time derivative of the endpoint Jacobian, shape (2, n) [m/(rad s)]."""
@@ -365,125 +390,18 @@ class Robot(MotorMethods):
             WorkspaceError: If x is outside the workspace of this working and assembly mode.
         """
         self._require_closed("inverse_kinematics")
+        if self._topology.loop is not None:
+            return loop_inverse_kinematics(self, as_vector(x, 2, "x"))
         return inverse_kinematics(self, as_vector(x, 2, "x"))
 
-    @property
-    def singular_tolerance(self) -> float:
-        """|det J_p| [m^2] below which the loop is at a type 2 singularity.
-
-        ``settings.singular_tolerance`` times the product of the distal lengths: the sine
-        of the angle between the distal links is below ``settings.singular_tolerance``
-        (0 for a serial tree, which has no loop).
-        """
-        return self._topology.det_tolerance
-
-    # ----------------------------------------------------------------- closure
-    def closure_jacobian(self, q_full: np.ndarray) -> np.ndarray:
-        """Planar closure constraint Jacobian d(p_a - p_b)/dq_tree, shape (2, nv) [m/rad]."""
-        self._require_closed("closure_jacobian")
-        q_full = as_vector(q_full, self.model.nq, "q_full")
-        model, data = self.model, self.data
-        fa, fb = self._topology.frame_ids
-        pin.computeJointJacobians(model, data, q_full)
-        return (pin.getFrameJacobian(model, data, fa, _LWA)[:2]
-                - pin.getFrameJacobian(model, data, fb, _LWA)[:2])
-
-    def closure_frame_positions(self, q_full: np.ndarray) -> np.ndarray:
-        """Positions [m] of the two closure frames at a tree configuration, shape (2, 3)."""
-        self._require_closed("closure_frame_positions")
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, as_vector(q_full, model.nq, "q_full"))
-        return np.array([pin.updateFramePlacement(model, data, f).translation
-                         for f in self._topology.frame_ids])
-
-    def closure_residual(self, q_full: np.ndarray) -> float:
-        """Distance between the two closure frames at a tree configuration [m]."""
-        if not self.is_closed:
-            return 0.0
-        pa, pb = self.closure_frame_positions(q_full)
-        return float(np.linalg.norm(pa - pb))
-
-    def closure_residuals(self, q_full: np.ndarray) -> np.ndarray:
-        """Closure residuals [m] of a batch of tree configurations, shape (N, nq) -> (N,)."""
-        q_full = np.asarray(q_full, dtype=float)
-        return np.array([self.closure_residual(q) for q in q_full]) if self.is_closed \
-            else np.zeros(len(q_full))
-
-    def _require_closed(self, what: str) -> None:
-        if not self.is_closed:
-            raise InvalidInputError(
-                f"{what} needs a robot with a loop closure; {self.model.name!r} is a serial tree")
-
-
-def _read_topology(model: pin.Model, motor_joints: tuple[str, ...],
-                   closure_frames: tuple[str, str] | None, settings: Settings,
-                   source: Path | None) -> tuple[Topology, Legs | None]:
-    """Check the tree and closure declared for a robot and read where everything sits.
-
-    Raises:
-        RobotFileError: On unknown joints or frames, a closure on one chain, a closure
-            whose free motions differ from the motors, or a loop that is not a planar
-            five-bar.
-    """
-    if model.nq != model.nv:
-        raise RobotFileError(
-            f"pinfivebar needs one-degree-of-freedom joints (nq == nv); got nq={model.nq}, "
-            f"nv={model.nv} in {source}")
-    names = list(model.names)
-    for joint in motor_joints:
-        if joint not in names:
-            raise RobotFileError(
-                f"motor joint {joint!r} does not exist; available joints: {names[1:]}")
-    motor_idx = tuple(int(model.joints[model.getJointId(j)].idx_v) for j in motor_joints)
-    if closure_frames is None:
-        passive = [i for i in range(model.nv) if i not in motor_idx]
-        if passive:
-            raise RobotFileError(
-                f"a robot without a loop closure must actuate every joint; {len(passive)} "
-                "joints are not motors")
-        return Topology(motor_idx, (), None, model.nframes - 1, 0.0), None
-    frame_names = [f.name for f in model.frames]
-    ids = []
-    for name in closure_frames:
-        if not model.existFrame(name):
-            raise RobotFileError(
-                f"closure frame {name!r} does not exist; available frames: {frame_names}")
-        ids.append(model.getFrameId(name))
-    ja, jb = (model.frames[i].parentJoint for i in ids)
-    common = set(model.supports[ja]) & set(model.supports[jb])
-    if common != {0}:
-        shared = [model.names[j] for j in sorted(common) if j != 0]
-        raise RobotFileError(
-            f"closure frames {closure_frames[0]!r} and {closure_frames[1]!r} are on the same "
-            f"chain (they share joints {shared}); a loop closure joins two chains")
-    # Degrees of freedom left by the closure: nv - rank(J_c) must equal the motors.
-    data = model.createData()
-    pin.computeJointJacobians(model, data, np.random.default_rng(0).uniform(-1.0, 1.0, model.nq))
-    jc = (pin.getFrameJacobian(model, data, ids[0], _LWA)[:3]
-          - pin.getFrameJacobian(model, data, ids[1], _LWA)[:3])
-    rank = int(np.linalg.matrix_rank(jc, tol=settings.rank_tolerance))
-    if model.nv - rank != len(motor_joints):
-        raise RobotFileError(
-            f"the closure leaves {model.nv - rank} free motions ({model.nv} joints minus "
-            f"{rank} independent closure equations) but {len(motor_joints)} motors are "
-            f"declared ({list(motor_joints)}); they must be equal")
-    if model.nv != 4 or len(motor_joints) != 2:
-        raise RobotFileError(
-            f"a closed robot must be a planar five-bar (4 joints, 2 motors); got "
-            f"{model.nv} joints and motors {list(motor_joints)}")
-    legs = read_legs(model, (ids[0], ids[1]), tuple(motor_joints), settings.planarity_tolerance)
-    # Passive indices in leg order (the closure frames' order), which need not be the tree's.
-    passive_idx = tuple(int(model.joints[model.frames[f].parentJoint].idx_v) for f in ids)
-    # |det J_p| = l2_L l2_R |sin(angle between the distal links)| (J_p's columns have the
-    # distal lengths as norms): the same relative test on both backends and at any scale.
-    det_tolerance = settings.singular_tolerance * legs.left.distal * legs.right.distal
-    return Topology(motor_idx, passive_idx, (ids[0], ids[1]), ids[0], det_tolerance), legs
 
 
 def _rebuild_robot(model: pin.Model, motor_joints: tuple[str, ...],
                    closure_frames: tuple[str, str] | None, source: Path | None,
                    working_mode: str, assembly_mode: str, backend: str = "auto",
-                   settings: Settings | None = None, motors: tuple | None = None) -> Robot:
+                   settings: Settings | None = None, motors: tuple | None = None,
+                   closure_type: str = "3d", effector: str | None = None) -> Robot:
     """Unpickle a :class:`Robot` (see :meth:`Robot.__reduce__`)."""
     return Robot(model, motor_joints, closure_frames, source=source, working_mode=working_mode,
-                 assembly_mode=assembly_mode, backend=backend, settings=settings, motors=motors)
+                 assembly_mode=assembly_mode, backend=backend, settings=settings, motors=motors,
+                 closure_type=closure_type, effector=effector)

@@ -44,10 +44,7 @@ class MotorMethods:
         Raises:
             InvalidInputError: If ``motors`` is not MotorModel(s), one per motor.
         """
-        return type(self)(self.model, self.motor_joints, self.closure_frames,
-                          source=self.source, working_mode=self.working_mode,
-                          assembly_mode=self.assembly_mode, backend=self.backend,
-                          settings=self._settings, motors=motors)
+        return self._copy(motors=motors)
 
     def friction_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).

@@ -3,7 +3,11 @@
 ``backend="auto"`` takes the compiled backend when it can run the robot and falls back
 to Python with a :class:`RuntimeWarning` that says why. The environment variable
 ``PINFIVEBAR_BACKEND`` (``python`` or ``compiled``) sets what ``"auto"`` means, and
-``PINFIVEBAR_PURE_PYTHON=1`` makes it ``python``.
+``PINFIVEBAR_PURE_PYTHON=1`` makes it ``python``. A general loop
+(:mod:`pinfivebar.model.loop`) runs on the Python backend
+(:class:`~.general.GeneralBackend`): asked for explicitly, the compiled backend refuses
+it with a :class:`~pinfivebar.exceptions.BackendError`; ``"auto"`` (whatever the
+environment variable says) falls back to Python with the warning.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import pinocchio as pin
 from ..exceptions import BackendError, InvalidInputError
 from ..model.settings import Settings
 from .compiled import CompiledBackend, built
+from .general import GeneralBackend
 from .protocol import Backend, Status, Topology
 from .python import PythonBackend
 
@@ -60,13 +65,17 @@ def make_backend(name: str, model: pin.Model, topology: Topology, settings: Sett
     if name not in BACKENDS:
         raise InvalidInputError(f"unknown backend {name!r}; valid: {list(BACKENDS)} "
                                 f"(available here: {list(available_backends())})")
+    requested = name
     if name == "auto":
         name = _default() or "auto"
-    if name != "auto":
-        return _IMPLEMENTATIONS[name](model, topology, settings)
+    python = GeneralBackend if topology.loop is not None else PythonBackend
+    if name == "python":
+        return python(model, topology, settings)
+    if name == "compiled" and (requested == "compiled" or topology.loop is None):
+        return CompiledBackend(model, topology, settings)
     try:
         return CompiledBackend(model, topology, settings)
     except BackendError as exc:
         warnings.warn(f"pinfivebar: using the Python backend, the compiled one is not "
                       f"available: {exc}", RuntimeWarning, stacklevel=4)
-        return PythonBackend(model, topology, settings)
+        return python(model, topology, settings)

@@ -95,6 +95,12 @@ class CompiledBackend:
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         if _engine is None:
             raise BackendError(unavailable_reason())
+        if topology.loop is not None:
+            raise BackendError(
+                f"the compiled engine runs planar five-bars (two passive joints, a 3d closure "
+                f"in the x-y plane, motors on the base) and serial trees; this robot's loop "
+                f"({topology.loop.contact} closure, {len(topology.passive_idx)} passive "
+                f"joints) is a general loop: use the Python backend (backend='python')")
         self._topology = topology
         self._m = np.array(topology.motor_idx, dtype=int)
         self._motor_list = list(topology.motor_idx)

@@ -26,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from ..exceptions import ClosureError, RobotFileError, SingularityError
+from ..model.loop import LoopModel
 
 __all__ = ["INTEGRATORS", "LAWS", "Backend", "Status", "Topology", "closure_failure",
            "mass_matrix_error", "type2_singularity"]
@@ -92,7 +93,10 @@ class Topology:
         frame_ids: The two closure frames (None for a serial tree).
         endpoint_id: The frame whose position is the endpoint.
         det_tolerance: |det J_p| below which the loop is at a type 2 singularity [m^2]
-            (the robot's ``settings.singular_tolerance`` times the distal lengths).
+            (the robot's ``settings.singular_tolerance`` times the distal lengths; for a
+            general loop: the dimensionless ratio of J_p's extreme singular values).
+        loop: The general single loop (:mod:`pinfivebar.model.loop`), or None for a
+            planar five-bar (the closed-form special case) or a serial tree.
     """
 
     motor_idx: tuple[int, ...]
@@ -100,6 +104,7 @@ class Topology:
     frame_ids: tuple[int, int] | None
     endpoint_id: int
     det_tolerance: float
+    loop: LoopModel | None = None
 
     @property
     def closed(self) -> bool:

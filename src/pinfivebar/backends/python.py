@@ -31,8 +31,7 @@ import pinocchio as pin
 from ..exceptions import SingularityError
 from ..model.settings import Settings
 from .coulomb import coulomb_speeds
-from .protocol import (LAWS, Status, Topology, closure_failure, mass_matrix_error,
-                       type2_singularity)
+from .protocol import LAWS, Status, Topology, closure_failure, mass_matrix_error, type2_singularity
 
 __all__ = ["PythonBackend"]
 
@@ -233,6 +232,11 @@ class PythonBackend:
         s_dot[self._p] = -self._jp_inv @ ((dja - djb) @ s)
         return h, bias, ja @ s, dja @ s + ja @ s_dot
 
+    def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
+        """S at a tree configuration other than the current one (not cached), (nv, n)."""
+        jc = self._closure_terms(q_full)[1] if self._topology.closed else None
+        return _null_space(self._model.nv, self._m, self._p, jc)
+
     # ----------------------------------------------------------------- stepping
     def _project(self, y: np.ndarray) -> bool:
         """Project a drifting state y = (q, v) back onto the loop in place.
@@ -372,10 +376,9 @@ class PythonBackend:
                 tips[i, :3] = tip_a
                 tips[i, 3:] = tip_b
             if coulomb:  # held over the step, from the speeds one step ahead
-                jc = self._closure_terms(q0)[1] if closed else None
                 tau_step[self._m] -= _coulomb_torque(
-                    model, self._data, jc, self._m, self._p, self._coulomb_idx, self._coulomb,
-                    q0, v0[self._m] + h * a0[self._m], h)
+                    model, self._data, self._null_space_at(q0), self._coulomb_idx,
+                    self._coulomb, q0, v0[self._m] + h * a0[self._m], h)
                 _copy(a0, fd(model, cdata, q0, v0, ft(v0), cms, cds, prox))
             if method:  # the Euler steps, rounded as the engine rounds them
                 if method == 1:
@@ -406,21 +409,25 @@ class PythonBackend:
         return Status.OK, stop
 
 
-def _coulomb_torque(model: pin.Model, data: pin.Data, jc: np.ndarray | None, m: np.ndarray,
-                    p: np.ndarray, joints: np.ndarray, friction: np.ndarray,
-                    q_full: np.ndarray, v_free: np.ndarray, h: float) -> np.ndarray:
+def _null_space(nv: int, m: np.ndarray, p: np.ndarray, jc: np.ndarray | None) -> np.ndarray:
+    """S = [I; -J_p^-1 J_a] from the planar closure Jacobian jc (None: a tree, S = I)."""
+    s = np.zeros((nv, len(m)))
+    s[m, np.arange(len(m))] = 1.0
+    if jc is not None:
+        s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
+    return s
+
+
+def _coulomb_torque(model: pin.Model, data: pin.Data, s: np.ndarray, joints: np.ndarray,
+                    friction: np.ndarray, q_full: np.ndarray, v_free: np.ndarray, h: float
+                    ) -> np.ndarray:
     """Motor torques [N m] of the joints' Coulomb friction over the next step.
 
     ``H (v_free - v+) / h`` with ``v+`` the maximal-dissipation speeds of
     :func:`~.coulomb.coulomb_speeds` for the Coulomb torques ``friction`` of the tree
-    joints ``joints``; H and S at ``q_full`` (motor coordinates), S from the planar
-    closure Jacobian ``jc`` there (None: a serial tree, S = I).
+    joints ``joints``; H = S^T M S at ``q_full`` (motor coordinates) with S the map from
+    motor to tree speeds there.
     """
-    n = len(m)
-    s = np.zeros((model.nv, n))
-    s[m, np.arange(n)] = 1.0
-    if jc is not None:
-        s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
     mass = s.T @ pin.crba(model, data, q_full) @ s
     v_plus = coulomb_speeds(mass, v_free, s[joints], friction, h)
     return mass @ (v_free - v_plus) / h

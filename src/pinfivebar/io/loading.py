@@ -11,6 +11,7 @@ import yaml
 
 from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
+from ..model.loop import CONTACT_TYPES
 from ..model.motors import MotorModel
 from ..model.settings import Settings
 from ..robot import Robot
@@ -18,7 +19,6 @@ from .validation import check_link_inertials, check_moving_bodies, require_file,
 
 __all__ = ["default_robot_path", "load_robot"]
 
-_SUPPORTED_TYPES = ("3d",)
 
 
 def default_robot_path() -> Path:
@@ -43,7 +43,7 @@ def _read_sidecar(path: Path) -> dict:
 
 
 def _parse_sidecar(content: dict, path: Path
-                   ) -> tuple[tuple[str, str], list[str], np.ndarray | None]:
+                   ) -> tuple[tuple[str, str], list[str], np.ndarray | None, str]:
     missing = [k for k in ("closed_loop", "type", "name_mot") if k not in content]
     if missing:
         raise RobotFileError(
@@ -58,10 +58,10 @@ def _parse_sidecar(content: dict, path: Path
     types = content["type"]
     if not isinstance(types, list) or len(types) != len(loops):
         raise RobotFileError(f"sidecar {path}: type must list one entry per loop, got {types!r}")
-    if str(types[0]).lower() not in _SUPPORTED_TYPES:
+    if str(types[0]).lower() not in CONTACT_TYPES:
         raise RobotFileError(
-            f"sidecar {path}: closure type {types[0]!r} is not supported for a planar loop; "
-            f"valid types: {list(_SUPPORTED_TYPES)}")
+            f"sidecar {path}: closure type {types[0]!r} is not supported; valid types: "
+            f"{list(CONTACT_TYPES)}")
     motors = content["name_mot"]
     if not isinstance(motors, list) or not all(isinstance(m, str) for m in motors):
         raise RobotFileError(
@@ -76,7 +76,16 @@ def _parse_sidecar(content: dict, path: Path
         if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
             raise RobotFileError(
                 f"sidecar {path}: gravity must be 3 finite numbers, got {gravity!r}")
-    return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity
+    return (str(loops[0][0]), str(loops[0][1])), list(motors), gravity, str(types[0]).lower()
+
+
+def _parse_effector(content: dict, path: Path) -> str | None:
+    """The sidecar's ``effector:`` entry (pinfivebar's; other readers ignore it), or None."""
+    effector = content.get("effector")
+    if effector is not None and not isinstance(effector, str):
+        raise RobotFileError(
+            f"sidecar {path}: effector must be the name of a frame, got {effector!r}")
+    return effector
 
 
 def parse_motor_models(content: dict, motors: list[str], path: Path
@@ -129,8 +138,9 @@ def load_robot(
 
     A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
     loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
-    (Extended-URDF YAML: ``closed_loop``, ``type``, ``name_mot``; pinfivebar also reads
-    ``gravity`` and ``motors``, see :func:`parse_motor_models`) is looked for beside
+    (Extended-URDF YAML: ``closed_loop``, ``type`` (``3d`` or ``6d``), ``name_mot``;
+    pinfivebar also reads ``gravity``, ``effector`` (the endpoint frame of a general loop)
+    and ``motors``, see :func:`parse_motor_models`) is looked for beside
     the URDF with the same stem; a URDF without one loads as a serial tree whose joints
     are all motors. Pass ``sidecar`` to name it explicitly (then it must exist).
 
@@ -182,14 +192,15 @@ def load_robot(
         sidecar_path = Path(sidecar)
         if not sidecar_path.is_file():
             raise RobotFileError(f"sidecar file not found: {sidecar_path}")
-    motor_models = None
+    motor_models, contact, effector = None, "3d", None
     if sidecar_path is None:
         closure, file_gravity = None, None
         motors = [model.names[j] for j in range(1, model.njoints)]
     else:
         content = _read_sidecar(sidecar_path)
-        closure, motors, file_gravity = _parse_sidecar(content, sidecar_path)
+        closure, motors, file_gravity, contact = _parse_sidecar(content, sidecar_path)
         motor_models = parse_motor_models(content, motors, sidecar_path)
+        effector = _parse_effector(content, sidecar_path)
     g = gravity if gravity is not None else file_gravity
     if g is not None:
         # The sidecar's gravity is checked already: a bad value here is the argument's.
@@ -197,4 +208,5 @@ def load_robot(
         model.gravity = pin.Motion(g, np.zeros(3))
     return Robot(model, motors, closure, source=urdf, working_mode=working_mode,
                  backend=backend, settings=settings,
-                 assembly_mode=assembly_mode, motors=motor_models)
+                 assembly_mode=assembly_mode, motors=motor_models, closure_type=contact,
+                 effector=effector)

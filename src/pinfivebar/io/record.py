@@ -73,9 +73,12 @@ class RobotRecord:
         if source.suffix.lower() != ".xml":
             if robot.is_closed:
                 # JSON values are YAML flow values: a valid sidecar, written quickly.
-                sidecar = "".join(f"{key}: {json.dumps(value)}\n" for key, value in (
-                    ("closed_loop", [list(robot.closure_frames)]), ("type", ["3d"]),
-                    ("name_mot", list(robot.motor_joints)), ("gravity", list(gravity))))
+                entries = [("closed_loop", [list(robot.closure_frames)]),
+                           ("type", [robot.closure_type]),
+                           ("name_mot", list(robot.motor_joints)), ("gravity", list(gravity))]
+                if robot.loop is not None:
+                    entries.append(("effector", robot.endpoint_frame))
+                sidecar = "".join(f"{key}: {json.dumps(value)}\n" for key, value in entries)
             elif list(robot.motor_joints) != [model.names[j] for j in range(1, model.njoints)]:
                 return None
         settings = {f.name: getattr(robot.settings, f.name) for f in fields(Settings)}

@@ -337,8 +337,9 @@ def check_moving_bodies(model: pin.Model, path: Path, tolerance: float) -> None:
     """Refuse a model in which a body that a joint moves has no mass or a bad inertia.
 
     The body of joint ``j`` is Pinocchio's ``model.inertias[j]``: the joint's child link
-    and every link fixed to it. A body with mass needs a positive definite rotational
-    inertia; a massless one (a virtual link between two joints) is possible only if a
+    and every link fixed to it. A body with mass that carries no massive body needs a
+    positive definite rotational inertia; a massless one or a point mass (a virtual link
+    between two joints, such as CAD exports' 1e-9 kg frame links) is possible only if a
     body it carries has mass, or the joint's acceleration is undetermined.
 
     Args:
@@ -353,7 +354,12 @@ def check_moving_bodies(model: pin.Model, path: Path, tolerance: float) -> None:
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
         mass = masses[j]
-        problem = _impossible(mass, np.array(inertia.inertia), mass > 0.0, tolerance)
+        # A body that carries massive bodies may itself be a point mass (a CAD frame link
+        # of 1e-9 kg with zero inertia between two joints): what it carries gives the
+        # joint its inertia. A leaf with mass needs a positive definite inertia.
+        carries = any(masses[k] > 0.0 for k in model.subtrees[j] if k != j)
+        problem = _impossible(mass, np.array(inertia.inertia), mass > 0.0 and not carries,
+                              tolerance)
         if not problem and mass == 0.0 and not any(masses[k] > 0.0 for k in model.subtrees[j]):
             problem = ("mass 0 kg, and nothing it carries has mass; valid: a mass > 0 on this "
                        "body or on a body it carries")

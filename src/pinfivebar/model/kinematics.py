@@ -26,6 +26,7 @@ import numpy as np
 from .._validation import as_vector
 from ..exceptions import ClosureError, InvalidInputError, SingularityError, WorkspaceError
 from .legs import ARRAYS, side
+from .loop_kinematics import loop_task_path
 from .modes import check_assembly_mode, check_working_mode
 
 if TYPE_CHECKING:
@@ -99,6 +100,8 @@ def task_to_joint(
     xdd = np.zeros_like(x) if xdd is None else np.atleast_2d(np.asarray(xdd, dtype=float))
     n = len(x)
     times = np.arange(n, dtype=float) if times is None else np.asarray(times, dtype=float)
+    if robot.loop is not None:  # a general loop: Newton from the current assembly
+        return JointPath(*loop_task_path(robot, x, xd, xdd, times, tolerance))
     legs = robot.legs
     point = (x[:, 0], x[:, 1])
     # Raises at the first sample out of a leg's reach, with its time and point.

@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 
     from .geometry import FiveBarGeometry
 
-__all__ = ["FLOATS", "ARRAYS", "Legs", "PlanarLeg", "read_legs", "wrap"]
+__all__ = ["FLOATS", "ARRAYS", "Legs", "PlanarLeg", "read_legs", "revolute_axis", "wrap"]
 
 #: Math functions on floats (the per-state path).
 FLOATS = SimpleNamespace(cos=math.cos, sin=math.sin, atan2=math.atan2, sqrt=math.sqrt,
@@ -306,7 +306,7 @@ def read_legs(model: pin.Model, frame_ids: tuple[int, int], motor_joints: tuple[
                 f"passive joint whose parent is motor {motor_name!r} on the base")
         signs = []
         for j in (motor, passive):
-            axis = _revolute_axis(model.joints[j])
+            axis = revolute_axis(model.joints[j])
             if axis is None:
                 raise RobotFileError(
                     f"not a planar five-bar: joint {model.names[j]!r} is not revolute")
@@ -330,7 +330,7 @@ def read_legs(model: pin.Model, frame_ids: tuple[int, int], motor_joints: tuple[
     return Legs(legs[0], legs[1])
 
 
-def _revolute_axis(jm: pin.JointModel) -> np.ndarray | None:
+def revolute_axis(jm: pin.JointModel) -> np.ndarray | None:
     """A revolute joint's axis in its own frame, or None for another kind of joint."""
     fixed = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
              "JointModelRZ": (0.0, 0.0, 1.0)}

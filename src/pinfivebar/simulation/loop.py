@@ -379,7 +379,8 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         stop = first
     if robot.is_closed:
         tips = run.tips[:stop].reshape(-1, 2, 3)
-        x = tips[:, 0, :2].copy()
+        x = (tips[:, 0, :2].copy() if robot.legs is not None  # a general loop: its effector
+             else robot.endpoints(q_full[:stop]))
         d = tips[:, 0] - tips[:, 1]
         residual = np.sqrt(np.einsum("ij,ij->i", d, d))
         flip = _assembly_flip(robot, q[:stop], x)
@@ -411,7 +412,7 @@ def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:
     Passing through a type 2 singularity lets a five-bar fold into its other assembly
     mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L) tells.
     """
-    if len(q) == 0:
+    if len(q) == 0 or robot.legs is None:  # a general loop has no closed-form legs
         return None
     sigma = check_assembly_mode(robot.assembly_mode)
     wrong = side(*robot.legs.elbows(q, ARRAYS), (x[:, 0], x[:, 1])) * sigma < 0.0

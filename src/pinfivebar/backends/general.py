@@ -1,0 +1,216 @@
+"""The Python backend for a general single loop (:mod:`pinfivebar.model.loop`).
+
+The same protocol, stepper and integrators as :class:`~.python.PythonBackend`, whose
+five-bar pieces are replaced by their general forms:
+
+- the closure is solved numerically (:func:`~pinfivebar.model.loop.solve_loop`: Gauss--
+  Newton, damped when needed) from the previous closed configuration, walking the motors
+  to their target in steps of at most :data:`MOTOR_STEP` so that the loop stays on the
+  current assembly branch;
+- ``S = [I; -J_p^+ J_a]`` with ``J_p^+`` the pseudo-inverse of the passive columns of
+  the (3- or 6-row, possibly redundant) constraint Jacobian, from its SVD; the ratio of
+  its extreme singular values is the type 2 singularity measure;
+- ``H = S^T M S``, ``bias = S^T rnea(q, S v, a_0)`` with ``a_0 = -J_p^+ J_c_dot S v``
+  (the closure frames' classical accelerations, linear and for a weld angular);
+- stepping on ``pinocchio.constraintDynamics`` with a ``CONTACT_3D`` or ``CONTACT_6D``
+  constraint: the proximal solver (``Settings.prox_*``, ``mu > 0``, at least
+  :data:`WELD_MU` for a weld) handles the redundant rows of a 6D weld on a planar loop;
+- the endpoint Jacobian and its derivative are those of the effector frame in the
+  mechanism's plane.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import SingularityError
+from ..model.loop import closure_terms, solve_loop
+from ..model.settings import Settings
+from .protocol import Topology, closure_failure
+from .python import PythonBackend
+
+__all__ = ["MOTOR_STEP", "WELD_MU", "GeneralBackend", "loop_singularity"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Largest motor change [rad] of one closure solve; larger changes are walked in steps.
+MOTOR_STEP = 0.1
+#: Smallest proximal parameter of a 6D weld's solve: its redundant rows (three on a
+#: planar loop) make the Delassus matrix singular, and below ~1e-11 the regularised
+#: factorisation loses its pivots (NaN); at 1e-10 two iterations give the exact
+#: accelerations (to ~1e-15 relative, checked against an SVD-reduced KKT solve).
+WELD_MU = 1e-10
+
+
+def loop_singularity(q: np.ndarray, measure: float) -> SingularityError:
+    """The error for a rank-deficient passive closure Jacobian at motor angles q."""
+    q = np.asarray(q, dtype=float)
+    return SingularityError(
+        f"parallel (type 2) singularity at q = {q.tolist()} rad: the passive joints' "
+        f"closure Jacobian J_p is rank-deficient (smallest / largest singular value "
+        f"{measure:.3e}); the loop gains an uncontrolled motion", q=q, kind="type 2",
+        measure=float(measure))
+
+
+class GeneralBackend(PythonBackend):
+    """The Python backend of a general single loop (see the module docstring).
+
+    Args:
+        model: Pinocchio model of the tree (read, never changed).
+        topology: Motors, passive joints and the loop (``topology.loop`` set).
+        settings: Tolerances and iteration counts.
+    """
+
+    name = "python"
+
+    def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
+        super().__init__(model, topology, settings)
+        loop = topology.loop
+        self._loop = loop
+        if loop.contact == "6d":  # the weld, in the first frame (its own convention)
+            fa, fb = (model.frames[i] for i in topology.frame_ids)
+            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, fa.parentJoint,
+                                          fa.placement, fb.parentJoint, fb.placement,
+                                          pin.ReferenceFrame.LOCAL)
+            self._cms = pin.StdVec_RigidConstraintModel()
+            self._cds = pin.StdVec_RigidConstraintData()
+            self._cms.append(cm)
+            self._cds.append(cm.createData())
+            pin.initConstraintDynamics(model, self._cdata, self._cms, self._cds)
+            self._prox = pin.ProximalSettings(settings.prox_absolute_accuracy,
+                                              settings.prox_relative_accuracy,
+                                              max(settings.prox_mu, WELD_MU),
+                                              settings.prox_max_iterations)
+        self._anchor = np.array(loop.assembly)
+        self._plane = loop.plane
+        self._iterations = 5 * settings.closure_max_iterations
+
+    # ----------------------------------------------------------------- closure
+    def _closure_terms(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual (3 or 6,) and constraint Jacobian (3 or 6, nv) at q_full."""
+        return closure_terms(self._model, self._data, q_full, self._topology.frame_ids,
+                             self._loop.contact)
+
+    def _solve(self, q: np.ndarray, tolerance: float, iterations: int
+               ) -> tuple[np.ndarray, float, np.ndarray]:
+        return solve_loop(self._model, self._data, q, self._topology.frame_ids,
+                          self._loop.contact, self._p, tolerance, iterations)
+
+    def close(self, guess: np.ndarray) -> None:
+        """Close the loop at the motor angles of ``guess`` from the previous closed state.
+
+        Raises:
+            ClosureError: If the iterations do not converge.
+            SingularityError: If the closed configuration is singular (type 2).
+        """
+        self.key = None
+        self._forget()
+        target = np.asarray(guess, dtype=float)[self._m]
+        q = self._anchor.copy()
+        start = q[self._m].copy()
+        jump = float(np.max(np.abs(target - start))) if self._n else 0.0
+        steps = max(1, math.ceil(jump / MOTOR_STEP))
+        tolerance = self._settings.closure_tolerance
+        for k in range(1, steps + 1):
+            q[self._m] = target if k == steps else start + (target - start) * (k / steps)
+            q, norm, jc = self._solve(q, tolerance, self._iterations)
+            if not norm <= tolerance:
+                raise closure_failure(target, norm)
+        self._q = q
+        self._jc = jc
+        self.null_space()  # raises at a type 2 singularity
+        self._anchor = q.copy()
+        self.key = tuple(target.tolist())
+
+    def set_configuration(self, q_full: np.ndarray) -> None:
+        """Take ``q_full`` [rad] as the closed configuration (and the next solves' start)."""
+        super().set_configuration(q_full)
+        self._anchor = self._q.copy()
+
+    def configuration(self) -> np.ndarray:
+        """The current tree configuration [rad] (before any solve: the assembly at load)."""
+        return (self._anchor if self._q is None else self._q).copy()
+
+    def _passive_inverse(self, jc: np.ndarray, q: np.ndarray, check: bool) -> np.ndarray:
+        """Pseudo-inverse of J_p from its SVD; a type 2 singularity raises if ``check``."""
+        u, sigma, vt = np.linalg.svd(jc[:, self._p], full_matrices=False)
+        if check and sigma[-1] < self._topology.det_tolerance * sigma[0]:
+            raise loop_singularity(q[self._m], sigma[-1] / sigma[0])
+        return (vt.T / sigma) @ u.T
+
+    def null_space(self) -> np.ndarray:
+        """S at the current configuration, shape (nv, n).
+
+        Raises:
+            SingularityError: If J_p is rank-deficient (type 2).
+        """
+        if self._s is None:
+            if self._jc is None:
+                self._jc = self._closure_terms(self._q)[1]
+            self._jp_inv = self._passive_inverse(self._jc, self._q, True)
+            s = np.zeros((self._model.nv, self._n))
+            s[self._m, np.arange(self._n)] = 1.0
+            s[self._p] = -self._jp_inv @ self._jc[:, self._m]
+            self._s = s
+        return self._s
+
+    def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
+        """S at a tree configuration other than the current one (no caching), (nv, n)."""
+        jc = self._closure_terms(q_full)[1]
+        s = np.zeros((self._model.nv, self._n))
+        s[self._m, np.arange(self._n)] = 1.0
+        s[self._p] = -self._passive_inverse(jc, q_full, False) @ jc[:, self._m]
+        return s
+
+    def _drift(self, q: np.ndarray, v_tree: np.ndarray, a_tree: np.ndarray) -> np.ndarray:
+        """``J_c a + J_c_dot v`` from the closure frames' classical accelerations."""
+        model, data = self._model, self._data
+        fa, fb = self._topology.frame_ids
+        pin.forwardKinematics(model, data, q, v_tree, a_tree)
+        acc_a = pin.getFrameClassicalAcceleration(model, data, fa, _LWA)
+        acc_b = pin.getFrameClassicalAcceleration(model, data, fb, _LWA)
+        linear = acc_a.linear - acc_b.linear
+        if self._loop.contact == "3d":
+            return linear
+        return np.concatenate([linear, acc_a.angular - acc_b.angular])
+
+    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bias torques (n,) [N m] and the tree velocity S v."""
+        s = self.null_space()
+        v_tree = s @ v
+        a_0 = np.zeros(self._model.nv)
+        a_0[self._p] = -self._jp_inv @ self._drift(self._q, v_tree, a_0)
+        return s.T @ pin.rnea(self._model, self._data, self._q, v_tree, a_0), v_tree
+
+    def motor_dynamics(self, v: np.ndarray) -> tuple:
+        """(H, bias, J, J_dot): J, J_dot of the effector in the mechanism's plane."""
+        h = self.mass_matrix()
+        bias, v_tree = self._bias(v)
+        model, data = self._model, self._data
+        fa, fb = self._topology.frame_ids
+        rows = 3 if self._loop.contact == "3d" else 6
+        s = self._s
+        pin.computeJointJacobiansTimeVariation(model, data, self._q, v_tree)
+        eff = self._loop.effector_id
+        je = pin.getFrameJacobian(model, data, eff, _LWA)[:3]
+        dje = pin.getFrameJacobianTimeVariation(model, data, eff, _LWA)[:3]
+        djc = (pin.getFrameJacobianTimeVariation(model, data, fa, _LWA)
+               - pin.getFrameJacobianTimeVariation(model, data, fb, _LWA))[:rows]
+        s_dot = np.zeros_like(s)
+        s_dot[self._p] = -self._jp_inv @ (djc @ s)
+        plane = self._plane.T
+        return h, bias, plane @ je @ s, plane @ (dje @ s + je @ s_dot)
+
+    # ----------------------------------------------------------------- stepping
+    def _project(self, y: np.ndarray) -> bool:
+        """Project a drifting state y = (q, v) back onto the loop in place (own branch)."""
+        nv, m, p = self._model.nv, self._m, self._p
+        s = self._settings
+        q, norm, jc = self._solve(y[:nv], s.projection_tolerance, s.projection_max_iterations)
+        if not (math.isfinite(norm) and norm <= s.projection_tolerance):
+            return False
+        y[:nv] = q
+        y[nv + p] = -self._passive_inverse(jc, q, False) @ (jc[:, m] @ y[nv + m])
+        return True
