@@ -142,10 +142,18 @@ def first_oscillation(times: np.ndarray, commands: np.ndarray,
     first = max(first, MIN_TICKS)
     if n < first:
         return None
+    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]  # d2[j]: centred on tick j + 1
+    # A prefix is a candidate only if its window holds some |d2[j]| >= AMPLITUDE_RATIO x
+    # the running largest command up to tick j + 2 (its mean square is at most its largest
+    # term, and the scale only grows): without one in any window (j >= j0), no prefix is
+    # (the usual, stable case, settled by a few array operations).
+    running = np.maximum.accumulate(np.abs(c).max(axis=1))
+    j0 = first - max(MIN_TICKS, first // 4)  # the first window's first d2
+    if not (np.abs(d2[j0:]) >= AMPLITUDE_RATIO * running[j0 + 2:, None]).any():
+        return None
     ends = np.arange(first, n + 1)
     width = np.maximum(MIN_TICKS, ends // 4)
     start = ends - width  # window [start, end)
-    d2 = c[2:] - 2.0 * c[1:-1] + c[:-2]  # d2[j]: centred on tick j + 1
     sums = np.vstack([np.zeros((1, c.shape[1])), np.cumsum(d2**2, axis=0)])
     count = width - 2
     half = count // 2
@@ -153,7 +161,7 @@ def first_oscillation(times: np.ndarray, commands: np.ndarray,
     a, m, b = start, start + half, start + count
     first_rms = np.sqrt((sums[m] - sums[a]) / np.maximum(half, 1)[:, None])
     second_rms = np.sqrt((sums[b] - sums[m]) / (count - half)[:, None])
-    scale = np.maximum.accumulate(np.max(np.abs(c), axis=1))[ends - 1]
+    scale = running[ends - 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         relative = second_rms / scale[:, None]
         sustain = np.where(first_rms > 0.0, second_rms / first_rms, np.inf)
