@@ -202,6 +202,13 @@ def _link(name, parent, joint, origin, rotation, axis, kind_key, start, end, mes
                 (start + end) / 2.0, inertia, f"{name}.stl" if mesh else None)
 
 
+def _base(rng, origin):
+    """The heavy root link: its frame is the world's (URDF), its centre of mass anywhere."""
+    _frame(rng)  # keeps the random stream of the other frames
+    return Body("base_link", None, None, "fixed", np.zeros(3), np.eye(3), mass=8.0,
+                com=origin + 0.01, inertia=0.2, mesh="base_link.stl")
+
+
 def _frame_link(name, parent, origin, rotation):
     return Body(name, parent, f"{name}_fixed", "fixed", origin, rotation)
 
@@ -222,8 +229,7 @@ def weld_robot(seed: int = 1, plane: np.ndarray | None = None,
     weld_rotation = _frame(rng)
     tip_dir = w["tip"] + 0.03 * (w["tip"] - w["elbow_right"]) / DISTAL[1]
     bodies = [
-        Body("base_link", None, None, "fixed", origin, _frame(rng), mass=8.0,
-             com=origin + 0.01, inertia=0.2, mesh="base_link.stl"),
+        _base(rng, origin),
         _link("proximal_left", "base_link", "motor_left", w["base_left"], _frame(rng), n,
               "proximal", w["base_left"], w["elbow_left"]),
         _link("distal_left", "proximal_left", "elbow_left", w["elbow_left"], _frame(rng), n,
@@ -250,8 +256,7 @@ def twist_robot(seed: int = 2, plane: np.ndarray | None = None,
     d = (w["tip"] - w["elbow_left"]) / DISTAL[0]
     twist_axis = np.cross(n, d)  # in the plane, orthogonal to the distal link
     bodies = [
-        Body("base_link", None, None, "fixed", origin, _frame(rng), mass=8.0,
-             com=origin + 0.01, inertia=0.2, mesh="base_link.stl"),
+        _base(rng, origin),
         _link("proximal_left", "base_link", "motor_left", w["base_left"], _frame(rng), n,
               "proximal", w["base_left"], w["elbow_left"]),
         _link("yoke_left", "proximal_left", "elbow_left", w["elbow_left"], _frame(rng), n,

@@ -6,7 +6,8 @@ five-bar pieces are replaced by their general forms:
 - the closure is solved numerically (:func:`~pinfivebar.model.loop.solve_loop`: Gauss--
   Newton, damped when needed) from the previous closed configuration, walking the motors
   to their target in steps of at most :data:`MOTOR_STEP` so that the loop stays on the
-  current assembly branch;
+  current assembly branch (if that walk fails, e.g. across a singularity, the walk is
+  made from the assembly found at load);
 - ``S = [I; -J_p^+ J_a]`` with ``J_p^+`` the pseudo-inverse of the passive columns of
   the (3- or 6-row, possibly redundant) constraint Jacobian, from its SVD; the ratio of
   its extreme singular values is the type 2 singularity measure;
@@ -108,7 +109,26 @@ class GeneralBackend(PythonBackend):
         self.key = None
         self._forget()
         target = np.asarray(guess, dtype=float)[self._m]
-        q = self._anchor.copy()
+        found = self._walk(self._anchor, target)
+        if isinstance(found, float):  # the load-time assembly's branch, then
+            found = self._walk(np.array(self._loop.assembly), target)
+        if isinstance(found, float):
+            raise closure_failure(target, found)
+        q, jc = found
+        self._q = q
+        self._jc = jc
+        self.null_space()  # raises at a type 2 singularity
+        self._anchor = q.copy()
+        self.key = tuple(target.tolist())
+
+    def _walk(self, start_q: np.ndarray, target: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray] | float:
+        """Close the loop at motor angles ``target`` walking from ``start_q``.
+
+        Returns the closed configuration and its constraint Jacobian, or the residual
+        norm where the walk stopped.
+        """
+        q = start_q.copy()
         start = q[self._m].copy()
         jump = float(np.max(np.abs(target - start))) if self._n else 0.0
         steps = max(1, math.ceil(jump / MOTOR_STEP))
@@ -117,12 +137,8 @@ class GeneralBackend(PythonBackend):
             q[self._m] = target if k == steps else start + (target - start) * (k / steps)
             q, norm, jc = self._solve(q, tolerance, self._iterations)
             if not norm <= tolerance:
-                raise closure_failure(target, norm)
-        self._q = q
-        self._jc = jc
-        self.null_space()  # raises at a type 2 singularity
-        self._anchor = q.copy()
-        self.key = tuple(target.tolist())
+                return norm
+        return q, jc
 
     def set_configuration(self, q_full: np.ndarray) -> None:
         """Take ``q_full`` [rad] as the closed configuration (and the next solves' start)."""
