@@ -59,6 +59,8 @@ def _default_q(robot: Robot) -> np.ndarray:
     """
     if not robot.is_closed:
         return np.zeros(robot.n_motors)
+    if robot.legs is None:  # a general loop: its current assembly (at load: the URDF's)
+        return robot.implementation.configuration()[robot.motor_v_idx]
     left, right = robot.legs
     motor_left, motor_right = np.array(left.motor), np.array(right.motor)
     centre = (motor_left + motor_right) / 2.0
@@ -158,7 +160,7 @@ def _check_loop_closes(robot: Robot, result: Any, q_full: np.ndarray, t: np.ndar
     own = np.asarray(getattr(result, "closure_residual", np.zeros(len(t))), dtype=float)
     own = own[idx] if own.shape == t.shape else np.zeros(len(idx))
     residual = np.array([robot.closure_residual(q_full[i]) for i in idx])
-    scale = MISMATCH_TOLERANCE * robot.legs.length_scale
+    scale = MISMATCH_TOLERANCE * robot.length_scale
     excess = residual - np.where(np.isfinite(own), own, 0.0)
     worst = int(np.argmax(excess))
     if excess[worst] > scale:

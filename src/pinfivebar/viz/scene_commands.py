@@ -113,9 +113,13 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
         raise RobotFileError(f"URDF file not found: {source} (robot.source of "
                              f"{robot.model.name!r})")
     try:
-        # Relative mesh paths resolve against the URDF's folder.
+        # Relative mesh paths resolve against the URDF's folder, package:// URIs against
+        # it and its ancestors (a CAD export's package is the folder holding the URDF, or
+        # one above it) and ROS_PACKAGE_PATH.
+        folder = source.parent.resolve()
         return pin.buildGeomFromUrdf(robot.model, str(source), pin.GeometryType.VISUAL,
-                                     package_dirs=[str(source.parent.resolve())])
+                                     package_dirs=[str(folder)]
+                                     + [str(p) for p in folder.parents][:3])
     except (RuntimeError, ValueError) as exc:
         raise RobotFileError(
             f"Pinocchio cannot read the visuals of {source} for robot "
@@ -190,7 +194,7 @@ class _Poses(NamedTuple):
     Attributes:
         visuals: Geometry frames of the visuals, shape (frames, visuals, 4, 4).
         joints: Positions of the tree's joints [m], shape (frames, joints, 3).
-        endpoint: Position of the first closure frame [m], shape (frames, 3), or None for
+        endpoint: Position of the endpoint frame [m], shape (frames, 3), or None for
             a tree robot.
     """
 
@@ -211,8 +215,7 @@ def _placements(robot: Robot, geom_model: pin.GeometryModel, visuals: list[_Visu
     """
     model, data = robot.model, robot.model.createData()
     geom_data = geom_model.createData()
-    frame = (model.getFrameId(robot.closure_frames[0]) if robot.closure_frames is not None
-             else None)
+    frame = model.getFrameId(robot.endpoint_frame) if robot.closure_frames is not None else None
     out = np.empty((len(q_full), len(visuals), 4, 4))
     joints = np.empty((len(q_full), model.njoints - 1, 3))
     endpoint = None if frame is None else np.empty((len(q_full), 3))
