@@ -156,3 +156,31 @@ def test_a_point_mass_between_two_joints_loads(tmp_path, backend):
     assert robot.model.inertias[robot.model.getJointId("elbow_left")].mass == \
         pytest.approx(1e-9, rel=1e-12)
     assert np.all(np.linalg.eigvalsh(robot.mass_matrix(np.zeros(2))) > 0.0)
+
+
+def test_five_bar_only_tools_say_so(weld, backend):
+    """Workspace maps and the legs' singularity measures need closed-form legs."""
+    robot = load(weld[1], backend)
+    with pytest.raises(pinfivebar.InvalidInputError, match=re.escape(
+            "singularity_measures needs a planar five-bar's closed-form legs; 'weld_fivebar' "
+            "is a general 6d loop")):
+        pinfivebar.singularity_measures(robot, np.zeros(2))
+    with pytest.raises(pinfivebar.InvalidInputError,
+                       match="a workspace map needs a planar five-bar's closed-form legs"):
+        pinfivebar.compute_workspace(robot)
+
+
+def test_mobility_of_the_special_cases(tutorial_robot):
+    assert tutorial_robot.mobility == 2
+
+
+def test_a_general_robot_pickles(weld, backend):
+    """A copy in another process computes the same (the constructor's arguments)."""
+    import pickle
+
+    robot = load(weld[1], backend)
+    copy = pickle.loads(pickle.dumps(robot))
+    assert copy.closure_type == "6d" and copy.endpoint_frame == "effector"
+    q, v, tau = np.array([0.1, 0.2]), np.array([0.3, -0.4]), np.array([0.2, 0.1])
+    np.testing.assert_array_equal(copy.forward_dynamics(q, v, tau),
+                                  robot.forward_dynamics(q, v, tau))

@@ -99,6 +99,11 @@ def _require_five_bar(robot: Robot, what: str) -> None:
         raise InvalidInputError(
             f"{what} needs a five-bar (a robot with a loop closure); {robot.model.name!r} is a "
             "serial tree, whose only singularities are those of its Jacobian")
+    if robot.legs is None:
+        raise InvalidInputError(
+            f"{what} needs a planar five-bar's closed-form legs; {robot.model.name!r} is a "
+            f"general {robot.closure_type} loop (its singularity measures: "
+            "pinfivebar.model.loop_kinematics.loop_measures)")
 
 
 def singularity_measures(robot: Robot, q: np.ndarray) -> SingularityMeasures:

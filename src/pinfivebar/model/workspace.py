@@ -119,6 +119,10 @@ def _legs_of(source: Robot | FiveBarGeometry) -> Legs:
     if not getattr(source, "is_closed", False):
         raise InvalidInputError(
             f"a workspace needs a FiveBarGeometry or a five-bar Robot, got {source!r}")
+    if source.legs is None:
+        raise InvalidInputError(
+            f"a workspace map needs a planar five-bar's closed-form legs; {source!r} is a "
+            "general loop (sample it with robot.inverse_kinematics instead)")
     return source.legs
 
 
