@@ -239,8 +239,9 @@ class _Run:
                                               gain_tree, lim_tree, every, self.h, max2,
                                               self.method)
             valid = n_steps + 1 if status == Status.OK else valid
-            ticks = np.arange(0, valid, every)
-            self.tau_cmd[ticks] = offsets[ticks] - self.states[ticks][:, iqv] @ gain.T
+            # The commands at the ticks, by the tree law (slices of the rows, no copies).
+            law = offsets_tree[0:valid:every] - self.states[0:valid:every] @ gain_tree.T
+            self.tau_cmd[0:valid:every] = law[:, iq]
             return status, valid, ""
         law = controller.model_law() if direct else None
         if law is not None:
@@ -349,9 +350,12 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     q = q_full[:, midx]
     # The held torque: the command of the tick `delay` periods before the last tick at or
     # before each sample (zero before the first delayed command).
-    held = (np.arange(stop) // every - delay) * every
-    tau_c = run.tau_cmd[np.clip(held, 0, len(run.tau_cmd) - 1)]
-    tau_c[held < 0] = 0.0
+    if every == 1 and delay == 0:
+        tau_c = run.tau_cmd[:stop].copy()
+    else:
+        held = (np.arange(stop) // every - delay) * every
+        tau_c = run.tau_cmd[np.clip(held, 0, len(run.tau_cmd) - 1)]
+        tau_c[held < 0] = 0.0
     if stop == len(times) and stop > 1:
         tau_c[-1] = tau_c[-2]
     tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
@@ -364,15 +368,16 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     reason = status.reason(max_speed=run.max_speed, error=error)
     unstable = None
     if status == Status.OK:
-        ticks = np.arange(0, len(times) - 1, every)  # the last sample starts no step
+        ticks = slice(0, len(times) - 1, every)  # the last sample starts no step
         floor = (0.0 if run.sensor is None else
                  run.sensor.command_noise(controller.kp, controller.kd, every * dt))
         if run.sensor is not None and run.lim is not None:  # chatter between the limits
             floor = np.minimum(floor, run.lim)              # is never explained by noise
         found = first_oscillation(times[ticks], run.tau_cmd[ticks], floor=floor)
         unstable = None if found is None else found[0]
-    bad = np.max(np.abs(q - ref.q[:stop]), axis=1) > max_error
-    if np.any(bad):  # the first event ends the run: here the tracking error bound
+    error_q = np.abs(q - ref.q[:stop])
+    if error_q.max(initial=0.0) > max_error:  # the first event ends the run: here the
+        bad = np.max(error_q, axis=1) > max_error  # tracking error bound
         first = int(np.argmax(bad)) + 1
         if first < stop or status == Status.OK:
             reason = Status.TRACKING.reason(max_error=max_error)
@@ -393,7 +398,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     if unstable is not None and not diverged:
         reason = unstable.reason()
     return SimulationResult(
-        t=times[:stop].copy(), q=q[:stop].copy(), v=v_full[:stop, midx].copy(),
+        t=times[:stop].copy(), q=q[:stop], v=v_full[:stop, midx],
         tau=tau[:stop].copy(), tau_commanded=tau_c[:stop].copy(),
         saturated=tau[:stop] != tau_c[:stop], x=x[:stop], q_desired=ref.q[:stop].copy(),
         v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(),
