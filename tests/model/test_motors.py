@@ -153,3 +153,20 @@ def test_mjcf_carries_armature_damping_and_frictionloss(tmp_path):
         assert model.dof_damping[dof] == motor.viscous_friction
         assert model.dof_frictionloss[dof] == motor.coulomb_friction
     assert model.actuator("motor_left").ctrlrange.tolist() == [-4.0, 4.0]
+
+
+def test_a_result_records_its_robots_motors(tutorial_robot, tmp_path):
+    """The robot stored with a result is rebuilt with the same motors (and dynamics)."""
+    from pinfivebar.io.record import RobotRecord
+
+    robot = tutorial_robot.with_motors([LEFT, RIGHT])
+    reach = pf.minimum_jerk([0.273, 0.273], [0.253, 0.263], duration=0.2)
+    result = pf.simulate(robot, pf.PDController.from_tutorial_gains(reach))
+    rebuilt = RobotRecord.from_json(result.robot_record).build(tmp_path)
+    assert rebuilt.motors == (LEFT, RIGHT)
+    q = robot.inverse_kinematics([0.2, 0.25])
+    np.testing.assert_array_equal(rebuilt.mass_matrix(q), robot.mass_matrix(q))
+    again = pf.simulate(rebuilt, pf.PDController.from_tutorial_gains(reach))
+    np.testing.assert_allclose(again.q, result.q, rtol=0, atol=1e-15)
+    plain = pf.simulate(tutorial_robot, pf.PDController.from_tutorial_gains(reach))
+    assert RobotRecord.from_json(plain.robot_record).build(tmp_path / "p").motors is None

@@ -78,6 +78,10 @@ class RobotRecord:
                            ("name_mot", list(robot.motor_joints)), ("gravity", list(gravity))]
                 if robot.loop is not None:
                     entries.append(("effector", robot.endpoint_frame))
+                if robot.motors is not None:
+                    entries.append(("motors", {name: motor.as_dict() for name, motor in
+                                               zip(robot.motor_joints, robot.motors,
+                                                   strict=True)}))
                 sidecar = "".join(f"{key}: {json.dumps(value)}\n" for key, value in entries)
             elif list(robot.motor_joints) != [model.names[j] for j in range(1, model.njoints)]:
                 return None
@@ -174,7 +178,7 @@ def record_json(robot: Robot) -> str:
             key = (str(robot.source), st.st_mtime_ns, st.st_size, st.st_ino,
                    tuple(float(g) for g in robot.model.gravity.linear), robot.working_mode,
                    robot.assembly_mode, robot.closure_frames, robot.motor_joints,
-                   robot.settings)
+                   robot.settings, robot.motors)
             text = _JSON_CACHE.get(key)
             if text is not None:
                 return text
