@@ -20,11 +20,14 @@ needed to write an MJCF of the same robot (:func:`mjcf_text`).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+import pinfivebar
 
 #: Planar geometry (plane coordinates [m]): bases, link lengths, motor angles at q = 0.
 BASE_LEFT, BASE_RIGHT = np.array([-0.1, 0.0]), np.array([0.1, 0.0])
@@ -322,3 +325,28 @@ def mjcf_text(robot: CadRobot, damping: float = 0.0) -> str:
                      'solref="0.0005 1" solimp="0.9999 0.99999 0.001"/></equality>')
     world.append("</mujoco>")
     return "\n".join(world) + "\n"
+
+
+#: Rotation that puts the plane coordinates (e1, e2, n) on the world (y, z, x): the
+#: mechanism stands in the world's y-z plane and gravity -z lies in its plane.
+YZ_PLANE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def load(urdf: Path, test_backend: str, **kwargs) -> pinfivebar.Robot:
+    """``load_robot(urdf)`` under the test's backend; a general loop always runs on Python.
+
+    Under the compiled backend (the autouse ``backend`` fixture sets what ``"auto"``
+    means) a general loop falls back to the Python backend with a ``RuntimeWarning``:
+    this checks that it does, once, and that the robot then runs on Python.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = pinfivebar.load_robot(urdf, **kwargs)
+    fallback = [w for w in caught if issubclass(w.category, RuntimeWarning)
+                and "using the Python backend" in str(w.message)]
+    assert robot.backend == "python"
+    if test_backend == "compiled" and "backend" not in kwargs:
+        assert len(fallback) == 1 and "general loop" in str(fallback[0].message)
+    else:
+        assert not fallback
+    return robot

@@ -1,40 +1,17 @@
 """Fixtures of the general-loop tests: the CAD-style robots of :mod:`cad_robots`, written once.
 
-Under the compiled backend (the autouse ``backend`` fixture sets what ``"auto"`` means) a
-general loop falls back to the Python backend with a ``RuntimeWarning``: :func:`load`
-checks that it does, and that the robot then runs on Python.
+The robots load through :func:`cad_robots.load`, which checks the compiled backend's
+fallback to Python.
 """
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-import pinfivebar
 import cad_robots
-
-#: Rotation that puts the plane coordinates (e1, e2, n) on the world (y, z, x): the
-#: mechanism stands in the world's y-z plane and gravity -z lies in its plane.
-YZ_PLANE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-
-
-def load(urdf: Path, test_backend: str, **kwargs) -> pinfivebar.Robot:
-    """``load_robot(urdf)`` under the test's backend; a general loop always runs on Python."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        robot = pinfivebar.load_robot(urdf, **kwargs)
-    fallback = [w for w in caught if issubclass(w.category, RuntimeWarning)
-                and "using the Python backend" in str(w.message)]
-    assert robot.backend == "python"
-    if test_backend == "compiled" and "backend" not in kwargs:
-        assert len(fallback) == 1 and "general loop" in str(fallback[0].message)
-    else:
-        assert not fallback
-    return robot
-
+from cad_robots import YZ_PLANE
 
 @pytest.fixture(scope="session")
 def cad_dir(tmp_path_factory) -> Path:

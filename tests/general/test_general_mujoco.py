@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import cad_robots
-from conftest import load
+from cad_robots import load
 from pinfivebar import PDController, minimum_jerk, simulate
 
 mujoco = pytest.importorskip("mujoco")

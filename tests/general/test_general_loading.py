@@ -9,7 +9,7 @@ import pytest
 
 import pinfivebar
 import cad_robots
-from conftest import load
+from cad_robots import load
 from pinfivebar import BackendError, RobotFileError
 
 

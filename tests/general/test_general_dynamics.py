@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import load
+from cad_robots import load
 
 #: Relative tolerance of motor-space vs full-tree accelerations (the issue's bound).
 DYNAMICS_TOLERANCE = 1e-8

@@ -12,7 +12,7 @@ import pytest
 import umsgpack
 
 import cad_robots
-from conftest import load
+from cad_robots import load
 from pinfivebar import ComputedTorqueController, minimum_jerk, simulate
 from pinfivebar.viz.scene import export_scene
 

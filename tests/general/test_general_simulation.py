@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import load
+from cad_robots import load
 from pinfivebar import (ComputedTorqueController, FeedforwardPDController, PDController,
                         minimum_jerk, simulate)
 
