@@ -185,6 +185,12 @@ def default_reach(loaded: LoadedRobot) -> tuple[np.ndarray, np.ndarray, float]:
         return start, start + np.array(TUTORIAL_DISPLACEMENT), TUTORIAL_DURATION
     robot = loaded.robot
     legs = robot.legs
+    if legs is None and robot.is_closed:  # a general single loop: no workspace map
+        x = robot.endpoint(robot.implementation.configuration()[robot.motor_v_idx])
+        raise InvalidInputError(
+            f"{loaded.name} is a general single loop (not a planar five-bar): its default "
+            f"reach cannot be computed; give --start X Y and --goal X Y [m] in its plane "
+            f"(its endpoint is now at {[round(float(c), 6) for c in x]} m)")
     if legs is None:
         raise InvalidInputError(
             f"{loaded.name} is not a five-bar (no loop closure): a reach of the endpoint "
