@@ -199,13 +199,20 @@ class Robot(ClosureMethods, MotorMethods):
 
     @property
     def working_modes(self) -> tuple[str, ...]:
-        """The valid working modes (inverse kinematics branches)."""
-        return WORKING_MODES if self.is_closed else ()
+        """The valid working modes (inverse kinematics branches) of a five-bar.
+
+        Empty for a tree and for a general loop, which stays on the branch of its current
+        assembly (its closure and inverse kinematics start from the last solution).
+        """
+        return WORKING_MODES if self.is_closed and self.legs is not None else ()
 
     @property
     def assembly_modes(self) -> tuple[str, ...]:
-        """The valid assembly modes (forward kinematics branches)."""
-        return ASSEMBLY_MODES if self.is_closed else ()
+        """The valid assembly modes (forward kinematics branches) of a five-bar.
+
+        Empty for a tree and for a general loop (see :attr:`working_modes`).
+        """
+        return ASSEMBLY_MODES if self.is_closed and self.legs is not None else ()
 
     def with_modes(self, working_mode: str | None = None,
                    assembly_mode: str | None = None) -> Robot:

@@ -24,6 +24,13 @@ def test_they_load_as_general_loops(cad, backend):
     assert repr(robot).startswith(f"Robot({description.name!r}, {description.contact} loop")
 
 
+def test_a_general_loop_has_no_five_bar_modes(cad, backend, tutorial_robot):
+    """Its branch is its current assembly: no working or assembly modes are offered."""
+    robot = load(cad[1], backend)
+    assert robot.working_modes == () and robot.assembly_modes == ()
+    assert len(tutorial_robot.working_modes) == 4 and len(tutorial_robot.assembly_modes) == 2
+
+
 def test_the_tutorial_five_bar_keeps_the_closed_form_path(tutorial_robot):
     """The special case is still chosen for a planar five-bar: legs, no general loop."""
     assert tutorial_robot.legs is not None and tutorial_robot.loop is None
