@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from ..backends.protocol import INTEGRATORS
-from ..control.controllers import CONTROLLERS
+from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES
 from ..control.tutorial_reach import TUTORIAL_K, TUTORIAL_k
 from ..model.modes import ASSEMBLY_MODES, WORKING_MODES
 from .inputs import CT_NATURAL_FREQUENCY, LOOP_DEFAULTS
@@ -106,7 +106,7 @@ def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False) -> None
     g.add_argument("--integrator", choices=sorted(INTEGRATORS), default=None,
                    help=f"the plant's fixed-step integrator (default: {d['integrator']})")
     g = p.add_argument_group("what the controller reads")
-    g.add_argument("--velocity-estimate", choices=("measured", "backward_difference"),
+    g.add_argument("--velocity-estimate", choices=VELOCITY_ESTIMATES,
                    default=None,
                    help="the speed the controller uses: the measured one, or the backward "
                         "difference of the sampled angles over the control period [rad/s] "

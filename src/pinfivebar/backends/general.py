@@ -31,7 +31,7 @@ from ..exceptions import SingularityError
 from ..model.loop import closure_terms, solve_loop
 from ..model.settings import Settings
 from .protocol import Topology, closure_failure
-from .python import PythonBackend
+from .python import PythonBackend, motor_speed_map
 
 __all__ = ["MOTOR_STEP", "WELD_MU", "GeneralBackend", "loop_singularity"]
 
@@ -166,19 +166,14 @@ class GeneralBackend(PythonBackend):
             if self._jc is None:
                 self._jc = self._closure_terms(self._q)[1]
             self._jp_inv = self._passive_inverse(self._jc, self._q, True)
-            s = np.zeros((self._model.nv, self._n))
-            s[self._m, np.arange(self._n)] = 1.0
-            s[self._p] = -self._jp_inv @ self._jc[:, self._m]
-            self._s = s
+            self._s = motor_speed_map(self._model.nv, self._m, self._p, self._jc, self._jp_inv)
         return self._s
 
     def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
         """S at a tree configuration other than the current one (no caching), (nv, n)."""
         jc = self._closure_terms(q_full)[1]
-        s = np.zeros((self._model.nv, self._n))
-        s[self._m, np.arange(self._n)] = 1.0
-        s[self._p] = -self._passive_inverse(jc, q_full, False) @ jc[:, self._m]
-        return s
+        return motor_speed_map(self._model.nv, self._m, self._p, jc,
+                               self._passive_inverse(jc, q_full, False))
 
     def _drift(self, q: np.ndarray, v_tree: np.ndarray, a_tree: np.ndarray) -> np.ndarray:
         """``J_c a + J_c_dot v`` from the closure frames' classical accelerations."""

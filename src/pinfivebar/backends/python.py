@@ -159,19 +159,17 @@ class PythonBackend:
             SingularityError: If J_p is singular (type 2).
         """
         if self._s is None:
-            nv, m, p = self._model.nv, self._m, self._p
-            s = np.zeros((nv, self._n))
-            s[m, np.arange(self._n)] = 1.0
-            if self._topology.closed:
+            closed = self._topology.closed
+            if closed:
                 if self._jc is None:
                     self._jc = self._closure_terms(self._q)[1]
-                jp = self._jc[:, p]
+                jp = self._jc[:, self._p]
                 det = _det2(jp)
                 if abs(det) < self._topology.det_tolerance:
-                    raise type2_singularity(self._q[m], det)
+                    raise type2_singularity(self._q[self._m], det)
                 self._jp_inv = np.array([[jp[1, 1], -jp[0, 1]], [-jp[1, 0], jp[0, 0]]]) / det
-                s[p] = -self._jp_inv @ self._jc[:, m]
-            self._s = s
+            self._s = motor_speed_map(self._model.nv, self._m, self._p,
+                                  self._jc if closed else None, self._jp_inv)
         return self._s
 
     def _tree_mass(self) -> np.ndarray:
@@ -235,7 +233,7 @@ class PythonBackend:
     def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
         """S at a tree configuration other than the current one (not cached), (nv, n)."""
         jc = self._closure_terms(q_full)[1] if self._topology.closed else None
-        return _null_space(self._model.nv, self._m, self._p, jc)
+        return motor_speed_map(self._model.nv, self._m, self._p, jc)
 
     # ----------------------------------------------------------------- stepping
     def _project(self, y: np.ndarray) -> bool:
@@ -409,12 +407,18 @@ class PythonBackend:
         return Status.OK, stop
 
 
-def _null_space(nv: int, m: np.ndarray, p: np.ndarray, jc: np.ndarray | None) -> np.ndarray:
-    """S = [I; -J_p^-1 J_a] from the planar closure Jacobian jc (None: a tree, S = I)."""
+def motor_speed_map(nv: int, m: np.ndarray, p: np.ndarray, jc: np.ndarray | None,
+                jp_inv: np.ndarray | None = None) -> np.ndarray:
+    """S = [I; -J_p^-1 J_a] from the planar closure Jacobian jc (None: a tree, S = I).
+
+    ``jp_inv``, the inverse of the passive block ``jc[:, p]`` when it is known, is used
+    instead of solving with that block.
+    """
     s = np.zeros((nv, len(m)))
     s[m, np.arange(len(m))] = 1.0
     if jc is not None:
-        s[p] = -np.linalg.solve(jc[:, p], jc[:, m])
+        s[p] = (-jp_inv @ jc[:, m] if jp_inv is not None
+                else -np.linalg.solve(jc[:, p], jc[:, m]))
     return s
 
 

@@ -34,10 +34,12 @@ __all__ = [
     "ModelLaw",
     "PDController",
     "ReferenceSamples",
+    "VELOCITY_ESTIMATES",
     "controller_class",
 ]
 
-_VELOCITY_ESTIMATES = ("measured", "backward_difference")
+#: The speed estimates a controller may use (see :class:`Controller`).
+VELOCITY_ESTIMATES = ("measured", "backward_difference")
 
 
 class ModelLaw(NamedTuple):
@@ -178,10 +180,10 @@ class Controller:
             raise InvalidInputError(
                 f"reference must be a pinfivebar.MinimumJerkPath (see minimum_jerk), got "
                 f"{type(reference).__name__}")
-        if velocity_estimate not in _VELOCITY_ESTIMATES:
+        if velocity_estimate not in VELOCITY_ESTIMATES:
             raise InvalidInputError(
                 f"unknown velocity_estimate {velocity_estimate!r}; valid: "
-                f"{list(_VELOCITY_ESTIMATES)}")
+                f"{list(VELOCITY_ESTIMATES)}")
         for name, gain in (("kp", kp), ("kd", kd)):
             try:
                 arr = np.atleast_1d(np.asarray(gain, dtype=float))

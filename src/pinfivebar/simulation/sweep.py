@@ -26,7 +26,7 @@ import numpy as np
 
 from .._validation import as_finite_float, as_positive_float
 from ..backends.protocol import INTEGRATORS
-from ..control.controllers import CONTROLLERS, controller_class
+from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES, controller_class
 from ..control.planner import MinimumJerkPath
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
@@ -227,9 +227,9 @@ def gain_sweep(
     if sensor is not None and not isinstance(sensor, EncoderModel):
         raise InvalidInputError(
             f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")
-    if velocity_estimate not in ("measured", "backward_difference"):
+    if velocity_estimate not in VELOCITY_ESTIMATES:
         raise InvalidInputError(f"unknown velocity_estimate {velocity_estimate!r}; valid: "
-                                f"['measured', 'backward_difference']")
+                                f"{list(VELOCITY_ESTIMATES)}")
     jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
                  bool(saturate), int(control_delay), torque_limit, integrator, sensor,
                  velocity_estimate)
