@@ -63,7 +63,10 @@ enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3, CONTROLLE
 //   FEEDFORWARD_TASK  tau = H J^-1 (ref[i] - J_dot v) + b(q, v) + pd   (ref: endpoint accelerations)
 //   FEEDFORWARD_JOINT tau = H ref[i] + b(q, v) + pd                    (ref: motor accelerations)
 //   COMPUTED_TORQUE   tau = H (ref[i] - kd v - kp q) + b(q, v)         (ref: a_d + kd v_d + kp q_d)
-enum LawKind : int { GRAVITY_PD = 1, FEEDFORWARD_TASK = 2, FEEDFORWARD_JOINT = 3, COMPUTED_TORQUE = 4 };
+//   PD                tau = pd                                         (ref: unused, may be empty)
+// The terms come from the first RK4 stage of the tick's step (the same state): its crba pass
+// gives M, S and J; one more rnea pass at the motor speeds gives b and J_dot v.
+enum LawKind : int { GRAVITY_PD = 1, FEEDFORWARD_TASK = 2, FEEDFORWARD_JOINT = 3, COMPUTED_TORQUE = 4, PD = 5 };
 
 // Fixed-step integrators (module attributes of the same names): RK4, classical fourth order;
 // EULER, explicit y += h f(y); SEMI_IMPLICIT_EULER, v += h a(q, v) then q += h v (symplectic).
@@ -105,7 +108,8 @@ struct Settings {
 };
 
 // One integration run over steps start .. stop - 1 on the caller's row-major float64 arrays:
-// states (rows x cols = 2 nv) of (q, v), tips (tip_rows x 6). law == false: the tree torque
+// states (rows x cols = 2 nv) of (q, v), tips (tip_rows x 6: the closure frames' origins at
+// each sample a step starts from, and at the last row when the run reaches it). law == false: the tree torque
 // tau (nv) is held; law == true: tau = clamp(offsets[i] - gain y_i, -lim, lim) is set at every
 // step i with (i - start) % every == 0 (offsets: off_rows x nv, gain: nv x 2 nv, lim: nv).
 struct Run {
@@ -195,6 +199,7 @@ private:
     #include <pinocchio/algorithm/crba.hpp>
   #endif
   #if IN_PART(3) || IN_PART(4)
+    #include <pinocchio/algorithm/cholesky.hpp>
     #include <pinocchio/algorithm/frames.hpp>
     #include <pinocchio/algorithm/jacobian.hpp>
   #endif
@@ -251,14 +256,18 @@ struct State {
   Matrix2x jc;                // planar closure Jacobian: top two rows of ja - jb
   Eigen::Matrix2d jp_inv = Eigen::Matrix2d::Zero();
   // Stepping work: stages (q, v, a), stage inputs, held torque, projection terms; the tree
-  // terms of a stage: M (both triangles) and its Cholesky factorisation, the bias b, the
-  // closure frames' origins and the closure's velocity product J_c_dot v.
+  // terms of a stage: M (upper triangle in cdata.M, factorised in place by Pinocchio's
+  // sparse cholesky::decompose; tm: both triangles, made on demand), the bias b, the closure
+  // frames' origins, the in-plane rows of their Jacobians (pja2, pjb2; pjc = pja2 - pjb2,
+  // the planar closure Jacobian) and the closure's velocity product J_c_dot v. cols_a,
+  // cols_b: the velocity indices of the joints that move closure frame a, b.
   Eigen::VectorXd stage[4], qs, vs, tau, qw;
   Matrix6x pja, pjb;
-  Matrix2x pjc;
-  Eigen::MatrixXd tm, minv_jt;
-  Eigen::LLT<Eigen::MatrixXd> tllt;
-  Eigen::VectorXd tb, free_a;
+  Matrix2x pjc, pja2, pjb2;
+  std::vector<int> cols_a, cols_b;
+  Eigen::MatrixXd tm, rhs3, sm, lh;
+  Eigen::VectorXd tb, free_a, mb, lq, lv, lpd, ltau;  // lq ... ltau, lh: a law's work
+  Eigen::Vector2d jdv = Eigen::Vector2d::Zero();
   Eigen::Vector3d tip_a = Eigen::Vector3d::Zero(), tip_b = Eigen::Vector3d::Zero();
   Eigen::Vector2d jdot_v = Eigen::Vector2d::Zero();
   // Friction (set_friction): the viscous torque -damping v at every stage; the Coulomb torques
@@ -290,10 +299,15 @@ struct State {
   void compute_m();  // M, symmetrised
   void compute_h();  // H = S^T M S and its Cholesky factorisation
   bool project(Eigen::VectorXd & y);
-  // Stage terms on cdata at (q, v): tm, tllt and (closed) pjc, tip_a, tip_b (part 3, crba);
-  // then tb and (closed) jdot_v (part 4, rnea on the same pass's placements).
+  // Stage terms on cdata at (q, v): M and its factors and (closed) pja2, pjb2, pjc, tip_a,
+  // tip_b (part 3, crba); then tb and (closed) jdot_v (part 4, rnea on the same pass's
+  // placements).
   void stage_mass(const Eigen::VectorXd & qv);
   void stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv);
+  void symmetric_mass();  // tm = cdata.M with both triangles (part 3)
+  // After stage_mass(qv) and with sm = S there: mb = S^T rnea(q, S vm, S_dot vm) and
+  // (closed) jdv = J_dot vm of closure frame a (part 4, one rnea pass on cdata).
+  void stage_motor_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vm);
   // Part 3: fric from stage 0 (q, v, a) of a step h, after evaluate() left tm and pjc there.
   void coulomb_torque(const Eigen::VectorXd & stage0, double h);
   // Part 4 (rnea).
@@ -379,8 +393,8 @@ Engine::Engine(const std::vector<int> & parents, const std::vector<int> & kinds,
   s.data = Data(s.model), s.cdata = Data(s.model);
   s.zero = Eigen::VectorXd::Zero(s.nv);
   for (auto & stage : s.stage) stage.setZero(3 * s.nv);
-  s.tm.setZero(s.nv, s.nv), s.tllt.compute(Eigen::MatrixXd::Identity(s.nv, s.nv));
-  s.minv_jt.setZero(s.nv, 2), s.tb.setZero(s.nv), s.free_a.setZero(s.nv);
+  s.tm.setZero(s.nv, s.nv), s.rhs3.setZero(s.nv, 3), s.sm.setZero(s.nv, s.n_motors());
+  s.tb.setZero(s.nv), s.free_a.setZero(s.nv), s.mb.setZero(s.n_motors());
   s.damping.setZero(s.nv), s.fric.setZero(s.nv);
 }
 
@@ -430,6 +444,11 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
   const pin::Frame fb("closure_b", s.joint_b, s.place_b, pin::OP_FRAME);
   if (!s.closed) s.frame_a = s.model.addFrame(fa), s.frame_b = s.model.addFrame(fb);
   else s.model.frames[s.frame_a] = fa, s.model.frames[s.frame_b] = fb;
+  for (auto * side : {&s.cols_a, &s.cols_b}) {
+    side->clear();
+    for (const pin::JointIndex j : s.model.supports[side == &s.cols_a ? s.joint_a : s.joint_b])
+      if (j > 0) side->push_back(s.model.joints[j].idx_v());
+  }
   s.data = Data(s.model), s.cdata = Data(s.model);
   s.closed = true, s.have_q = false;
   s.forget();
@@ -507,20 +526,38 @@ void State::compute_h() {
   have_h = true;
 }
 
-// M(q) (both triangles) and its factorisation on cdata; closed robot: the closure frames'
-// origins and the planar closure Jacobian from the same pass (crba WORLD leaves oMi and J).
+namespace {
+  // The x, y rows of the Jacobian of the world point p moved by the joints at velocity indices
+  // cols, from the joints' world-frame Jacobian j (spatial velocities at the world origin:
+  // the point moves at v + w x p), into out (2 x nv, the other columns zero). The rows
+  // getFrameJacobian(..., LOCAL_WORLD_ALIGNED) gives, without its 6 x nv fill.
+  void planar_rows(const Matrix6x & j, const std::vector<int> & cols, const Eigen::Vector3d & p, Matrix2x & out) {
+    out.setZero();
+    for (const int k : cols) {
+      const auto c = j.col(k);
+      out(0, k) = c[0] + (c[4] * p[2] - c[5] * p[1]);
+      out(1, k) = c[1] + (c[5] * p[0] - c[3] * p[2]);
+    }
+  }
+}  // namespace
+
+// M(q) (upper triangle) and its sparse factorisation on cdata; closed robot: the closure
+// frames' origins and the planar closure Jacobian from the same pass (crba WORLD leaves oMi and J).
 void State::stage_mass(const Eigen::VectorXd & qv) {
   pin::crba(model, cdata, qv, pin::Convention::WORLD);
-  tm = cdata.M;
-  tm.triangularView<Eigen::StrictlyLower>() = tm.transpose().triangularView<Eigen::StrictlyLower>();
-  tllt.compute(tm);
+  pin::cholesky::decompose(model, cdata);
   if (!closed) return;
-  pja.setZero(6, nv), pjb.setZero(6, nv);
-  pin::getFrameJacobian(model, cdata, joint_a, place_a, LWA, pja);
-  pin::getFrameJacobian(model, cdata, joint_b, place_b, LWA, pjb);
-  pjc = pja.topRows<2>() - pjb.topRows<2>();
   tip_a = cdata.oMi[joint_a].act(place_a.translation());
   tip_b = cdata.oMi[joint_b].act(place_b.translation());
+  pja2.resize(2, nv), pjb2.resize(2, nv);
+  planar_rows(cdata.J, cols_a, tip_a, pja2);
+  planar_rows(cdata.J, cols_b, tip_b, pjb2);
+  pjc = pja2 - pjb2;
+}
+
+void State::symmetric_mass() {
+  tm = cdata.M;
+  tm.triangularView<Eigen::StrictlyLower>() = tm.transpose().triangularView<Eigen::StrictlyLower>();
 }
 
 // Newton on the passive angles of y = (q, v) from the current ones (on cdata), then the passive
@@ -617,6 +654,7 @@ void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
     const Matrix2x sp = -passive_block(pjc).partialPivLu().solve(jm);
     sm.row(p0) = sp.row(0), sm.row(p1) = sp.row(1);
   }
+  symmetric_mass();
   const Eigen::MatrixXd hm = sm.transpose() * tm * sm;
   Eigen::VectorXd vfree(n);
   for (int c = 0; c < n; ++c) {
@@ -670,39 +708,63 @@ void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
 
 // (Part 3 holds it to keep part 4, the largest, under ~1.45 GB of compiler memory.)
 // The motor torques of a model-based law at sample i, state y (tree), into commands[i]; the
-// tree torque s.tau (unclipped). The state becomes the current configuration.
+// tree torque s.tau (unclipped). Called after stage_mass(y.head(nv)) on cdata: M, J_c and the
+// closure frame's J come from that pass (see LawKind). SingularFailure at a type 2 singularity.
 void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
   State & s = *s_;
-  const int n = s.n_motors();
-  Eigen::VectorXd qm(n), vm(n);
+  const int n = s.n_motors(), nv = s.nv;
+  Eigen::VectorXd &qm = s.lq, &vm = s.lv, &pd = s.lpd, &tau_m = s.ltau;  // no allocation per tick
+  qm.resize(n), vm.resize(n);
   for (int k = 0; k < n; ++k) {
     const int j = s.motor_idx[static_cast<std::size_t>(k)];
-    qm[k] = y[j], vm[k] = y[s.nv + j];
+    qm[k] = y[j], vm[k] = y[nv + j];
   }
-  s.q = y.head(s.nv), s.have_q = true;
-  s.forget();
   const Eigen::Map<const Eigen::VectorXd> kp(r.kp, n), kd(r.kd, n);
   const Eigen::Map<const RowMatrix> pd_off(r.pd_off, r.off_rows, n), ref(r.ref, r.ref_rows, r.ref_cols);
-  Eigen::VectorXd tau_m;
-  if (r.kind == GRAVITY_PD) {
-    s.compute_s();
-    tau_m = pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm) + s.bias(Eigen::VectorXd::Zero(n));
-  } else if (r.kind == FEEDFORWARD_TASK) {
-    const MotorDynamics d = motor_dynamics(vm);
-    const Eigen::Vector2d rhs = ref.row(i).transpose() - d.jac_dot * vm;
-    const Eigen::VectorXd a_ff = d.jac.partialPivLu().solve(rhs);
-    tau_m = d.h * a_ff + d.bias + (pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm));
+  pd = pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm);
+  if (r.kind == PD) {
+    tau_m = pd;
   } else {
-    s.compute_h();
-    const Eigen::VectorXd b = s.bias(vm);
-    if (r.kind == FEEDFORWARD_JOINT) {
-      tau_m = s.h * ref.row(i).transpose() + b + (pd_off.row(i).transpose() - kp.cwiseProduct(qm) - kd.cwiseProduct(vm));
+    // S = d q_tree / d q_motor at y: ones at the motors, passive rows -J_p^-1 J_a_m.
+    s.sm.setZero(nv, n);
+    for (int k = 0; k < n; ++k) s.sm(s.motor_idx[static_cast<std::size_t>(k)], k) = 1.0;
+    if (s.closed) {
+      const Eigen::Matrix2d jp = s.passive_block(s.pjc);
+      const double det = jp.determinant();
+      if (!(std::abs(det) >= s.det_tolerance)) throw SingularFailure(SINGULAR, det);
+      s.jp_inv << jp(1, 1) / det, -jp(0, 1) / det, -jp(1, 0) / det, jp(0, 0) / det;
+      for (int k = 0; k < n; ++k) {
+        const int j = s.motor_idx[static_cast<std::size_t>(k)];
+        s.sm(s.p0, k) = -(s.jp_inv(0, 0) * s.pjc(0, j) + s.jp_inv(0, 1) * s.pjc(1, j));
+        s.sm(s.p1, k) = -(s.jp_inv(1, 0) * s.pjc(0, j) + s.jp_inv(1, 1) * s.pjc(1, j));
+      }
+    }
+    s.symmetric_mass();
+    if (r.kind == GRAVITY_PD) {
+      vm.setZero();
+      s.stage_motor_bias(s.qs, vm);
+      tau_m = pd + s.mb;
     } else {
-      tau_m = s.h * (ref.row(i).transpose() - kd.cwiseProduct(vm) - kp.cwiseProduct(qm)) + b;
+      Eigen::MatrixXd & hm = s.lh;
+      hm.noalias() = s.sm.transpose() * (s.tm * s.sm);
+      s.stage_motor_bias(s.qs, vm);
+      if (r.kind == FEEDFORWARD_TASK) {
+        Eigen::Matrix2d jac;  // 2 x 2 (check(): two motors)
+        jac.noalias() = s.pja2 * s.sm;
+        const Eigen::Vector2d a_ff = jac.partialPivLu().solve(ref.row(i).transpose() - s.jdv);
+        tau_m.noalias() = hm * a_ff;
+        tau_m += s.mb + pd;
+      } else if (r.kind == FEEDFORWARD_JOINT) {
+        tau_m.noalias() = hm * ref.row(i).transpose();
+        tau_m += s.mb + pd;
+      } else {
+        tau_m.noalias() = hm * (ref.row(i).transpose() - kd.cwiseProduct(vm) - kp.cwiseProduct(qm));
+        tau_m += s.mb;
+      }
     }
   }
   Eigen::Map<RowMatrix>(r.commands, r.cmd_rows, n).row(i) = tau_m.transpose();
-  s.tau.setZero(s.nv);
+  s.tau.setZero(nv);
   for (int k = 0; k < n; ++k) s.tau[s.motor_idx[static_cast<std::size_t>(k)]] = tau_m[k];
 }
 
@@ -746,6 +808,27 @@ void State::stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv) {
   for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model.njoints); ++i) cdata.a[i] = cdata.a_gf[i];
   jdot_v = (pin::getFrameClassicalAcceleration(model, cdata, joint_a, place_a, LWA).linear()
             - pin::getFrameClassicalAcceleration(model, cdata, joint_b, place_b, LWA).linear()).head<2>();
+}
+
+// S^T rnea(q, S vm, S_dot vm) on cdata, as bias() computes it on data, with S = sm, M = tm and
+// J_p^-1 = jp_inv left there by the law; closed robot: also J_dot vm of closure frame a (its
+// classical acceleration at zero tree accelerations, the base's -g taken back out, plus the
+// passive accelerations S_dot vm through its Jacobian's x, y rows).
+void State::stage_motor_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vm) {
+  vtree.noalias() = sm * vm;
+  t = pin::rnea(model, cdata, qv, vtree, zero);
+  if (!closed) {
+    mb.noalias() = sm.transpose() * t;
+    return;
+  }
+  for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model.njoints); ++i) cdata.a[i] = cdata.a_gf[i];
+  const Eigen::Vector3d acc_a = pin::getFrameClassicalAcceleration(model, cdata, joint_a, place_a, LWA).linear();
+  const Eigen::Vector3d d = acc_a - pin::getFrameClassicalAcceleration(model, cdata, joint_b, place_b, LWA).linear();
+  const Eigen::Vector2d ap = -jp_inv * d.head<2>();
+  t.noalias() += tm.col(p0) * ap[0];
+  t.noalias() += tm.col(p1) * ap[1];
+  mb.noalias() = sm.transpose() * t;
+  jdv = (acc_a + model.gravity.linear()).head<2>() + pja2.col(p0) * ap[0] + pja2.col(p1) * ap[1];
 }
 
 Eigen::VectorXd Engine::bias_forces(const Eigen::VectorXd & v) {
@@ -804,41 +887,65 @@ Eigen::VectorXd Engine::tree_rnea(const Eigen::VectorXd & q, const Eigen::Vector
 
 namespace {
   // Stage vector (q, v, a): a from M a + b = tau + J_c^T lambda, J_c a = -J_c_dot v, by the
-  // Schur complement: a_free = M^-1 (tau - b), Y = M^-1 J_c^T, (J_c Y) lambda = -J_c_dot v -
-  // J_c a_free, a = a_free + Y lambda. The copies to VectorXd keep to one instantiation of
-  // crba and rnea.
-  void evaluate(State & s, Eigen::VectorXd & stage) {
-    s.qs = stage.head(s.nv), s.vs = stage.segment(s.nv, s.nv);
-    s.stage_mass(s.qs);
+  // Schur complement: a_free = M^-1 (tau - b), Y = M^-1 J_c^T (one sparse Cholesky solve of
+  // the three columns), (J_c Y) lambda = -J_c_dot v - J_c a_free, a = a_free + Y lambda.
+  // finish() after stage_mass(q) of the same stage (a law may read its terms in between).
+  // The copies to VectorXd keep to one instantiation of crba and rnea.
+  void finish(State & s, Eigen::VectorXd & stage) {
     s.stage_bias(s.qs, s.vs);
     s.free_a = s.tau - s.tb;
     if (s.damped) s.free_a.noalias() -= s.damping.cwiseProduct(s.vs);
     if (!s.coulomb_idx.empty()) s.free_a -= s.fric;
-    s.tllt.solveInPlace(s.free_a);
     if (s.closed) {
-      s.minv_jt = s.pjc.transpose();
-      s.tllt.solveInPlace(s.minv_jt);
-      const Eigen::Matrix2d delassus = s.pjc * s.minv_jt;
-      const Eigen::Vector2d rhs = -s.jdot_v - s.pjc * s.free_a;
-      s.free_a.noalias() += s.minv_jt * delassus.llt().solve(rhs);
+      s.rhs3.col(0) = s.free_a;
+      s.rhs3.rightCols<2>() = s.pjc.transpose();
+      pin::cholesky::solve(s.model, s.cdata, s.rhs3);
+      const auto minv_jt = s.rhs3.rightCols<2>();
+      const Eigen::Matrix2d delassus = s.pjc * minv_jt;
+      const Eigen::Vector2d rhs = -s.jdot_v - s.pjc * s.rhs3.col(0);
+      s.free_a = s.rhs3.col(0);
+      s.free_a.noalias() += minv_jt * delassus.llt().solve(rhs);
+    } else {
+      pin::cholesky::solve(s.model, s.cdata, s.free_a);
     }
     stage.tail(s.nv) = s.free_a;
   }
 
+  void begin(State & s, const Eigen::VectorXd & stage) {
+    s.qs = stage.head(s.nv), s.vs = stage.segment(s.nv, s.nv);
+    s.stage_mass(s.qs);
+  }
+
+  void evaluate(State & s, Eigen::VectorXd & stage) {
+    begin(s, stage);
+    finish(s, stage);
+  }
+
   // One step of y = (q, v) in place from sample i. Stage 0 also places the closure frames;
-  // past projection_threshold the state is projected first (and written back to states[i]).
-  // False if the projection failed.
-  bool step(State & s, Eigen::VectorXd & y, Eigen::Map<RowMatrix> & st, Eigen::Map<RowMatrix> & tp, int i, double h,
-            int method) {
+  // with a model-based law due at this tick (law != nullptr) its torque is set from stage 0's
+  // terms and clipped to mlim; past projection_threshold the state is projected (and written
+  // back to states[i]). Returns OK, CONTROLLER (the law met a singularity) or PROJECTION.
+  int step(State & s, Eigen::VectorXd & y, Eigen::Map<RowMatrix> & st, Eigen::Map<RowMatrix> & tp, int i, double h,
+           int method, Engine * engine, const Run * law, const double * mlim) {
     const int n2 = 2 * s.nv;
     Eigen::VectorXd & s0 = s.stage[0];
     s0.head(n2) = y;
     const bool coulomb = !s.coulomb_idx.empty();
     if (coulomb) s.fric.setZero();
-    evaluate(s, s0);
+    begin(s, s0);
+    if (law != nullptr) {
+      try {
+        engine->model_law(*law, i, y);
+      } catch (const SingularFailure &) {  // the Python side reports it as the controller's error
+        return CONTROLLER;
+      }
+      const Eigen::Map<const Eigen::VectorXd> lim(mlim, s.nv);
+      s.tau = s.tau.cwiseMax(-lim).cwiseMin(lim);
+    }
+    finish(s, s0);
     if (s.closed) {
       if ((s.tip_a - s.tip_b).norm() > s.settings.projection_threshold) {
-        if (!s.project(y)) return false;
+        if (!s.project(y)) return PROJECTION;
         st.row(i) = y.transpose();
         s0.head(n2) = y;
         evaluate(s, s0);
@@ -853,12 +960,12 @@ namespace {
     // The updates are written as the Python backend evaluates them (the same roundings).
     if (method == EULER) {
       y += h * s0.tail(n2);
-      return true;
+      return OK;
     }
     if (method == SEMI_IMPLICIT_EULER) {
       y.tail(s.nv) += h * s0.tail(s.nv);
       y.head(s.nv) += h * y.tail(s.nv);
-      return true;
+      return OK;
     }
     // Stage j input: y + c_j k_{j-1}, k = (v, a) = stage.tail(2 nv); the update is written as
     // NumPy evaluates y + (h/6) * (k0 + 2*k1 + 2*k2 + k3).
@@ -869,7 +976,7 @@ namespace {
     }
     const auto k0 = s.stage[0].tail(n2), k1 = s.stage[1].tail(n2), k2 = s.stage[2].tail(n2), k3 = s.stage[3].tail(n2);
     y += (h / 6.0) * (((k0 + 2.0 * k1) + 2.0 * k2) + k3);
-    return true;
+    return OK;
   }
 }  // namespace
 
@@ -897,11 +1004,12 @@ void Engine::check(const Run & r) const {
   require(r.method == RK4 || r.method == EULER || r.method == SEMI_IMPLICIT_EULER, "method must be 0, 1 or 2");
   if (r.kind != 0) {
     const long long n = s_->n_motors();
-    require(r.kind >= GRAVITY_PD && r.kind <= COMPUTED_TORQUE, "kind must be 1, 2, 3 or 4");
+    require(r.kind >= GRAVITY_PD && r.kind <= PD, "kind must be 1, 2, 3, 4 or 5");
     require(r.off_rows >= r.stop && r.off_cols == n, "pd_off must have shape (>= stop, n_motors)");
-    require(r.ref_rows >= r.stop && r.ref_cols == (r.kind == FEEDFORWARD_TASK ? 2 : n),
+    require(r.kind == PD || (r.ref_rows >= r.stop && r.ref_cols == (r.kind == FEEDFORWARD_TASK ? 2 : n)),
             "ref must have shape (>= stop, 2) for a task-space feedforward, (>= stop, n_motors) otherwise");
-    require(r.kind != FEEDFORWARD_TASK || s_->closed, "a task-space feedforward needs a closed robot");
+    require(r.kind != FEEDFORWARD_TASK || (s_->closed && n == 2),
+            "a task-space feedforward needs a closed robot with two motors");
     require(r.cmd_rows >= r.stop && r.cmd_cols == n, "commands must have shape (>= stop, n_motors)");
     require((Eigen::Map<const Eigen::VectorXd>(r.lim, nv).array() >= 0.0).all(), "lim must be >= 0 (inf: no limit)");
     require(r.every >= 1, "every must be >= 1");
@@ -926,26 +1034,26 @@ std::pair<int, int> Engine::run(const Run & r) {
   const Eigen::Map<const RowMatrix> off(r.offsets, r.law ? r.off_rows : 0, nv), gain(r.gain, r.law ? nv : 0, 2 * nv);
   const Eigen::Map<const Eigen::VectorXd> lim(r.lim, r.law ? nv : 0);
   if (!r.law && r.kind == 0) s.tau = Eigen::Map<const Eigen::VectorXd>(r.tau, nv);
-  const Eigen::Map<const Eigen::VectorXd> mlim(r.lim, r.kind != 0 ? nv : 0);
   Eigen::VectorXd y = st.row(start).transpose();
   for (int i = start; i < stop; ++i) {
-    if (r.law && (i - start) % r.every == 0) {
+    const bool tick = (i - start) % r.every == 0;
+    if (r.law && tick) {
       s.tau = off.row(i).transpose();
       s.tau.noalias() -= gain * y;
       s.tau = s.tau.cwiseMax(-lim).cwiseMin(lim);
     }
-    if (r.kind != 0 && (i - start) % r.every == 0) {
-      try {
-        model_law(r, i, y);
-      } catch (const SingularFailure &) {  // the Python side reports it as the controller's error
-        return {CONTROLLER, i + 1};
-      }
-      s.tau = s.tau.cwiseMax(-mlim).cwiseMin(mlim);
-    }
-    if (!step(s, y, st, tp, i, r.h, r.method)) return {PROJECTION, i};
+    const int status = step(s, y, st, tp, i, r.h, r.method, this, r.kind != 0 && tick ? &r : nullptr, r.lim);
+    if (status == CONTROLLER) return {CONTROLLER, i + 1};
+    if (status == PROJECTION) return {PROJECTION, i};
     st.row(i + 1) = y.transpose();
     const double vv = y.tail(nv).squaredNorm();
     if (!(vv < r.max_speed2)) return {std::isfinite(vv) ? SPEED : NON_FINITE, i + 1};
+  }
+  // A run that reaches the last sample of the arrays places its closure frames there too.
+  if (s.closed && stop == r.rows - 1) {
+    pin::forwardKinematics(s.model, s.cdata, Eigen::VectorXd(y.head(nv)));
+    tp.row(stop).head<3>() = s.cdata.oMi[s.joint_a].act(s.place_a.translation()).transpose();
+    tp.row(stop).tail<3>() = s.cdata.oMi[s.joint_b].act(s.place_b.translation()).transpose();
   }
   return {OK, stop};
 }

@@ -45,8 +45,9 @@ INTEGRATORS = {"rk4": 0, "euler": 1, "semi-implicit-euler": 2}
 #: "gravity-pd" ``pd + b(q, 0)``; "feedforward-task" ``H J^-1 (ref[i] - J_dot v) + b + pd``
 #: (ref: endpoint accelerations [m/s^2]); "feedforward-joint" ``H ref[i] + b + pd`` (ref:
 #: motor accelerations); "computed-torque" ``H (ref[i] - kd v - kp q) + b`` (ref:
-#: ``a_d + kd v_d + kp q_d``).
-LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "computed-torque": 4}
+#: ``a_d + kd v_d + kp q_d``); "pd" ``pd`` (no model term; ref unused, may be empty).
+LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "computed-torque": 4,
+        "pd": 5}
 
 
 class Status(enum.IntEnum):

@@ -292,13 +292,17 @@ class PythonBackend:
         nq, m = self._model.nq, self._m
         tau_tree = np.zeros(self._model.nv)
         lim = np.asarray(lim, float)
+        if kind == LAWS["pd"]:  # affine in the state: one pass, as run_law
+            offsets, gain = _tree_pd_law(self._model.nv, m, pd_off, kp, kd)
+            return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, lim,
+                                   every, h, max_speed2, method, commands)
         zero = np.zeros(self._n)
         for i in range(start, stop, every):
             y = states[i]
             q, v = y[m], y[nq + m]
             self.set_configuration(y[:nq])
             try:
-                tau = self._law(kind, i, q, v, pd_off, ref, kp, kd, zero)
+                tau = _law_torque(self, kind, i, q, v, pd_off, ref, kp, kd, zero)
             except SingularityError:
                 self.key = None
                 return Status.CONTROLLER, i + 1
@@ -309,25 +313,19 @@ class PythonBackend:
                                             None, None, 1, h, max_speed2, method)
             if status != Status.OK:
                 return status, valid
+        if stop == start:  # no step ran: the last sample's closure frames still placed
+            return self._integrate(states, tips, start, stop, tau_tree, None, None, None, 1, h,
+                                   max_speed2, method)
         return Status.OK, stop
 
-    def _law(self, kind, i, q, v, pd_off, ref, kp, kd, zero) -> np.ndarray:
-        """One tick of a model-based law at the current configuration [N m]."""
-        pd = pd_off[i] - kp * q - kd * v
-        if kind == LAWS["gravity-pd"]:
-            return pd + self.bias_forces(zero)
-        if kind == LAWS["feedforward-task"]:
-            hm, bias, jac, jac_dot = self.motor_dynamics(v)
-            a_ff = np.linalg.solve(jac, ref[i] - jac_dot @ v)
-            return hm @ a_ff + bias + pd
-        hm, bias = self.mass_matrix(), self.bias_forces(v)
-        if kind == LAWS["feedforward-joint"]:
-            return hm @ ref[i] + bias + pd
-        return hm @ (ref[i] - kd * v - kp * q) + bias
-
     def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,
-                   max_speed2, method) -> tuple[Status, int]:
-        """The hot loop (see the module docstring); returns (status, valid samples)."""
+                   max_speed2, method, commands=None) -> tuple[Status, int]:
+        """The hot loop (see the module docstring); returns (status, valid samples).
+
+        With an affine law (``gain``), ``commands`` (if given) receives each tick's motor
+        torques before clipping. A run that ends at the last sample of ``states`` places
+        its closure frames there too (``tips[stop]``).
+        """
         self.key = None
         self._forget()
         model, cdata, cms, cds, prox = self._model, self._cdata, self._cms, self._cds, self._prox
@@ -357,6 +355,8 @@ class PythonBackend:
         for i in range(start, stop):
             if gain is not None and (i - start) % every == 0:
                 np.subtract(offsets[i], _dot(gain, y0), out=tau)
+                if commands is not None:
+                    commands[i] = tau[self._m]
                 tl = tau.tolist()
                 if not (-lim_hi <= min(tl) and max(tl) <= lim_hi):
                     np.minimum(np.maximum(tau, lo), lim, out=tau)
@@ -404,7 +404,43 @@ class PythonBackend:
             vv = v0.dot(v0)
             if not vv < max_speed2:  # also catches NaN
                 return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
+        if closed and stop == len(states) - 1:
+            _place_closure_frames(model, cdata, self._topology.frame_ids, states, tips, stop)
         return Status.OK, stop
+
+
+def _law_torque(backend: PythonBackend, kind, i, q, v, pd_off, ref, kp, kd, zero
+                ) -> np.ndarray:
+    """One tick of a model-based law at the backend's current configuration [N m]."""
+    pd = pd_off[i] - kp * q - kd * v
+    if kind == LAWS["gravity-pd"]:
+        return pd + backend.bias_forces(zero)
+    if kind == LAWS["feedforward-task"]:
+        hm, bias, jac, jac_dot = backend.motor_dynamics(v)
+        a_ff = np.linalg.solve(jac, ref[i] - jac_dot @ v)
+        return hm @ a_ff + bias + pd
+    hm, bias = backend.mass_matrix(), backend.bias_forces(v)
+    if kind == LAWS["feedforward-joint"]:
+        return hm @ ref[i] + bias + pd
+    return hm @ (ref[i] - kd * v - kp * q) + bias
+
+
+def _place_closure_frames(model: pin.Model, cdata: pin.Data, frame_ids: tuple[int, int],
+                          states: np.ndarray, tips: np.ndarray, i: int) -> None:
+    """``tips[i]``: the two closure frames' positions [m] at the state ``states[i]``."""
+    pin.forwardKinematics(model, cdata, states[i, :model.nq])
+    for k, frame in enumerate(frame_ids):
+        tips[i, 3 * k:3 * k + 3] = pin.updateFramePlacement(model, cdata, frame).translation
+
+
+def _tree_pd_law(nv: int, m: np.ndarray, pd_off: np.ndarray, kp: np.ndarray, kd: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """A motor PD law ``pd_off[i] - kp q - kd v`` as tree offsets (N, nv), gain (nv, 2 nv)."""
+    offsets = np.zeros((len(pd_off), nv))
+    offsets[:, m] = pd_off
+    gain = np.zeros((nv, 2 * nv))
+    gain[m, m], gain[m, nv + m] = kp, kd
+    return offsets, gain
 
 
 def motor_speed_map(nv: int, m: np.ndarray, p: np.ndarray, jc: np.ndarray | None,

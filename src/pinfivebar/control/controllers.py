@@ -50,11 +50,11 @@ class ModelLaw(NamedTuple):
     :data:`pinfivebar.backends.protocol.LAWS` for the formula of each kind).
 
     Attributes:
-        kind: ``"gravity-pd"``, ``"feedforward-task"``, ``"feedforward-joint"`` or
-            ``"computed-torque"``.
+        kind: ``"pd"``, ``"gravity-pd"``, ``"feedforward-task"``, ``"feedforward-joint"``
+            or ``"computed-torque"``.
         pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
         reference: The law's reference on the grid, shape (N, 2) [m/s^2] (endpoint
-            accelerations) or (N, n).
+            accelerations) or (N, n); shape (0, n) for ``"pd"``, which has none.
         kp: Proportional gains, shape (n,).
         kd: Derivative gains, shape (n,).
     """
@@ -358,6 +358,11 @@ class PDController(Controller):
         if not self._law_is_own(PDController):  # memory, unbound, or a subclass's law
             return None
         return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
+
+    def model_law(self) -> ModelLaw | None:  # noqa: D102
+        if not self._law_is_own(PDController):
+            return None
+        return ModelLaw("pd", self._pd_offset, np.empty((0, len(self.kp))), self.kp, self.kd)
 
 
 class GravityCompensatedPDController(Controller):

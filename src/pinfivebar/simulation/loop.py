@@ -14,12 +14,12 @@ This module is the one skeleton around the backend's stepper: the control schedu
 zero-order hold, the delay, the saturation to the effort limits, the checks after the
 run (tracking error, a fold through a type 2 singularity, a sustained oscillation of the
 command: :mod:`~pinfivebar.simulation.oscillation`) and the outcome with its reason
-(:class:`~pinfivebar.backends.Status`). A PD law with measured speeds is affine in
-the state: the backend then runs the whole simulation in one call (``run_law``); the
-built-in model-based laws (feedforward, computed torque, gravity-compensated PD, with
-measured speeds) are data the backend evaluates at each tick, also in one call
-(``run_model_law``); any other controller is called here at each control instant and the
-backend integrates the steps in between (``hold``).
+(:class:`~pinfivebar.backends.Status`). The built-in laws with measured speeds (PD,
+feedforward, computed torque, gravity-compensated PD) are data the backend evaluates at
+each tick, the whole simulation in one call (``run_model_law``); a user's controller whose
+law is affine in the state (``affine_law``) also runs in one call (``run_law``); any other
+controller is called here at each control instant and the backend integrates the steps in
+between (``hold``). A run that ends places the closure frames at every sample itself.
 """
 
 from __future__ import annotations
@@ -227,8 +227,17 @@ class _Run:
         if self.lim is not None:
             lim_tree[iq] = self.lim
         direct = self.delay == 0 and self.sensor is None  # the law sees the true state
+        law = controller.model_law() if direct else None
+        if law is not None:
+            status, valid = self.impl.run_model_law(
+                self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
+                law.pd_offset, law.reference, law.kp, law.kd, lim_tree, every, self.h, max2,
+                self.method)
+            if status == Status.OK:
+                return status, n_steps + 1, ""
+            return status, valid, self._law_error(status, valid)
         affine = controller.affine_law() if direct else None
-        if affine is not None:
+        if affine is not None:  # a user's affine law (PDController's runs as a model law)
             offsets, gain = affine
             offsets_tree = np.zeros((len(offsets), robot.model.nv))
             offsets_tree[:, iq] = offsets
@@ -243,15 +252,6 @@ class _Run:
             law = offsets_tree[0:valid:every] - self.states[0:valid:every] @ gain_tree.T
             self.tau_cmd[0:valid:every] = law[:, iq]
             return status, valid, ""
-        law = controller.model_law() if direct else None
-        if law is not None:
-            status, valid = self.impl.run_model_law(
-                self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
-                law.pd_offset, law.reference, law.kp, law.kd, lim_tree, every, self.h, max2,
-                self.method)
-            if status == Status.OK:
-                return status, n_steps + 1, ""
-            return status, valid, self._law_error(status, valid)
         uses_model = robot.is_closed and getattr(controller, "uses_model", True)
         log: list[np.ndarray] = []
         zero = np.zeros(robot.n_motors)
@@ -337,10 +337,11 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     """Turn the run's raw arrays into a :class:`SimulationResult` (vectorised)."""
     robot, controller, times = run.robot, run.controller, run.times
     stop = max(valid, 1)
-    if robot.is_closed:
-        # The samples no step started from (the last one, or the one where the
-        # controller failed) get their closure frames from the kinematics.
-        written = {Status.OK: len(times) - 1, Status.CONTROLLER: valid - 1}.get(status, valid)
+    if robot.is_closed and status != Status.OK:
+        # The samples no step started from (where the controller failed, or the last valid
+        # one of a run that stopped early) get their closure frames from the kinematics;
+        # a run that ends placed them at every sample.
+        written = valid - 1 if status == Status.CONTROLLER else valid
         for i in range(written, stop):
             run.tips[i] = robot.closure_frame_positions(run.states[i, :robot.model.nq]).ravel()
     nq, midx = robot.model.nq, robot.motor_v_idx
