@@ -61,6 +61,9 @@ def as_gain(value: Any, size: int, name: str) -> np.ndarray:
     Raises:
         InvalidInputError: On a wrong shape, a non-finite or a negative gain.
     """
+    if type(value) is float or type(value) is int:  # the usual scalar gain, checked cheaply
+        if math.isfinite(value) and value >= 0.0:
+            return np.full(size, float(value))
     arr = (np.asarray(value, dtype=float) if np.ndim(value)
            else np.full(size, as_finite_float(value, name)))
     arr = as_vector(arr, size, name)

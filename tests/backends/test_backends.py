@@ -36,6 +36,7 @@ from pinfivebar import (
     simulate,
 )
 from pinfivebar.backends import Status, available_backends
+from pinfivebar.backends.protocol import LAWS
 
 pytestmark = pytest.mark.skipif("compiled" not in available_backends(),
                                 reason="the compiled backend was not built")
@@ -334,3 +335,34 @@ def test_robots_pickle_with_their_backend_and_settings(tutorial_urdf):
         assert back.backend == robot.backend and back.settings == settings
         q = np.array([1.0, 0.3])
         np.testing.assert_array_equal(back.mass_matrix(q), robot.mass_matrix(q))
+
+
+@pytest.mark.parametrize("call", ["hold", "run_law", "run_model_law"])
+def test_a_run_to_the_last_sample_places_its_closure_frames_there(tutorial_urdf, backend, call):
+    """Every backend call that reaches the last row of the states writes that row's closure
+    frames (the kinematics of Robot.closure_frame_positions); one that stops short leaves
+    the rows after it alone."""
+    robot = pinfivebar.load_robot(tutorial_urdf, backend=backend)
+    impl, nq = robot.implementation, robot.model.nq
+    q0 = robot.inverse_kinematics(np.array([0.2, 0.25]))
+    lim, pd_off = np.full(nq, np.inf), np.zeros((6, 2))
+    kp, kd = np.array([0.02, 0.02]), np.array([2.0, 2.0])
+    for stop, rows in ((5, 6), (3, 6)):
+        states, tips = np.zeros((rows, 2 * nq)), np.full((rows, 6), -7.0)
+        states[0, :nq] = robot.full_configuration(q0)
+        if call == "hold":
+            status, _ = impl.hold(states, tips, 0, stop, np.zeros(nq), 1e-3, 1e6)
+        elif call == "run_law":
+            status, _ = impl.run_law(states, tips, 0, stop, np.zeros((rows, nq)),
+                                     np.zeros((nq, 2 * nq)), lim, 1, 1e-3, 1e6)
+        else:
+            status, _ = impl.run_model_law(states, tips, np.zeros((rows, 2)), 0, stop,
+                                           LAWS["pd"], pd_off, np.empty((0, 2)), kp, kd, lim,
+                                           1, 1e-3, 1e6)
+        assert status == Status.OK
+        for i in range(stop + (stop == rows - 1)):
+            np.testing.assert_allclose(tips[i].reshape(2, 3),
+                                       robot.closure_frame_positions(states[i, :nq]),
+                                       rtol=0, atol=1e-15)
+        assert np.all(tips[stop + 1:] == -7.0)
+        assert stop == rows - 1 or np.all(tips[stop] == -7.0)

@@ -77,3 +77,26 @@ def test_robot_legs_are_read_off_the_model(tutorial_robot):
     assert tutorial_robot.legs == Legs.from_geometry(FiveBarGeometry.tutorial())
     with pytest.raises(AttributeError):
         tutorial_robot.legs = None
+
+
+@pytest.mark.parametrize("name", ["tutorial", "general"])
+@pytest.mark.parametrize("mode", ["+", "-"])
+def test_distal_cross_is_the_side_of_the_closed_tree(name, mode, robots, rng):
+    """sin(phi_R - phi_L) from the tree's motor and passive angles (closed by Newton on the
+    Pinocchio model) is the closed-form reference's (E_R - E_L) x (P - E_L) / (l_L l_R),
+    and has the sign of the assembly mode; floats and arrays agree."""
+    base, ref, sample = robots[name]
+    robot = base.with_modes(assembly_mode=mode)
+    legs = robot.legs
+    qs = sample(rng, 30)
+    q_full = np.array([robot.full_configuration(q) for q in qs])
+    q_m, q_p = q_full[:, robot.motor_v_idx], q_full[:, robot.passive_v_idx]
+    cross = legs.distal_cross(q_m, q_p, ARRAYS)
+    sigma = 1.0 if mode == "+" else -1.0
+    for q, c, qm, qp in zip(qs, cross, q_m, q_p, strict=True):
+        el, er = ref.elbows(q)
+        p = robot.endpoint(q)
+        expected = side(el, er, p) / (legs.left.distal * legs.right.distal)
+        assert c == pytest.approx(expected, abs=1e-12)
+        assert math.copysign(1.0, c) == sigma
+        assert legs.distal_cross(qm.tolist(), qp.tolist()) == pytest.approx(c, abs=1e-15)

@@ -12,7 +12,7 @@ import pytest
 
 import pinfivebar
 from pinfivebar import (ComputedTorqueController, FeedforwardPDController, FiveBarGeometry,
-                        GravityCompensatedPDController, minimum_jerk, simulate)
+                        GravityCompensatedPDController, PDController, minimum_jerk, simulate)
 from pinfivebar.apps.tutorial import tutorial_reference
 
 
@@ -38,6 +38,7 @@ CASES = {
     "feedforward": (FeedforwardPDController, (0.02, 2.0)),
     "computed torque": (ComputedTorqueController, (400.0, 40.0)),
     "gravity pd": (GravityCompensatedPDController, (0.02, 2.0)),
+    "pd": (PDController, (0.02, 2.0)),
 }
 
 

@@ -244,7 +244,7 @@ class Controller:
         if times is None:
             times = np.array([self.reference.start_time])
         self.samples = reference_samples(robot, self.reference, times, tolerance)
-        self._times = self.samples.t.tolist()
+        self._times: list[float] | None = None  # the grid as floats, made when first read
         self._cursor = 0
         self._last: tuple[float, np.ndarray] | None = None
         # kp q_d + kd v_d on the grid: a PD law is then kp, kd and one row lookup.
@@ -263,6 +263,8 @@ class Controller:
             raise InvalidInputError(
                 f"controller {self.name!r} is not bound to a robot: call "
                 "bind(robot, times) before torque() (simulate binds it)") from None
+        if times is None:
+            times = self._times = self.samples.t.tolist()
         c = self._cursor
         n = len(times)
         while c < n and times[c] < t:

@@ -155,6 +155,30 @@ class Legs(NamedTuple):
         return self.left.elbow(q[..., 0] if xp is ARRAYS else q[0], xp), \
             self.right.elbow(q[..., 1] if xp is ARRAYS else q[1], xp)
 
+    def distal_cross(self, q, p, xp=FLOATS):
+        """sin(phi_R - phi_L) [-] of the distal links' absolute angles phi.
+
+        At a closed configuration it has the sign of :func:`side` (``side = l_L l_R
+        sin(phi_R - phi_L)``): the assembly mode, from the tree's angles alone. ``q``, ``p``:
+        motor and passive angles (q_L, q_R), (p_L, p_R) [rad]; with ``ARRAYS``, arrays of
+        shape (N, 2).
+        """
+        return xp.sin(self.distal_angle(q, p, xp))
+
+    def distal_angle(self, q, p, xp=FLOATS):
+        """phi_R - phi_L [rad], the angle from the left distal link to the right one.
+
+        ``q``, ``p`` as for :meth:`distal_cross`, whose value is its sine.
+        """
+        if xp is ARRAYS:
+            q, p = np.asarray(q), np.asarray(p)
+            (q_l, q_r), (p_l, p_r) = (q[..., 0], q[..., 1]), (p[..., 0], p[..., 1])
+        else:
+            (q_l, q_r), (p_l, p_r) = q, p
+        left, right = self.left, self.right
+        return ((right.motor_sign * q_r + right.passive_sign * p_r + right.distal_offset)
+                - (left.motor_sign * q_l + left.passive_sign * p_l + left.distal_offset))
+
     def meet(self, q_left: float, q_right: float, sigma: float, coincidence: float
              ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
         """Where the distal links meet at motor angles (q_L, q_R) [rad], in floats.

@@ -37,7 +37,7 @@ from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
-from ..model.legs import ARRAYS, side
+from ..model.legs import ARRAYS
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .oscillation import first_oscillation
@@ -359,7 +359,11 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         tau_c[held < 0] = 0.0
     if stop == len(times) and stop > 1:
         tau_c[-1] = tau_c[-2]
-    tau = tau_c if run.lim is None else np.clip(tau_c, -run.lim, run.lim)
+    lim = run.lim
+    if lim is None or not np.isfinite(lim).any():
+        tau = tau_c.copy()
+    else:
+        tau = np.maximum(np.minimum(tau_c, lim), -lim)
     n = robot.n_motors
     if run.measured is None:
         q_meas = v_meas = np.empty((0, n))
@@ -387,9 +391,9 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         tips = run.tips[:stop].reshape(-1, 2, 3)
         x = (tips[:, 0, :2].copy() if robot.legs is not None  # a general loop: its effector
              else robot.endpoints(q_full[:stop]))
-        d = tips[:, 0] - tips[:, 1]
-        residual = np.sqrt(np.einsum("ij,ij->i", d, d))
-        flip = _assembly_flip(robot, q[:stop], x)
+        dx, dy, dz = (tips[:, 0, k] - tips[:, 1, k] for k in range(3))
+        residual = np.sqrt(dx * dx + dy * dy + dz * dz)
+        flip = _assembly_flip(robot, q_full[:stop])
         if flip is not None:
             reason = Status.TYPE2_FOLD.reason(time=times[flip])
             stop = flip
@@ -400,7 +404,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         reason = unstable.reason()
     return SimulationResult(
         t=times[:stop].copy(), q=q[:stop], v=v_full[:stop, midx],
-        tau=tau[:stop].copy(), tau_commanded=tau_c[:stop].copy(),
+        tau=tau[:stop], tau_commanded=tau_c[:stop],
         saturated=tau[:stop] != tau_c[:stop], x=x[:stop], q_desired=ref.q[:stop].copy(),
         v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(),
         q_full=q_full[:stop].copy(), closure_residual=residual[:stop],
@@ -412,16 +416,28 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         v_measured=v_meas[:stop].copy())
 
 
-def _assembly_flip(robot: Robot, q: np.ndarray, x: np.ndarray) -> int | None:
+def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
     """First sample whose distal links meet on the other side than the robot's assembly mode.
 
     Passing through a type 2 singularity lets a five-bar fold into its other assembly
-    mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L) tells.
+    mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L), that of
+    sin(phi_R - phi_L) of the distal links' angles (``Legs.distal_cross``), tells.
     """
-    if len(q) == 0 or robot.legs is None:  # a general loop has no closed-form legs
+    legs = robot.legs
+    if len(q_full) == 0 or legs is None:  # a general loop has no closed-form legs
         return None
     sigma = check_assembly_mode(robot.assembly_mode)
-    wrong = side(*robot.legs.elbows(q, ARRAYS), (x[:, 0], x[:, 1])) * sigma < 0.0
+    angle = legs.distal_angle(q_full[:, robot.motor_v_idx], q_full[:, robot.passive_v_idx],
+                              ARRAYS)
+    a_min, a_max = float(angle.min()), float(angle.max())
+    if math.floor(a_min / math.pi) == math.floor(a_max / math.pi):
+        # The usual case: sin(angle) keeps one sign, that of the middle angle, at every
+        # sample but those exactly at the multiple of pi below (sin 0, on neither side).
+        if not math.sin(0.5 * (a_min + a_max)) * sigma < 0.0:
+            return None
+        off_edge = angle != math.floor(a_min / math.pi) * math.pi
+        return max(1, int(np.argmax(off_edge))) if off_edge.any() else None
+    wrong = np.sin(angle) * sigma < 0.0
     if not np.any(wrong):
         return None
     return max(1, int(np.argmax(wrong)))

@@ -147,7 +147,10 @@ def first_oscillation(times: np.ndarray, commands: np.ndarray,
     # the running largest command up to tick j + 2 (its mean square is at most its largest
     # term, and the scale only grows): without one in any window (j >= j0), no prefix is
     # (the usual, stable case, settled by a few array operations).
-    running = np.maximum.accumulate(np.abs(c).max(axis=1))
+    magnitude = np.abs(c[:, 0])  # max over the motors, a column at a time (faster than
+    for j in range(1, c.shape[1]):  # a reduction along the short axis)
+        np.maximum(magnitude, np.abs(c[:, j]), out=magnitude)
+    running = np.maximum.accumulate(magnitude)
     j0 = first - max(MIN_TICKS, first // 4)  # the first window's first d2
     if not (np.abs(d2[j0:]) >= AMPLITUDE_RATIO * running[j0 + 2:, None]).any():
         return None
