@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import weakref
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -164,16 +165,27 @@ class RobotRecord:
 #: Records already written, by what they are made of (the source file's identity and
 #: everything else the record holds): every simulate() stores one, most of the same robot.
 _JSON_CACHE: dict[tuple, str] = {}
+#: Per robot object: (stamp, text) of its last record (see record_json).
+_PER_ROBOT: weakref.WeakKeyDictionary[Robot, tuple[tuple, str]] = weakref.WeakKeyDictionary()
 
 
 def record_json(robot: Robot) -> str:
     """JSON of the robot's :class:`RobotRecord`, or "" if it cannot be recorded."""
     key = None
+    st = None
     if robot.source is not None:
         try:
             st = os.stat(robot.source)
         except OSError:
             st = None
+    # The same robot, unchanged (its model: revision; its modes; its file on disk): the
+    # text it had, without hashing the full key (simulate asks at every run).
+    stamp = (robot.revision, robot.working_mode, robot.assembly_mode,
+             None if st is None else (st.st_mtime_ns, st.st_size, st.st_ino))
+    kept = _PER_ROBOT.get(robot)
+    if kept is not None and kept[0] == stamp:
+        return kept[1]
+    if robot.source is not None:
         if st is not None:
             key = (str(robot.source), st.st_mtime_ns, st.st_size, st.st_ino,
                    tuple(float(g) for g in robot.model.gravity.linear), robot.working_mode,
@@ -181,6 +193,7 @@ def record_json(robot: Robot) -> str:
                    robot.settings, robot.motors)
             text = _JSON_CACHE.get(key)
             if text is not None:
+                _PER_ROBOT[robot] = (stamp, text)
                 return text
     record = RobotRecord.of(robot)
     text = "" if record is None else record.to_json()
@@ -188,4 +201,5 @@ def record_json(robot: Robot) -> str:
         if len(_JSON_CACHE) >= 32:
             _JSON_CACHE.pop(next(iter(_JSON_CACHE)))
         _JSON_CACHE[key] = text
+    _PER_ROBOT[robot] = (stamp, text)
     return text

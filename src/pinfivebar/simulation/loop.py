@@ -37,7 +37,6 @@ from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
-from ..model.legs import ARRAYS
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .oscillation import first_oscillation
@@ -163,8 +162,8 @@ def simulate(
     q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
     v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
     if max_speed is None:
-        vlim = robot.velocity_limit
-        max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
+        vlim = robot.velocity_limit.tolist()
+        max_speed = 10.0 * max(vlim) if min(vlim) > 0.0 else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
     lim = _torque_limit(robot, saturate, torque_limit)
     run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator],
@@ -206,6 +205,8 @@ class _Run:
                  sensor: EncoderModel | None = None) -> None:
         self.robot, self.controller, self.times = robot, controller, times
         self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
+        # Whether any motor's torque is bounded (a finite limit): the result clips then.
+        self.bounded = lim is not None and any(math.isfinite(x) for x in lim.tolist())
         self.method = method
         self.sensor = sensor
         self.measured: np.ndarray | None = None  # (ticks, 2 n): readings and speed estimates
@@ -347,8 +348,10 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     nq, midx = robot.model.nq, robot.motor_v_idx
     every, delay = run.every, run.delay
     ref = controller.samples
-    q_full, v_full = run.states[:stop, :nq], run.states[:stop, nq:]
-    q = q_full[:, midx]
+    q_full = run.states[:stop, :nq]
+    n = robot.n_motors
+    qv = run.states[:stop, np.concatenate([midx, nq + midx])]  # motor angles, speeds: one gather
+    q, v = qv[:, :n], qv[:, n:]
     # The held torque: the command of the tick `delay` periods before the last tick at or
     # before each sample (zero before the first delayed command).
     if every == 1 and delay == 0:
@@ -359,12 +362,11 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         tau_c[held < 0] = 0.0
     if stop == len(times) and stop > 1:
         tau_c[-1] = tau_c[-2]
-    lim = run.lim
-    if lim is None or not np.isfinite(lim).any():
-        tau = tau_c.copy()
+    if run.bounded:
+        tau = np.minimum(tau_c, run.lim)
+        np.maximum(tau, -run.lim, out=tau)
     else:
-        tau = np.maximum(np.minimum(tau_c, lim), -lim)
-    n = robot.n_motors
+        tau = tau_c.copy()
     if run.measured is None:
         q_meas = v_meas = np.empty((0, n))
     else:  # each tick's reading held until the next tick
@@ -389,7 +391,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         stop = first
     if robot.is_closed:
         tips = run.tips[:stop].reshape(-1, 2, 3)
-        x = (tips[:, 0, :2].copy() if robot.legs is not None  # a general loop: its effector
+        x = (tips[:, 0, :2] if robot.legs is not None  # a general loop: its effector
              else robot.endpoints(q_full[:stop]))
         dx, dy, dz = (tips[:, 0, k] - tips[:, 1, k] for k in range(3))
         residual = np.sqrt(dx * dx + dy * dy + dz * dz)
@@ -402,18 +404,20 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     diverged = bool(reason)
     if unstable is not None and not diverged:
         reason = unstable.reason()
+    # The run's own arrays are handed over as they are (no other reference to them is
+    # kept); the reference's are the controller's read-only samples, shared.
     return SimulationResult(
-        t=times[:stop].copy(), q=q[:stop], v=v_full[:stop, midx],
+        t=times[:stop] if stop < len(times) else times, q=q[:stop], v=v[:stop],
         tau=tau[:stop], tau_commanded=tau_c[:stop],
-        saturated=tau[:stop] != tau_c[:stop], x=x[:stop], q_desired=ref.q[:stop].copy(),
-        v_desired=ref.v[:stop].copy(), x_desired=ref.x[:stop].copy(),
-        q_full=q_full[:stop].copy(), closure_residual=residual[:stop],
+        saturated=(tau[:stop] != tau_c[:stop] if run.bounded
+                   else np.zeros((stop, n), dtype=bool)),
+        x=x[:stop], q_desired=ref.q[:stop], v_desired=ref.v[:stop], x_desired=ref.x[:stop],
+        q_full=q_full[:stop], closure_residual=residual[:stop],
         status="diverged" if diverged else ("unstable" if reason else "ok"),
         diverged_at=float(times[stop - 1]) if diverged else float("nan"), reason=reason,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
-        robot_record=record_json(robot), q_measured=q_meas[:stop].copy(),
-        v_measured=v_meas[:stop].copy())
+        robot_record=record_json(robot), q_measured=q_meas[:stop], v_measured=v_meas[:stop])
 
 
 def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
@@ -427,8 +431,12 @@ def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
     if len(q_full) == 0 or legs is None:  # a general loop has no closed-form legs
         return None
     sigma = check_assembly_mode(robot.assembly_mode)
-    angle = legs.distal_angle(q_full[:, robot.motor_v_idx], q_full[:, robot.passive_v_idx],
-                              ARRAYS)
+    # phi_R - phi_L = sum_j c_j q_j + offset, term by term (a matrix product would go
+    # through BLAS, whose threads cost more than these four passes).
+    c = legs.distal_angle_map(robot.motor_v_idx, robot.passive_v_idx, q_full.shape[1])
+    angle = np.full(len(q_full), legs.distal_angle_offset)
+    for j in np.flatnonzero(c).tolist():
+        angle += c[j] * q_full[:, j]
     a_min, a_max = float(angle.min()), float(angle.max())
     if math.floor(a_min / math.pi) == math.floor(a_max / math.pi):
         # The usual case: sin(angle) keeps one sign, that of the middle angle, at every
