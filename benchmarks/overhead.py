@@ -49,8 +49,6 @@ STAGES = {
     "the oscillation check": (loop_module, ("command_oscillation", "first_oscillation"),
                               "assemble"),
     "_assembly_flip": (loop_module, "_assembly_flip", "assemble"),
-    "Robot.closure_frame_positions (last sample)":
-        ("robot", "closure_frame_positions", "assemble"),
     "SimulationResult(...)": (loop_module, "SimulationResult", "assemble"),
     "check_simulation_memory": (loop_module, "check_simulation_memory", "other"),
     "_schedule (time grid)": (loop_module, "_schedule", "other"),

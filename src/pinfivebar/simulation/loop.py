@@ -168,7 +168,9 @@ def simulate(
     lim = _torque_limit(robot, saturate, torque_limit)
     run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator],
                sensor)
-    run.states[0] = np.concatenate([robot.full_configuration(q0), robot.full_velocity(q0, v0)])
+    nq = robot.model.nq
+    run.states[0, :nq] = robot.full_configuration(q0)
+    run.states[0, nq:] = robot.full_velocity(q0, v0)
     status, valid, error = run.integrate()
     return _assemble(run, status, valid, error, dt, max_error)
 
@@ -350,8 +352,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     ref = controller.samples
     q_full = run.states[:stop, :nq]
     n = robot.n_motors
-    qv = run.states[:stop, np.concatenate([midx, nq + midx])]  # motor angles, speeds: one gather
-    q, v = qv[:, :n], qv[:, n:]
+    q, v = _columns(run.states[:stop], midx), _columns(run.states[:stop], nq + midx)
     # The held torque: the command of the tick `delay` periods before the last tick at or
     # before each sample (zero before the first delayed command).
     if every == 1 and delay == 0:
@@ -418,6 +419,15 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
         robot_record=record_json(robot), q_measured=q_meas[:stop], v_measured=v_meas[:stop])
+
+
+def _columns(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``a[:, idx]``: a strided view when the indices are evenly spaced, else a copy."""
+    first, last = int(idx[0]), int(idx[-1])
+    step = (last - first) // (len(idx) - 1) if len(idx) > 1 else 1
+    if step > 0 and np.array_equal(idx, np.arange(first, last + 1, step)):
+        return a[:, first:last + 1:step]
+    return a[:, idx]
 
 
 def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
