@@ -1,7 +1,8 @@
 """What ``simulate`` spends outside the integration loop, and where (no profiler needed).
 
 :func:`bench_overhead` runs ``pinfivebar.simulate`` on its own robot with timers around
-the backend's one call (``run_law`` for a PD, ``run_model_law`` for the model-based laws)
+the backend's one call (``run_model_law``, every built-in law; ``run_law`` for a user's
+affine law)
 and around the Python stages of a run: binding the controller (of which the reference's
 inverse kinematics, ``reference_samples``) and assembling the result (of which the robot
 record, the oscillation check and the assembly-mode check). The timers wrap the module

@@ -167,8 +167,8 @@ def _overhead(rows: list[dict], backend: str, lines: list[str]) -> None:
     lines += ["## Overhead outside the integration loop", "",
               f"`simulate` on the tutorial reach, {backend} backend, {rows[0]['runs']} runs "
               "per law (interleaved), median per run [ms]. *inside*: the backend's one call "
-              "that integrates the run (`run_law` for the PD, `run_model_law` for the "
-              "model-based laws), timed around the call; *outside* = simulate - inside; "
+              "that integrates the run (`run_model_law`, which runs every built-in law, "
+              "the PD included), timed around the call; *outside* = simulate - inside; "
               "the stages are timed by wrapping the functions `simulate` calls (the "
               "indented ones are parts of the stage above them, *(rest)* what the stage "
               "spends outside its listed parts; *other* = outside - bind - assemble). "
