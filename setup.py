@@ -36,9 +36,10 @@ ENGINE_PARTS = (4, 3, 2, 1)
 # -O3: the RK4 loop runs ~12% faster than with -O2, which saves no measurable build time
 # (the compiler's front end dominates) and ~0.1 GB of memory in the largest part.
 UNIX_FLAGS = ["-std=c++17", "-O3", "-g0", "-fvisibility=hidden", "-w"]
-# The parts off the hot path (1: the bindings, 2: construction) at -O1: ~8 s less
-# compiling (measured 13 -> 10 s and 22 -> 17 s), no measurable run-time cost.
-PART_FLAGS = {1: ["-O1"], 2: ["-O1"]}
+# The bindings (part 1, off the hot path) at -O1: 13 -> 10 s of compiling, no measurable
+# run-time cost. Part 2 (construction, and the Coulomb-friction step with Eigen's SVD, moved
+# there to keep part 3 under 1.5 GB) at -O2: 1.40 GB, against 1.45 GB at -O3.
+PART_FLAGS = {1: ["-O1"], 2: ["-O2"]}
 # GCC collects its garbage sooner: the largest part peaks at 1.33 GB instead of 1.46 GB
 # (kbytes of /usr/bin/time), for ~1.5 s more compiling. Not given to clang.
 GCC_MEMORY_FLAGS = ["--param", "ggc-min-expand=30", "--param", "ggc-min-heapsize=262144"]

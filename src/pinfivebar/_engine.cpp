@@ -194,12 +194,16 @@ private:
 // The types of State, then each part's algorithms. Every algorithm header includes
 // pinocchio/multibody.hpp itself (Pinocchio 4.1): there is no narrower include.
   #include <pinocchio/multibody.hpp>
-  #if IN_PART(3)
+  #if IN_PART(2)
     #include <Eigen/SVD>
+  #endif
+  #if IN_PART(3)
     #include <pinocchio/algorithm/crba.hpp>
   #endif
-  #if IN_PART(3) || IN_PART(4)
+  #if IN_PART(4)
     #include <pinocchio/algorithm/cholesky.hpp>
+  #endif
+  #if IN_PART(3) || IN_PART(4)
     #include <pinocchio/algorithm/frames.hpp>
     #include <pinocchio/algorithm/jacobian.hpp>
   #endif
@@ -299,9 +303,8 @@ struct State {
   void compute_m();  // M, symmetrised
   void compute_h();  // H = S^T M S and its Cholesky factorisation
   bool project(Eigen::VectorXd & y);
-  // Stage terms on cdata at (q, v): M and its factors and (closed) pja2, pjb2, pjc, tip_a,
-  // tip_b (part 3, crba); then tb and (closed) jdot_v (part 4, rnea on the same pass's
-  // placements).
+  // Stage terms on cdata at (q, v): M and (closed) pja2, pjb2, pjc, tip_a, tip_b (part 3,
+  // crba); then tb and (closed) jdot_v (part 4, rnea on the same pass's placements).
   void stage_mass(const Eigen::VectorXd & qv);
   void stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv);
   void symmetric_mass();  // tm = cdata.M with both triangles (part 3)
@@ -454,6 +457,74 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
   s.forget();
 }
 
+// (Part 2 holds it: Eigen's JacobiSVD in part 3 put that part over 1.5 GB of compiler memory;
+// once per step, and only with Coulomb friction.)
+// H (v_free - v+) / h on the motors, v_free = v + h a from stage 0 and v+ the minimiser of
+// 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |s_j^T v| over the 3^k faces (each joint with
+// Coulomb friction sliding forward, backward or stuck), in the order and with the rank rule of
+// pinfivebar.backends.coulomb (the Python backend's copy); H and S from stage 0's tm and pjc.
+void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
+  const int n = n_motors(), k = static_cast<int>(coulomb_idx.size());
+  Eigen::MatrixXd sm = Eigen::MatrixXd::Zero(nv, n);
+  for (int c = 0; c < n; ++c) sm(motor_idx[static_cast<std::size_t>(c)], c) = 1.0;
+  if (closed) {
+    Matrix2x jm(2, n);
+    for (int c = 0; c < n; ++c) jm.col(c) = pjc.col(motor_idx[static_cast<std::size_t>(c)]);
+    const Matrix2x sp = -passive_block(pjc).partialPivLu().solve(jm);
+    sm.row(p0) = sp.row(0), sm.row(p1) = sp.row(1);
+  }
+  symmetric_mass();
+  const Eigen::MatrixXd hm = sm.transpose() * tm * sm;
+  Eigen::VectorXd vfree(n);
+  for (int c = 0; c < n; ++c) {
+    const int j = motor_idx[static_cast<std::size_t>(c)];
+    vfree[c] = st[nv + j] + h * st[2 * nv + j];
+  }
+  Eigen::MatrixXd rows(k, n);
+  Eigen::VectorXd hc(k), signs(k);
+  for (int i = 0; i < k; ++i) rows.row(i) = sm.row(coulomb_idx[static_cast<std::size_t>(i)]), hc[i] = h * coulomb[static_cast<std::size_t>(i)];
+  const Eigen::VectorXd rhs = hm * vfree;
+  Eigen::VectorXd best = Eigen::VectorXd::Zero(n), v(n);
+  double best_value = std::numeric_limits<double>::infinity();
+  int faces = 1;
+  for (int i = 0; i < k; ++i) faces *= 3;
+  for (int face = 0; face < faces; ++face) {
+    int code = face, n_stuck = 0;
+    for (int i = 0; i < k; ++i, code /= 3) {
+      signs[i] = code % 3 == 0 ? 0.0 : (code % 3 == 1 ? 1.0 : -1.0);
+      n_stuck += signs[i] == 0.0;
+    }
+    const Eigen::VectorXd g = rows.transpose() * hc.cwiseProduct(signs);
+    Eigen::MatrixXd basis = Eigen::MatrixXd::Identity(n, n);
+    if (n_stuck > 0) {
+      Eigen::MatrixXd a(n_stuck, n);
+      for (int i = 0, r = 0; i < k; ++i)
+        if (signs[i] == 0.0) a.row(r++) = rows.row(i);
+      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+      const Eigen::VectorXd & sv = svd.singularValues();
+      int rank = 0;
+      for (int i = 0; i < sv.size(); ++i) rank += sv[i] > COULOMB_RANK_TOLERANCE * std::max(1.0, sv[0]);
+      basis = svd.matrixV().rightCols(n - rank);
+    }
+    if (basis.cols() == 0) {
+      v.setZero();
+    } else {
+      const Eigen::MatrixXd reduced = basis.transpose() * hm * basis;
+      v = basis * reduced.partialPivLu().solve(basis.transpose() * (rhs - g));
+    }
+    const Eigen::VectorXd speeds = rows * v;
+    bool on_face = true;
+    for (int i = 0; i < k; ++i) on_face = on_face && (signs[i] == 0.0 || signs[i] * speeds[i] > 0.0);
+    if (!on_face) continue;
+    const Eigen::VectorXd dv = v - vfree;
+    const double value = 0.5 * dv.dot(hm * dv) + hc.dot(speeds.cwiseAbs());
+    if (value < best_value) best = v, best_value = value;
+  }
+  const Eigen::VectorXd f = hm * (vfree - best) / h;
+  fric.setZero(nv);
+  for (int c = 0; c < n; ++c) fric[motor_idx[static_cast<std::size_t>(c)]] = f[c];
+}
+
 #endif
 
 // ============================================================================ part 3: kinematic terms
@@ -541,11 +612,10 @@ namespace {
   }
 }  // namespace
 
-// M(q) (upper triangle) and its sparse factorisation on cdata; closed robot: the closure
-// frames' origins and the planar closure Jacobian from the same pass (crba WORLD leaves oMi and J).
+// M(q) (upper triangle) on cdata (finish() factorises it); closed robot: the closure frames'
+// origins and the planar closure Jacobian from the same pass (crba WORLD leaves oMi and J).
 void State::stage_mass(const Eigen::VectorXd & qv) {
   pin::crba(model, cdata, qv, pin::Convention::WORLD);
-  pin::cholesky::decompose(model, cdata);
   if (!closed) return;
   tip_a = cdata.oMi[joint_a].act(place_a.translation());
   tip_b = cdata.oMi[joint_b].act(place_b.translation());
@@ -638,72 +708,6 @@ Eigen::MatrixXd Engine::tree_mass_matrix(const Eigen::VectorXd & q) {
   Eigen::MatrixXd m = s_->cdata.M;
   m.triangularView<Eigen::StrictlyLower>() = m.transpose().triangularView<Eigen::StrictlyLower>();
   return m;
-}
-
-// H (v_free - v+) / h on the motors, v_free = v + h a from stage 0 and v+ the minimiser of
-// 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |s_j^T v| over the 3^k faces (each joint with
-// Coulomb friction sliding forward, backward or stuck), in the order and with the rank rule of
-// pinfivebar.backends.coulomb (the Python backend's copy); H and S from stage 0's tm and pjc.
-void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
-  const int n = n_motors(), k = static_cast<int>(coulomb_idx.size());
-  Eigen::MatrixXd sm = Eigen::MatrixXd::Zero(nv, n);
-  for (int c = 0; c < n; ++c) sm(motor_idx[static_cast<std::size_t>(c)], c) = 1.0;
-  if (closed) {
-    Matrix2x jm(2, n);
-    for (int c = 0; c < n; ++c) jm.col(c) = pjc.col(motor_idx[static_cast<std::size_t>(c)]);
-    const Matrix2x sp = -passive_block(pjc).partialPivLu().solve(jm);
-    sm.row(p0) = sp.row(0), sm.row(p1) = sp.row(1);
-  }
-  symmetric_mass();
-  const Eigen::MatrixXd hm = sm.transpose() * tm * sm;
-  Eigen::VectorXd vfree(n);
-  for (int c = 0; c < n; ++c) {
-    const int j = motor_idx[static_cast<std::size_t>(c)];
-    vfree[c] = st[nv + j] + h * st[2 * nv + j];
-  }
-  Eigen::MatrixXd rows(k, n);
-  Eigen::VectorXd hc(k), signs(k);
-  for (int i = 0; i < k; ++i) rows.row(i) = sm.row(coulomb_idx[static_cast<std::size_t>(i)]), hc[i] = h * coulomb[static_cast<std::size_t>(i)];
-  const Eigen::VectorXd rhs = hm * vfree;
-  Eigen::VectorXd best = Eigen::VectorXd::Zero(n), v(n);
-  double best_value = std::numeric_limits<double>::infinity();
-  int faces = 1;
-  for (int i = 0; i < k; ++i) faces *= 3;
-  for (int face = 0; face < faces; ++face) {
-    int code = face, n_stuck = 0;
-    for (int i = 0; i < k; ++i, code /= 3) {
-      signs[i] = code % 3 == 0 ? 0.0 : (code % 3 == 1 ? 1.0 : -1.0);
-      n_stuck += signs[i] == 0.0;
-    }
-    const Eigen::VectorXd g = rows.transpose() * hc.cwiseProduct(signs);
-    Eigen::MatrixXd basis = Eigen::MatrixXd::Identity(n, n);
-    if (n_stuck > 0) {
-      Eigen::MatrixXd a(n_stuck, n);
-      for (int i = 0, r = 0; i < k; ++i)
-        if (signs[i] == 0.0) a.row(r++) = rows.row(i);
-      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
-      const Eigen::VectorXd & sv = svd.singularValues();
-      int rank = 0;
-      for (int i = 0; i < sv.size(); ++i) rank += sv[i] > COULOMB_RANK_TOLERANCE * std::max(1.0, sv[0]);
-      basis = svd.matrixV().rightCols(n - rank);
-    }
-    if (basis.cols() == 0) {
-      v.setZero();
-    } else {
-      const Eigen::MatrixXd reduced = basis.transpose() * hm * basis;
-      v = basis * reduced.partialPivLu().solve(basis.transpose() * (rhs - g));
-    }
-    const Eigen::VectorXd speeds = rows * v;
-    bool on_face = true;
-    for (int i = 0; i < k; ++i) on_face = on_face && (signs[i] == 0.0 || signs[i] * speeds[i] > 0.0);
-    if (!on_face) continue;
-    const Eigen::VectorXd dv = v - vfree;
-    const double value = 0.5 * dv.dot(hm * dv) + hc.dot(speeds.cwiseAbs());
-    if (value < best_value) best = v, best_value = value;
-  }
-  const Eigen::VectorXd f = hm * (vfree - best) / h;
-  fric.setZero(nv);
-  for (int c = 0; c < n; ++c) fric[motor_idx[static_cast<std::size_t>(c)]] = f[c];
 }
 
 // (Part 3 holds it to keep part 4, the largest, under ~1.45 GB of compiler memory.)
@@ -892,6 +896,8 @@ namespace {
   // finish() after stage_mass(q) of the same stage (a law may read its terms in between).
   // The copies to VectorXd keep to one instantiation of crba and rnea.
   void finish(State & s, Eigen::VectorXd & stage) {
+    // (Here, not in stage_mass: part 3 then needs no cholesky header, ~0.4 GB less to compile.)
+    pin::cholesky::decompose(s.model, s.cdata);
     s.stage_bias(s.qs, s.vs);
     s.free_a = s.tau - s.tb;
     if (s.damped) s.free_a.noalias() -= s.damping.cwiseProduct(s.vs);
