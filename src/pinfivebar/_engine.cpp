@@ -125,6 +125,8 @@ struct Run {
   // ref_cols), kp, kd (n_motors), lim (nv, tree order); the commanded motor torques of each
   // tick (before clipping) are written to commands (cmd_rows x n_motors).
   int kind = 0;
+  int delay = 0;  // model-based law: ticks between sampling the state and applying its torque
+                  // (zero torque until the first delayed command arrives)
   const double *pd_off = nullptr, *ref = nullptr, *kp = nullptr, *kd = nullptr;
   long long ref_rows = 0, ref_cols = 0, cmd_rows = 0, cmd_cols = 0;
   double *commands = nullptr;
@@ -271,6 +273,10 @@ struct State {
   std::vector<int> cols_a, cols_b;
   Eigen::MatrixXd tm, rhs3, sm, lh;
   Eigen::VectorXd tb, free_a, mb, lq, lv, lpd, ltau;  // lq ... ltau, lh: a law's work
+  // A delayed law: the tree torques of the last `delay` ticks (ring[t % delay] is tick t's)
+  // and the ticks so far; before the first delayed command arrives the motors give zero.
+  std::vector<Eigen::VectorXd> ring;
+  long long ticks = 0;
   Eigen::Vector2d jdv = Eigen::Vector2d::Zero();
   Eigen::Vector3d tip_a = Eigen::Vector3d::Zero(), tip_b = Eigen::Vector3d::Zero();
   Eigen::Vector2d jdot_v = Eigen::Vector2d::Zero();
@@ -945,6 +951,12 @@ namespace {
       } catch (const SingularFailure &) {  // the Python side reports it as the controller's error
         return CONTROLLER;
       }
+      if (law->delay > 0) {  // apply the command of `delay` ticks ago, keep this one
+        Eigen::VectorXd & slot = s.ring[static_cast<std::size_t>(s.ticks % law->delay)];
+        if (s.ticks >= law->delay) slot.swap(s.tau);
+        else slot = s.tau, s.tau.setZero(s.nv);
+      }
+      ++s.ticks;
       const Eigen::Map<const Eigen::VectorXd> lim(mlim, s.nv);
       s.tau = s.tau.cwiseMax(-lim).cwiseMin(lim);
     }
@@ -1019,6 +1031,7 @@ void Engine::check(const Run & r) const {
     require(r.cmd_rows >= r.stop && r.cmd_cols == n, "commands must have shape (>= stop, n_motors)");
     require((Eigen::Map<const Eigen::VectorXd>(r.lim, nv).array() >= 0.0).all(), "lim must be >= 0 (inf: no limit)");
     require(r.every >= 1, "every must be >= 1");
+    require(r.delay >= 0, "delay must be >= 0");
     return;
   }
   if (!r.law) return;
@@ -1041,6 +1054,8 @@ std::pair<int, int> Engine::run(const Run & r) {
   const Eigen::Map<const Eigen::VectorXd> lim(r.lim, r.law ? nv : 0);
   if (!r.law && r.kind == 0) s.tau = Eigen::Map<const Eigen::VectorXd>(r.tau, nv);
   Eigen::VectorXd y = st.row(start).transpose();
+  s.ticks = 0;
+  s.ring.assign(static_cast<std::size_t>(r.kind != 0 ? r.delay : 0), Eigen::VectorXd::Zero(nv));
   for (int i = start; i < stop; ++i) {
     const bool tick = (i - start) % r.every == 0;
     if (r.law && tick) {
@@ -1207,10 +1222,10 @@ PYBIND11_MODULE(_engine, m) {
     .def("run_model_law",
          [](Engine & e, py::array states, py::array tips, py::array commands, int start, int stop, int kind,
             const InArray & pd_off, const InArray & ref, const InArray & kp, const InArray & kd, const InArray & lim,
-            int every, double h, double max_speed2, int method) {
+            int every, double h, double max_speed2, int method, int delay) {
            Run r;
            r.start = start, r.stop = stop, r.h = h, r.max_speed2 = max_speed2, r.every = every, r.method = method;
-           r.kind = kind;
+           r.kind = kind, r.delay = delay;
            r.pd_off = matrix_in(pd_off, "pd_off", r.off_rows, r.off_cols);
            r.ref = matrix_in(ref, "ref", r.ref_rows, r.ref_cols);
            r.kp = vector_in(kp, e.n_motors(), "kp"), r.kd = vector_in(kd, e.n_motors(), "kd");
@@ -1220,7 +1235,8 @@ PYBIND11_MODULE(_engine, m) {
          },
          py::arg("states"), py::arg("tips"), py::arg("commands"), py::arg("start"), py::arg("stop"),
          py::arg("kind"), py::arg("pd_off"), py::arg("ref"), py::arg("kp"), py::arg("kd"), py::arg("lim"),
-         py::arg("every"), py::arg("h"), py::arg("max_speed2"), py::arg("method") = static_cast<int>(RK4));
+         py::arg("every"), py::arg("h"), py::arg("max_speed2"), py::arg("method") = static_cast<int>(RK4),
+         py::arg("delay") = 0);
 }
 
 #endif

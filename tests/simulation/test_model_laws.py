@@ -45,7 +45,10 @@ CASES = {
 @pytest.mark.parametrize("name", sorted(CASES))
 @pytest.mark.parametrize("options", [{}, {"control_period": 0.01},
                                      {"control_period": 0.005, "torque_limit": 0.05},
-                                     {"integrator": "semi-implicit-euler"}])
+                                     {"integrator": "semi-implicit-euler"},
+                                     {"control_delay": 1},
+                                     {"control_period": 0.005, "control_delay": 2,
+                                      "torque_limit": 0.05}])
 def test_model_law_equals_the_per_tick_path(tutorial_robot, name, options):
     """Tutorial reach: same status, samples (1e-12 rad) and commands as per-tick calls."""
     cls, gains = CASES[name]

@@ -190,11 +190,11 @@ class CompiledBackend:
         return _STATUS[status], valid
 
     def run_model_law(self, states, tips, commands, start, stop, kind, pd_off, ref,  # noqa: D102
-                      kp, kd, lim, every, h, max_speed2, method=0):
+                      kp, kd, lim, every, h, max_speed2, method=0, delay=0):
         self.key = None
         status, valid = self._engine.run_model_law(states, tips, commands, start, stop, kind,
                                                    pd_off, ref, kp, kd, lim, every, h,
-                                                   max_speed2, method)
+                                                   max_speed2, method, delay)
         return _STATUS[status], valid
 
 

@@ -140,7 +140,7 @@ class Backend(Protocol):
                       commands: np.ndarray, start: int, stop: int, kind: int,
                       pd_off: np.ndarray, ref: np.ndarray, kp: np.ndarray, kd: np.ndarray,
                       lim: np.ndarray, every: int, h: float, max_speed2: float,
-                      method: int = 0) -> tuple[Status, int]: ...
+                      method: int = 0, delay: int = 0) -> tuple[Status, int]: ...
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

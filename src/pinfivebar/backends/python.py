@@ -282,21 +282,24 @@ class PythonBackend:
     def run_model_law(self, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
                       start: int, stop: int, kind: int, pd_off: np.ndarray, ref: np.ndarray,
                       kp: np.ndarray, kd: np.ndarray, lim: np.ndarray, every: int, h: float,
-                      max_speed2: float, method: int = 0) -> tuple[Status, int]:
+                      max_speed2: float, method: int = 0, delay: int = 0) -> tuple[Status, int]:
         """Integrate steps start..stop-1 under a model-based law (:data:`~.protocol.LAWS`).
 
         At each tick the law's motor torques are written to ``commands[i]`` and the tree
-        torque, clipped to ``lim`` (tree order [N m]), is held until the next tick. A
-        singular state at a tick ends the run with ``Status.CONTROLLER``.
+        torque, clipped to ``lim`` (tree order [N m]), is held until the next tick; with
+        ``delay`` > 0 the torque applied is the command of ``delay`` ticks before (zero
+        until the first one arrives). A singular state at a tick ends the run with
+        ``Status.CONTROLLER``.
         """
         nq, m = self._model.nq, self._m
         tau_tree = np.zeros(self._model.nv)
         lim = np.asarray(lim, float)
-        if kind == LAWS["pd"]:  # affine in the state: one pass, as run_law
+        if kind == LAWS["pd"] and delay == 0:  # affine in the state: one pass, as run_law
             offsets, gain = _tree_pd_law(self._model.nv, m, pd_off, kp, kd)
             return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, lim,
                                    every, h, max_speed2, method, commands)
         zero = np.zeros(self._n)
+        sent: list[np.ndarray] = []  # the commands so far (a delayed law applies older ones)
         for i in range(start, stop, every):
             y = states[i]
             q, v = y[m], y[nq + m]
@@ -307,7 +310,8 @@ class PythonBackend:
                 self.key = None
                 return Status.CONTROLLER, i + 1
             commands[i] = tau
-            tau_tree[m] = tau
+            sent.append(tau)
+            tau_tree[m] = sent[-1 - delay] if len(sent) > delay else zero
             np.minimum(np.maximum(tau_tree, -lim), lim, out=tau_tree)
             status, valid = self._integrate(states, tips, i, min(i + every, stop), tau_tree, None,
                                             None, None, 1, h, max_speed2, method)
@@ -413,6 +417,8 @@ def _law_torque(backend: PythonBackend, kind, i, q, v, pd_off, ref, kp, kd, zero
                 ) -> np.ndarray:
     """One tick of a model-based law at the backend's current configuration [N m]."""
     pd = pd_off[i] - kp * q - kd * v
+    if kind == LAWS["pd"]:
+        return pd
     if kind == LAWS["gravity-pd"]:
         return pd + backend.bias_forces(zero)
     if kind == LAWS["feedforward-task"]:

@@ -16,7 +16,8 @@ run (tracking error, a fold through a type 2 singularity, a sustained oscillatio
 command: :mod:`~pinfivebar.simulation.oscillation`) and the outcome with its reason
 (:class:`~pinfivebar.backends.Status`). The built-in laws with measured speeds (PD,
 feedforward, computed torque, gravity-compensated PD) are data the backend evaluates at
-each tick, the whole simulation in one call (``run_model_law``); a user's controller whose
+each tick, the whole simulation in one call (``run_model_law``, with any control period,
+delay, saturation and torque limit); a user's controller whose
 law is affine in the state (``affine_law``) also runs in one call (``run_law``); any other
 controller is called here at each control instant and the backend integrates the steps in
 between (``hold``). A run that ends places the closure frames at every sample itself.
@@ -229,16 +230,16 @@ class _Run:
         lim_tree = np.full(robot.model.nv, np.inf)
         if self.lim is not None:
             lim_tree[iq] = self.lim
-        direct = self.delay == 0 and self.sensor is None  # the law sees the true state
-        law = controller.model_law() if direct else None
+        law = controller.model_law() if self.sensor is None else None  # the true state
         if law is not None:
             status, valid = self.impl.run_model_law(
                 self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
                 law.pd_offset, law.reference, law.kp, law.kd, lim_tree, every, self.h, max2,
-                self.method)
+                self.method, self.delay)
             if status == Status.OK:
                 return status, n_steps + 1, ""
             return status, valid, self._law_error(status, valid)
+        direct = self.delay == 0 and self.sensor is None
         affine = controller.affine_law() if direct else None
         if affine is not None:  # a user's affine law (PDController's runs as a model law)
             offsets, gain = affine
