@@ -285,11 +285,9 @@ class PythonBackend:
                       max_speed2: float, method: int = 0, delay: int = 0) -> tuple[Status, int]:
         """Integrate steps start..stop-1 under a model-based law (:data:`~.protocol.LAWS`).
 
-        At each tick the law's motor torques are written to ``commands[i]`` and the tree
-        torque, clipped to ``lim`` (tree order [N m]), is held until the next tick; with
-        ``delay`` > 0 the torque applied is the command of ``delay`` ticks before (zero
-        until the first one arrives). A singular state at a tick ends the run with
-        ``Status.CONTROLLER``.
+        Each tick's motor torques go to ``commands[i]``; the tree torque applied, clipped
+        to ``lim`` [N m] and held to the next tick, is the command of ``delay`` ticks
+        before (zero until the first). A singular state at a tick: ``Status.CONTROLLER``.
         """
         nq, m = self._model.nq, self._m
         tau_tree = np.zeros(self._model.nv)
@@ -318,17 +316,15 @@ class PythonBackend:
             if status != Status.OK:
                 return status, valid
         if stop == start:  # no step ran: the last sample's closure frames still placed
-            return self._integrate(states, tips, start, stop, tau_tree, None, None, None, 1, h,
-                                   max_speed2, method)
+            return self.hold(states, tips, start, 0, tau_tree, h, max_speed2, method)
         return Status.OK, stop
 
     def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,
                    max_speed2, method, commands=None) -> tuple[Status, int]:
         """The hot loop (see the module docstring); returns (status, valid samples).
 
-        With an affine law (``gain``), ``commands`` (if given) receives each tick's motor
-        torques before clipping. A run that ends at the last sample of ``states`` places
-        its closure frames there too (``tips[stop]``).
+        ``commands``: each tick's motor torques of an affine law (``gain``), before clipping.
+        A run that ends at the last row of ``states`` places its closure frames there too.
         """
         self.key = None
         self._forget()
