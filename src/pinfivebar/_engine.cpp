@@ -261,6 +261,7 @@ struct State {
   Matrix6x ja, jb, dja, djb;  // closure frames' Jacobians (LOCAL_WORLD_ALIGNED), their dJ
   Matrix2x jc;                // planar closure Jacobian: top two rows of ja - jb
   Eigen::Matrix2d jp_inv = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d stage_jp_inv = Eigen::Matrix2d::Zero();  // J_p^-1 of a law's stage (not the cache's)
   // Stepping work: stages (q, v, a), stage inputs, held torque, projection terms; the tree
   // terms of a stage: M (upper triangle in cdata.M, factorised in place by Pinocchio's
   // sparse cholesky::decompose; tm: both triangles, made on demand), the bias b, the closure
@@ -304,6 +305,10 @@ struct State {
     qv[p0] -= (jp(1, 1) * r[0] - jp(0, 1) * r[1]) / det;
     qv[p1] -= (jp(0, 0) * r[1] - jp(1, 0) * r[0]) / det;
   }
+  // S = d q_tree / d q_motor from a planar closure Jacobian j into out (nv x n): ones at the
+  // motors, passive rows -J_p^-1 J_a_m, with J_p^-1 into jinv; returns det J_p (part 3; the
+  // caller judges a singularity).
+  double speed_map(const Matrix2x & j, Eigen::MatrixXd & out, Eigen::Matrix2d & jinv) const;
   // Part 3 (crba, Jacobians), also used by parts 4 and 5.
   void compute_s();  // S and J_p^-1
   void compute_m();  // M, symmetrised
@@ -471,14 +476,9 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
 // pinfivebar.backends.coulomb (the Python backend's copy); H and S from stage 0's tm and pjc.
 void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
   const int n = n_motors(), k = static_cast<int>(coulomb_idx.size());
-  Eigen::MatrixXd sm = Eigen::MatrixXd::Zero(nv, n);
-  for (int c = 0; c < n; ++c) sm(motor_idx[static_cast<std::size_t>(c)], c) = 1.0;
-  if (closed) {
-    Matrix2x jm(2, n);
-    for (int c = 0; c < n; ++c) jm.col(c) = pjc.col(motor_idx[static_cast<std::size_t>(c)]);
-    const Matrix2x sp = -passive_block(pjc).partialPivLu().solve(jm);
-    sm.row(p0) = sp.row(0), sm.row(p1) = sp.row(1);
-  }
+  Eigen::MatrixXd sm;
+  Eigen::Matrix2d jinv;
+  speed_map(pjc, sm, jinv);
   symmetric_mass();
   const Eigen::MatrixXd hm = sm.transpose() * tm * sm;
   Eigen::VectorXd vfree(n);
@@ -567,24 +567,30 @@ namespace {
 void State::compute_s() {
   require_configuration();
   if (have_s) return;
-  s.setZero(nv, n_motors());
-  for (int k = 0; k < n_motors(); ++k) s(motor_idx[static_cast<std::size_t>(k)], k) = 1.0;
-  if (closed) {
-    if (!have_jc) {
-      pin::computeJointJacobians(model, data, q);
-      closure_terms(*this, data, ja, jb, jc);
-      have_jc = true;
-    }
-    const Eigen::Matrix2d jp = passive_block(jc);
-    const double det = jp.determinant();
-    if (!(std::abs(det) >= det_tolerance)) throw SingularFailure(SINGULAR, det);
-    jp_inv << jp(1, 1) / det, -jp(0, 1) / det, -jp(1, 0) / det, jp(0, 0) / det;
-    Matrix2x ja_m(2, n_motors());
-    for (int k = 0; k < n_motors(); ++k) ja_m.col(k) = jc.col(motor_idx[static_cast<std::size_t>(k)]);
-    const Matrix2x sp = -jp_inv * ja_m;
-    s.row(p0) = sp.row(0), s.row(p1) = sp.row(1);
+  if (closed && !have_jc) {
+    pin::computeJointJacobians(model, data, q);
+    closure_terms(*this, data, ja, jb, jc);
+    have_jc = true;
   }
+  const double det = speed_map(jc, s, jp_inv);
+  if (closed && !(std::abs(det) >= det_tolerance)) throw SingularFailure(SINGULAR, det);
   have_s = true;
+}
+
+double State::speed_map(const Matrix2x & j, Eigen::MatrixXd & out, Eigen::Matrix2d & jinv) const {
+  const int n = n_motors();
+  out.setZero(nv, n);
+  for (int k = 0; k < n; ++k) out(motor_idx[static_cast<std::size_t>(k)], k) = 1.0;
+  if (!closed) return 1.0;
+  const Eigen::Matrix2d jp = passive_block(j);
+  const double det = jp.determinant();
+  jinv << jp(1, 1) / det, -jp(0, 1) / det, -jp(1, 0) / det, jp(0, 0) / det;
+  for (int k = 0; k < n; ++k) {
+    const int m = motor_idx[static_cast<std::size_t>(k)];
+    out(p0, k) = -(jinv(0, 0) * j(0, m) + jinv(0, 1) * j(1, m));
+    out(p1, k) = -(jinv(1, 0) * j(0, m) + jinv(1, 1) * j(1, m));
+  }
+  return det;
 }
 
 void State::compute_m() {
@@ -735,20 +741,8 @@ void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
   if (r.kind == PD) {
     tau_m = pd;
   } else {
-    // S = d q_tree / d q_motor at y: ones at the motors, passive rows -J_p^-1 J_a_m.
-    s.sm.setZero(nv, n);
-    for (int k = 0; k < n; ++k) s.sm(s.motor_idx[static_cast<std::size_t>(k)], k) = 1.0;
-    if (s.closed) {
-      const Eigen::Matrix2d jp = s.passive_block(s.pjc);
-      const double det = jp.determinant();
-      if (!(std::abs(det) >= s.det_tolerance)) throw SingularFailure(SINGULAR, det);
-      s.jp_inv << jp(1, 1) / det, -jp(0, 1) / det, -jp(1, 0) / det, jp(0, 0) / det;
-      for (int k = 0; k < n; ++k) {
-        const int j = s.motor_idx[static_cast<std::size_t>(k)];
-        s.sm(s.p0, k) = -(s.jp_inv(0, 0) * s.pjc(0, j) + s.jp_inv(0, 1) * s.pjc(1, j));
-        s.sm(s.p1, k) = -(s.jp_inv(1, 0) * s.pjc(0, j) + s.jp_inv(1, 1) * s.pjc(1, j));
-      }
-    }
+    const double det = s.speed_map(s.pjc, s.sm, s.stage_jp_inv);  // S at y
+    if (s.closed && !(std::abs(det) >= s.det_tolerance)) throw SingularFailure(SINGULAR, det);
     s.symmetric_mass();
     if (r.kind == GRAVITY_PD) {
       vm.setZero();
@@ -821,7 +815,7 @@ void State::stage_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vv) {
 }
 
 // S^T rnea(q, S vm, S_dot vm) on cdata, as bias() computes it on data, with S = sm, M = tm and
-// J_p^-1 = jp_inv left there by the law; closed robot: also J_dot vm of closure frame a (its
+// J_p^-1 = stage_jp_inv left there by the law; closed robot: also J_dot vm of closure frame a (its
 // classical acceleration at zero tree accelerations, the base's -g taken back out, plus the
 // passive accelerations S_dot vm through its Jacobian's x, y rows).
 void State::stage_motor_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd & vm) {
@@ -834,7 +828,7 @@ void State::stage_motor_bias(const Eigen::VectorXd & qv, const Eigen::VectorXd &
   for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model.njoints); ++i) cdata.a[i] = cdata.a_gf[i];
   const Eigen::Vector3d acc_a = pin::getFrameClassicalAcceleration(model, cdata, joint_a, place_a, LWA).linear();
   const Eigen::Vector3d d = acc_a - pin::getFrameClassicalAcceleration(model, cdata, joint_b, place_b, LWA).linear();
-  const Eigen::Vector2d ap = -jp_inv * d.head<2>();
+  const Eigen::Vector2d ap = -stage_jp_inv * d.head<2>();
   t.noalias() += tm.col(p0) * ap[0];
   t.noalias() += tm.col(p1) * ap[1];
   mb.noalias() = sm.transpose() * t;

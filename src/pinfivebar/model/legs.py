@@ -179,22 +179,6 @@ class Legs(NamedTuple):
         return ((right.motor_sign * q_r + right.passive_sign * p_r + right.distal_offset)
                 - (left.motor_sign * q_l + left.passive_sign * p_l + left.distal_offset))
 
-    def distal_angle_map(self, motor_idx, passive_idx, nq: int) -> np.ndarray:
-        """c (nq,) [-] with ``q_tree @ c + distal_angle_offset`` = :meth:`distal_angle`.
-
-        ``motor_idx``, ``passive_idx``: the tree indices of (q_L, q_R) and (p_L, p_R).
-        """
-        c = np.zeros(nq)
-        (m_l, m_r), (p_l, p_r) = motor_idx, passive_idx
-        c[m_r], c[p_r] = self.right.motor_sign, self.right.passive_sign
-        c[m_l], c[p_l] = -self.left.motor_sign, -self.left.passive_sign
-        return c
-
-    @property
-    def distal_angle_offset(self) -> float:
-        """The constant term of :meth:`distal_angle` [rad]."""
-        return self.right.distal_offset - self.left.distal_offset
-
     def meet(self, q_left: float, q_right: float, sigma: float, coincidence: float
              ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
         """Where the distal links meet at motor angles (q_L, q_R) [rad], in floats.

@@ -38,6 +38,7 @@ from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
+from ..model.legs import ARRAYS
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .oscillation import first_oscillation
@@ -442,12 +443,8 @@ def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
     if len(q_full) == 0 or legs is None:  # a general loop has no closed-form legs
         return None
     sigma = check_assembly_mode(robot.assembly_mode)
-    # phi_R - phi_L = sum_j c_j q_j + offset, term by term (a matrix product would go
-    # through BLAS, whose threads cost more than these four passes).
-    c = legs.distal_angle_map(robot.motor_v_idx, robot.passive_v_idx, q_full.shape[1])
-    angle = np.full(len(q_full), legs.distal_angle_offset)
-    for j in np.flatnonzero(c).tolist():
-        angle += c[j] * q_full[:, j]
+    angle = legs.distal_angle(_columns(q_full, robot.motor_v_idx),
+                              _columns(q_full, robot.passive_v_idx), ARRAYS)
     a_min, a_max = float(angle.min()), float(angle.max())
     if math.floor(a_min / math.pi) == math.floor(a_max / math.pi):
         # The usual case: sin(angle) keeps one sign, that of the middle angle, at every
