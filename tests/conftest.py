@@ -162,14 +162,22 @@ def general_geometry_value() -> FiveBarGeometry:
 
 BACKENDS = ("python", "compiled")
 
+#: What ``PINFIVEBAR_BACKEND`` holds during a test that did not ask for the ``backend``
+#: fixture. It is not a backend name, so loading a robot with the default ``"auto"`` there
+#: raises: a test that uses a backend without the fixture fails loudly instead of running on
+#: one backend only.
+NO_BACKEND = "none-this-test-did-not-request-the-backend-fixture"
 
-@pytest.fixture(scope="session", params=BACKENDS, autouse=True)
+
+@pytest.fixture(scope="session", params=BACKENDS)
 def backend(request) -> str:
-    """Every test runs once per backend: ``load_robot``'s default ``"auto"`` means this one.
+    """Run the test once per backend: ``load_robot``'s default ``"auto"`` means this one.
 
-    The environment variable is what "auto" reads (:mod:`pinfivebar.backends`), so robots
-    loaded anywhere -- in tests, in the library, in subprocesses -- use the backend of
-    the test. If the compiled backend was not built, its half of the suite fails.
+    Only tests that use a backend ask for it (directly, through a robot fixture, or with
+    ``pytestmark = pytest.mark.usefixtures("backend")``). The environment variable is what
+    "auto" reads (:mod:`pinfivebar.backends`), so robots loaded anywhere -- in tests, in the
+    library, in subprocesses -- use the backend of the test. If the compiled backend was
+    not built, its half of these tests fails.
     """
     saved = os.environ.get("PINFIVEBAR_BACKEND")
     os.environ["PINFIVEBAR_BACKEND"] = request.param
@@ -179,6 +187,14 @@ def backend(request) -> str:
         os.environ.pop("PINFIVEBAR_BACKEND", None)
     else:
         os.environ["PINFIVEBAR_BACKEND"] = saved
+
+
+@pytest.fixture(autouse=True)
+def _backend_guard(request, monkeypatch) -> None:
+    """In a test without the ``backend`` fixture, "auto" is no backend (see NO_BACKEND)."""
+    if "backend" not in request.fixturenames:
+        monkeypatch.setenv("PINFIVEBAR_BACKEND", NO_BACKEND)
+        monkeypatch.delenv("PINFIVEBAR_PURE_PYTHON", raising=False)
 
 
 @pytest.fixture

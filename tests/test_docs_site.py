@@ -118,6 +118,7 @@ def test_figures_are_on_the_site(site):
     assert all((site / path).is_file() for path in shown)
 
 
+@pytest.mark.usefixtures("backend")
 @pytest.mark.parametrize("page", PAGES_WITH_CODE)
 def test_page_code_runs_and_prints_what_the_page_shows(page, tmp_path, monkeypatch):
     """Each Python block of a page runs, in order, and prints the output shown under it."""

@@ -162,6 +162,7 @@ SMALL_MACHINE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.usefixtures("backend")
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ulimit -v and /proc")
 def test_small_machine_refuses_large_requests_and_runs_small_ones():
     """Under a 300 MB address-space limit: 2e6 samples and 9e6 points are refused."""

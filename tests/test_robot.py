@@ -247,6 +247,7 @@ def test_general_free_fall_conserves_total_energy(general_robot, general_referen
     assert np.abs(total - total[0]).max() <= 1e-8 * kinetic.max()
 
 
+@pytest.mark.usefixtures("backend")
 def test_general_free_motion_without_gravity_conserves_energy(general_urdf, general_reference):
     """2 s unactuated with gravity switched off: kinetic energy constant to 1e-8."""
     robot = pinfivebar.load_robot(general_urdf, gravity=(0.0, 0.0, 0.0))

@@ -168,6 +168,7 @@ def test_motors_differ_from_free_motions(urdf, motors):
         load_with_sidecar(urdf, text)
 
 
+@pytest.mark.usefixtures("backend")
 def test_urdf_without_sidecar_is_a_serial_tree(urdf):
     """No sidecar: every joint is a motor and loop-only methods say why they cannot run."""
     robot = pinfivebar.load_robot(urdf)
@@ -235,6 +236,7 @@ def test_invalid_geometry_parameters(kwargs, message):
 
 
 # --------------------------------------------------------------------- configurations
+@pytest.mark.usefixtures("backend")
 def test_loop_cannot_close(tmp_path):
     """DexTAR at q = (pi, 0): elbows 0.518 m apart, two 0.2 m distal links."""
     robot = pinfivebar.load_robot(FiveBarGeometry.dextar().write_urdf(tmp_path / "dextar.urdf"))

@@ -25,6 +25,8 @@ import pytest
 
 from pinfivebar import FiveBarGeometry, GeometryError, Link, Robot
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 #: Tolerance on max |pinfivebar - reference| / max |reference| (finite differences).
 RELATIVE_TOLERANCE = 1e-6
 

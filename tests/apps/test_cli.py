@@ -15,6 +15,8 @@ from pinfivebar import SimulationResult, default_robot_path
 from pinfivebar.apps.cli import main
 from pinfivebar.apps.tutorial import tutorial_outputs
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 ROBOT = ("--robot", "--gravity", "--working-mode", "--assembly-mode")
 REACH = ("--start", "--goal", "--duration")
 LOOP = ("--dt", "--control-period", "--control-delay", "--torque-limit", "--no-saturate",

@@ -19,7 +19,10 @@ import pytest
 
 from pinfivebar.apps.cli import main
 
-pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX devices and FIFOs")
+pytestmark = [
+    pytest.mark.usefixtures("backend"),  # every test here loads a robot
+    pytest.mark.skipif(sys.platform == "win32", reason="POSIX devices and FIFOs"),
+]
 
 
 def refuse_json(constant: str):

@@ -11,12 +11,15 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import pinfivebar
 from pinfivebar.apps.cli import main
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "general"))
 from cad_robots import weld_robot, write  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
 
 
 def test_general_loop_needs_a_reach_then_runs_as_the_api(tmp_path, capsys):

@@ -33,6 +33,8 @@ from pinfivebar.apps import cli
 from pinfivebar.apps.cli import main
 from pinfivebar.control.controllers import CONTROLLERS
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 ARRAYS = ("t", "q", "v", "tau", "tau_commanded", "saturated", "x", "q_desired", "v_desired",
           "x_desired", "q_full", "closure_residual")
 FAMILIES = ("tutorial", "dextar", "pantograph", "vertical")

@@ -195,6 +195,7 @@ def test_backward_difference_velocity_estimate(tutorial_robot):
     np.testing.assert_allclose(controller.torque(0.0, q0, np.zeros(2)), v_d0)
 
 
+@pytest.mark.usefixtures("backend")
 def test_tutorial_gains():
     """from_tutorial_gains: tau = K (e + k e_dot), i.e. Kp = K and Kd = K k."""
     controller = PDController.from_tutorial_gains(tutorial_reference(), 0.02, 100.0)
@@ -319,6 +320,7 @@ def test_torque_before_bind_is_refused(cls):
         controller.torque(0.0, np.zeros(2), np.zeros(2))
 
 
+@pytest.mark.usefixtures("backend")
 def test_reference_samples_are_cached_per_robot_revision(tutorial_urdf):
     """Binding the same reach on the same grid twice reuses the samples (read-only); a
     change of robot.model (a new revision) samples anew, and so does another grid."""

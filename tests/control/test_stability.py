@@ -123,6 +123,7 @@ def test_one_sample_delay_halves_the_threshold(tutorial_robot):
     assert delayed < 0.6 * critical_gain(tutorial_robot, q0, period, k)
 
 
+@pytest.mark.usefixtures("backend")
 def test_critical_gain_refuses_a_pose_no_gain_stabilises(tmp_path):
     """A pose that no gain stabilises has no threshold to report.
 

@@ -145,6 +145,7 @@ def test_urdf_carries_link_inertias(general_urdf, general_geometry):
         assert inertia.inertia[2, 2] == pytest.approx(link.inertia, rel=1e-15)
 
 
+@pytest.mark.usefixtures("backend")
 @pytest.mark.parametrize("family", FAMILIES)
 def test_families_load_and_match_closed_form(family, tmp_path, planar_fivebar, rng):
     """Each named robot writes a URDF whose robot has the closed-form endpoint and gravity."""
@@ -165,6 +166,7 @@ links = st.builds(lambda length, mass, fraction, inertia: Link(length, mass, fra
                   lengths, masses, st.floats(-0.2, 1.0), st.floats(1e-5, 1e-2))
 
 
+@pytest.mark.usefixtures("backend")
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(separation=st.floats(0.0, 0.3), pl=links, dl=links, pr=links, dr=links,
        seed=st.integers(0, 2**32 - 1))

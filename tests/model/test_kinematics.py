@@ -27,6 +27,8 @@ from pinfivebar import (
     WorkspaceError,
 )
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 MODES = [(w, a) for w in ("+-", "-+", "++", "--") for a in ("+", "-")]
 #: Keep samples where |sin| of every elbow angle and of the distal angle exceeds this.
 CONDITIONING = 0.1

@@ -18,6 +18,8 @@ import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, SingularityError, WorkspaceError
 from pinfivebar.model.singularities import check_path, is_singular, singularity_measures
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 
 def unit(angle: float) -> np.ndarray:
     return np.array([math.cos(angle), math.sin(angle)])

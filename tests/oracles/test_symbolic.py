@@ -123,6 +123,7 @@ def test_numeric_terms_equal_tutorial_model_and_pinocchio(tutorial_robot, tutori
         np.testing.assert_allclose(c, tutorial_robot.coriolis_forces(q, v), rtol=0, atol=1e-12)
 
 
+@pytest.mark.usefixtures("backend")
 def test_numeric_terms_with_other_links_equal_pinocchio(tmp_path, tutorial_sampler, rng):
     """Other link parameters: the derivation agrees with a URDF of those links on Pinocchio."""
     geometry = FiveBarGeometry(0.0, OTHER_LINK, OTHER_LINK, OTHER_LINK, OTHER_LINK)

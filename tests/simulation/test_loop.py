@@ -153,6 +153,7 @@ def test_default_start_is_at_rest_on_the_reference(tutorial_robot):
     np.testing.assert_allclose(res.x[0], start, atol=1e-12)
 
 
+@pytest.mark.usefixtures("backend")
 def test_duration_and_urdf_path(tutorial_urdf):
     """A URDF path works as the robot; ``duration`` shortens the run."""
     res = simulate(tutorial_urdf, PDController(tutorial_reference(), 0.02, 2.0), duration=0.25)
@@ -201,6 +202,7 @@ def test_summary_numbers(tutorial_feedback):
     err = np.linalg.norm(tutorial_feedback.x - tutorial_feedback.x_desired, axis=1)
     summary = tutorial_feedback.summary()
     assert summary["status"] == "ok" and summary["diverged_at_s"] is None
+    assert tutorial_feedback.tracking_error().space == "task"
     assert summary["max_endpoint_error_m"] == pytest.approx(err.max(), rel=1e-12)
     assert summary["rms_endpoint_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
     assert summary["duration_s"] == pytest.approx(2.0)
@@ -208,6 +210,7 @@ def test_summary_numbers(tutorial_feedback):
 
 
 # ------------------------------------------------------------ torque and sampling
+@pytest.mark.usefixtures("backend")
 def test_torque_saturation_is_recorded(tmp_path):
     """With a 0.01 N m limit the torque is clipped, and the clipping is recorded."""
     tut = FiveBarGeometry.tutorial()
@@ -371,7 +374,13 @@ def test_serial_robot_conserves_total_energy(double_pendulum):
     assert dissipated > 0.05 * scale
     # The tracking error of a serial robot is measured in joint space.
     err = np.linalg.norm(res.q - res.q_desired, axis=1)
-    assert res.tracking_error().max == pytest.approx(err.max())
+    tracking = res.tracking_error()
+    assert tracking.max == pytest.approx(err.max()) and err.max() > 0.0
+    assert (tracking.space, tracking.unit) == ("joint", "rad")
+    summary = res.summary()
+    assert summary["max_joint_error_rad"] == pytest.approx(err.max())
+    assert summary["rms_joint_error_rad"] == pytest.approx(np.sqrt(np.mean(err**2)))
+    assert not any("endpoint" in key for key in summary)
 
 
 def test_serial_robot_refuses_task_space_reference(double_pendulum):
@@ -541,6 +550,7 @@ def test_projection_stays_on_the_branch_of_the_state(tutorial_robot):
     np.testing.assert_allclose(tutorial_robot.closure_jacobian(q_new) @ v_new, 0.0, atol=1e-14)
 
 
+@pytest.mark.usefixtures("backend")
 @pytest.mark.parametrize("cls", [PDController, FeedforwardPDController, ComputedTorqueController])
 @pytest.mark.parametrize("estimate", ["measured", "backward_difference"])
 def test_no_state_leaks_between_runs(tutorial_urdf, cls, estimate):

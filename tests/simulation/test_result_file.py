@@ -23,6 +23,8 @@ from pinfivebar.control.planner import minimum_jerk
 from pinfivebar.exceptions import InvalidInputError, OutputPathError, RobotFileError
 from pinfivebar.io.record import RobotRecord
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 START, GOAL = (0.273, 0.273), (0.073, 0.173)  # [m], the tutorial's reach
 
 

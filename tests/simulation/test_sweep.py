@@ -13,6 +13,8 @@ from pinfivebar import FeedforwardPDController, InvalidInputError, PDController,
 from pinfivebar.simulation.sweep import SerialExecutor, SweepRow, gain_sweep
 from pinfivebar.apps.tutorial import tutorial_reference
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 GAINS = (0.02, 0.05, 0.3)
 PERIODS = (None, 0.01)
 DURATION = 0.5  # [s]: the sampled loop at K = 0.3 diverges within 0.1 s

@@ -54,6 +54,7 @@ def test_tutorial_runs_below_the_bound_stay_ok(tutorial_robot, controller, perio
         assert res.status == "ok", res.reason
 
 
+@pytest.mark.usefixtures("backend")
 def test_sweep_rows_report_unstable_and_saturation(tutorial_urdf):
     """gain_sweep saturates by default like simulate, and says so in each row."""
     rows = gain_sweep(tutorial_urdf, tutorial_reference(), [0.02, 0.3], controllers=["feedback"],

@@ -172,6 +172,7 @@ end_header
 """
 
 
+@pytest.mark.usefixtures("backend")
 def test_cylinder_sphere_and_mesh_visuals(tmp_path):
     """Other URDF shapes: a cylinder base, a sphere, a scaled STL mesh; a PLY is skipped."""
     text = pinfivebar.default_robot_path().read_text()

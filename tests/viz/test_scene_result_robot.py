@@ -32,6 +32,8 @@ from pinfivebar.control.planner import minimum_jerk
 from pinfivebar.exceptions import InvalidInputError
 from pinfivebar.viz.scene import export_scene
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 LINKS = ("proximal_left", "distal_left", "proximal_right", "distal_right")
 
 

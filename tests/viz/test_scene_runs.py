@@ -162,6 +162,7 @@ def test_default_labels(robot, tmp_path):
     assert "joints" in still and "endpoint" in still
 
 
+@pytest.mark.usefixtures("backend")
 def test_tree_robot_has_joint_markers_and_no_endpoint(tmp_path):
     """The tutorial's URDF without its sidecar is a tree of two chains: no endpoint."""
     import shutil
@@ -204,6 +205,7 @@ def test_runs_bad_arguments(robot, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.usefixtures("backend")
 def test_tutorial_scene_animates_feedback_with_feedforward_faint(tmp_path):
     """``run_tutorial``'s scene: the feedback robot in full, the feedforward one faint."""
     from pinfivebar.apps.tutorial import run_tutorial

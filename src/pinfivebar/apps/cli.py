@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from functools import partial
 from pathlib import Path
+from typing import NoReturn, cast
 
 import numpy as np
 
@@ -60,11 +62,11 @@ __all__ = ["main"]
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr, with exit code 2."""
 
-    def error(self, message: str) -> None:  # noqa: D102 (argparse's hook)
+    def error(self, message: str) -> NoReturn:  # noqa: D102 (argparse's hook)
         _fail(self.prog, f"{message} (see {self.prog} --help)")
 
 
-def _fail(prog: str, message: str) -> None:
+def _fail(prog: str, message: str) -> NoReturn:
     """Print ``prog: error: message`` as one line on stderr and exit with code 2."""
     print(f"{prog}: error: {_one_line(message)}", file=sys.stderr)
     raise SystemExit(2)
@@ -284,7 +286,7 @@ def _simulate(args: argparse.Namespace) -> None:
     start, goal, duration = _reach(args, loaded)
     name = args.controller or "feedback"
     gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
-    kwargs = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
+    kwargs = simulate_kwargs(args, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None else args.dt)
     simulate_args, controller_args = split_loop(kwargs)
     ref = minimum_jerk(start, goal, duration)
     res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"],
@@ -310,13 +312,16 @@ def _simulate(args: argparse.Namespace) -> None:
                          ("endpoint_path", plot_endpoint_path)):
         fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
         plot(fig.add_subplot(), {name: res})
-        files.append(atomic_write(out / f"{figure}.png",
-                                  lambda tmp, f=fig: f.savefig(tmp, format="png")).name)
+        files.append(atomic_write(out / f"{figure}.png", partial(fig.savefig, format="png")).name)
     files += [*family_files(loaded.family or ""), "summary.json"]
     atomic_write_json(out / "summary.json", {**res.summary(), "inputs": inputs, "files": files})
     err = res.tracking_error()
-    print(f"{_status_line(res)}: RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} "
-          f"mm, max closure residual {np.max(res.closure_residual):.2e} m -> {out}")
+    if err.space == "task":
+        errors = f"RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} mm"
+    else:
+        errors = f"RMS joint error {err.rms:.4g} rad, max {err.max:.4g} rad"
+    print(f"{_status_line(res)}: {errors}, max closure residual "
+          f"{np.max(res.closure_residual):.2e} m -> {out}")
 
 
 def _sweep(args: argparse.Namespace) -> None:
@@ -337,7 +342,7 @@ def _sweep(args: argparse.Namespace) -> None:
     k = TUTORIAL_k if args.k is None else args.k
     controllers = list(args.controllers or ("feedback", "feedforward"))
     period = SAMPLED_PERIOD if args.control_period is None else args.control_period
-    loop = simulate_kwargs(args, LOOP_DEFAULTS["dt"] if args.dt is None else args.dt)
+    loop = simulate_kwargs(args, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None else args.dt)
     loop.pop("control_period")
     sweep_args, controller_args = split_loop(loop)
     sweep = gain_sweep(robot, ref, gains, k=k, controllers=controllers,

@@ -1,11 +1,11 @@
-"""Coulomb friction over one step by maximal dissipation (the Python backend's copy).
+r"""Coulomb friction over one step by maximal dissipation (the Python backend's copy).
 
 The speeds after a step with Coulomb friction on joints ``j`` (torques ``c_j`` [N m],
 joint speeds ``s_j^T v``) are the minimiser of the strictly convex
 
 .. math::
 
-    F(v) = \\tfrac12 (v - v_{free})^T H (v - v_{free}) + h \\sum_j c_j |s_j^T v|,
+    F(v) = \tfrac12 (v - v_{free})^T H (v - v_{free}) + h \sum_j c_j |s_j^T v|,
 
 see :mod:`pinfivebar.model.motors`. Its minimiser lies on one *face*: each joint slides
 forward (``s_j^T v > 0``), backward or sticks (``s_j^T v = 0``). On a face the

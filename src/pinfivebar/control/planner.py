@@ -205,7 +205,8 @@ def minimum_jerk(start, goal, duration: float, *, space: str = "task",
         raise InvalidInputError(
             f"goal must be a point of shape ({start.shape[0]},) like start, got None")
     goal = as_vector(goal if np.ndim(goal) else [goal], start.shape[0], "goal")
-    return MinimumJerkPath(np.stack([start, goal]), [as_positive_float(duration, "duration [s]")],
+    return MinimumJerkPath(np.stack([start, goal]),
+                           np.array([as_positive_float(duration, "duration [s]")]),
                            space=space, start_time=start_time)
 
 

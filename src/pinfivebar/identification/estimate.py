@@ -48,7 +48,7 @@ from ..exceptions import InvalidInputError
 from .base import BaseParameters, base_parameters
 from .derivatives import DerivativeFilter
 from .model import IdentifiedModel
-from .regressor import MotorRegressor, stacked_states, friction_regressor
+from .regressor import MotorRegressor, friction_regressor, stacked_states
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -255,7 +255,7 @@ def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str,
         tau[1:] = 0.5 * (tau[1:] + tau[:-1])  # zero-order hold: the torque around t_k
         est = derivatives.apply(np.asarray(item.t)[::step], np.asarray(q)[::step], tau,
                                 friction)
-        return (*_checked(est.q, est.v, est.a, est.tau, n), est.columns)
+        return (*_checked(est.q, est.v, est.a, est.tau, n), _columns(est.columns))
     if not isinstance(item, tuple) or len(item) not in (3, 4):
         raise InvalidInputError(
             f"a data set must be (q, v, a, tau), (t, q, tau) or a SimulationResult; got "
@@ -263,9 +263,16 @@ def _one_set(item: Any, n: int, derivatives: DerivativeFilter, angles: str,
                                         else ""))
     if len(item) == 3:
         est = derivatives.apply(*item, friction)
-        return (*_checked(est.q, est.v, est.a, est.tau, n), est.columns)
-    q, v, a, tau = _checked(*item, n)
+        return (*_checked(est.q, est.v, est.a, est.tau, n), _columns(est.columns))
+    q, v, a, tau = _checked(item[0], item[1], item[2], item[3], n)
     return q, v, a, tau, friction(v)
+
+
+def _columns(columns: np.ndarray | None) -> np.ndarray:
+    """The friction columns the derivative filter was given (always given here)."""
+    if columns is None:  # pragma: no cover - _one_set always passes friction
+        raise AssertionError("the derivative filter returned no friction columns")
+    return columns
 
 
 def _checked(q, v, a, tau, n: int):

@@ -166,7 +166,7 @@ class FourierExcitation:
             raise InvalidInputError(f"periods must be a positive integer, got {periods!r}")
         end = self.start_time + periods * self.period
         points = np.array([self.q(self.start_time), self.q(end)])
-        return ExcitationPath(points, [periods * self.period], space="joint",
+        return ExcitationPath(points, np.array([periods * self.period]), space="joint",
                               start_time=self.start_time, excitation=self)
 
 
@@ -324,10 +324,9 @@ def excitation_trajectory(robot: Robot, period: float = 10.0, harmonics: int = 5
     if margin >= 1.0:
         raise InvalidInputError(f"margin must be in (0, 1) (a sine), got {margin}")
     n = robot.n_motors
-    limits = tuple(_bound(value, default, n, name) for value, default, name in (
-        (max_speed, robot.velocity_limit, "max_speed [rad/s]"),
-        (max_acceleration, None, "max_acceleration [rad/s^2]"),
-        (max_torque, robot.effort_limit, "max_torque [N m]")))
+    limits = (_bound(max_speed, robot.velocity_limit, n, "max_speed [rad/s]"),
+              _bound(max_acceleration, None, n, "max_acceleration [rad/s^2]"),
+              _bound(max_torque, robot.effort_limit, n, "max_torque [N m]"))
     centre = _default_centre(robot) if centre is None else as_vector(centre, n, "centre [rad]")
     try:
         m = singularity_measures(robot, centre)

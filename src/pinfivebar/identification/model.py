@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .base import BaseParameters
-from .regressor import MotorRegressor, stacked_states, friction_regressor
+from .regressor import MotorRegressor, friction_regressor, stacked_states
 
 __all__ = ["IdentifiedModel"]
 

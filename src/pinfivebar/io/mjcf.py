@@ -153,7 +153,8 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
                 f'  <keyframe>\n    <key name="home" qpos="{_vec(home)}"/>\n  </keyframe>\n')
     actuators = "\n".join(
         f'    <motor name="{m}" joint="{m}" gear="1" ctrllimited="true" '
-        f'ctrlrange="-{effort} {effort}"/>' for m, effort in zip(MOTOR_JOINTS, efforts, strict=True))
+        f'ctrlrange="-{effort} {effort}"/>'
+        for m, effort in zip(MOTOR_JOINTS, efforts, strict=True))
     base_rgba = _vec(COLOURS["base"])
     return (
         f'<mujoco model="{geometry.name}">\n'
@@ -210,19 +211,20 @@ def _read_xml_extras(path: Path) -> tuple[list[str], np.ndarray, float | None]:
     if root.tag != "mujoco":
         raise RobotFileError(f"{path} is not an MJCF file: its root element is <{root.tag}>, "
                              "expected <mujoco>")
-    actuated = [el.get("joint") for el in root.iterfind("actuator/*") if el.get("joint")]
+    actuated = [joint for el in root.iterfind("actuator/*") if (joint := el.get("joint"))]
     gravity = np.array(_MUJOCO_DEFAULT_GRAVITY)
     option = root.find("option")
-    if option is not None and option.get("gravity") is not None:
+    text = None if option is None else option.get("gravity")
+    if text is not None:
         try:
-            gravity = np.array([float(g) for g in option.get("gravity").split()])
+            gravity = np.array([float(g) for g in text.split()])
         except ValueError as exc:
             raise RobotFileError(
-                f"{path}: <option gravity> must be 3 numbers, got {option.get('gravity')!r}"
+                f"{path}: <option gravity> must be 3 numbers, got {text!r}"
             ) from exc
         if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
             raise RobotFileError(
-                f"{path}: <option gravity> must be 3 finite numbers, got {option.get('gravity')!r}")
+                f"{path}: <option gravity> must be 3 finite numbers, got {text!r}")
     speed = None
     for numeric in root.iterfind("custom/numeric"):
         if numeric.get("name") == VELOCITY_LIMIT_KEY:

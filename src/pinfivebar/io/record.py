@@ -69,12 +69,13 @@ class RobotRecord:
         except (OSError, UnicodeDecodeError):
             return None
         model = robot.model
-        gravity = tuple(float(g) for g in model.gravity.linear)
+        gx, gy, gz = (float(g) for g in model.gravity.linear)
+        gravity = (gx, gy, gz)
         sidecar = ""
         if source.suffix.lower() != ".xml":
             if robot.is_closed:
                 # JSON values are YAML flow values: a valid sidecar, written quickly.
-                entries = [("closed_loop", [list(robot.closure_frames)]),
+                entries = [("closed_loop", [list(robot.closure_frames or ())]),
                            ("type", [robot.closure_type]),
                            ("name_mot", list(robot.motor_joints)), ("gravity", list(gravity))]
                 if robot.loop is not None:

@@ -181,7 +181,7 @@ def _numbers(path: Path, owner: str, element: ET.Element) -> dict[str, list[floa
 
 def _check_numbers(path: Path, owner: str, element: ET.Element, tags) -> dict:
     """Check the numeric children ``tags`` of ``element``; their values by tag."""
-    found = {}
+    found: dict[str, dict[str, list[float]]] = {}
     for child in element:
         if child.tag in tags:  # the first of each is the one the parser reads
             found.setdefault(child.tag, _numbers(path, owner, child))
@@ -221,7 +221,7 @@ def scan_urdf(path: Path) -> list[LinkInertial]:
             raise RobotFileError(f"{path}: two links are named {name!r}; link names must "
                                  "be unique")
         links[name] = _link_inertial(path, name, link)
-    fixed = {}  # child link -> parent link, for fixed joints
+    fixed: dict[str, list[str]] = {}  # child link -> parent link, for fixed joints
     children = set()
     for joint in root.findall("joint"):
         kind, parent, child = _check_joint(path, joint, links)

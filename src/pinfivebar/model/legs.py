@@ -136,9 +136,9 @@ class Legs(NamedTuple):
     def from_geometry(cls, geometry: FiveBarGeometry) -> Legs:
         """The legs of a :class:`~pinfivebar.FiveBarGeometry` (motors on the x axis, +z axes)."""
         (al, ar) = geometry.motor_positions
-        return cls(PlanarLeg(tuple(map(float, al)), geometry.proximal_left.length,
+        return cls(PlanarLeg((float(al[0]), float(al[1])), geometry.proximal_left.length,
                              geometry.distal_left.length),
-                   PlanarLeg(tuple(map(float, ar)), geometry.proximal_right.length,
+                   PlanarLeg((float(ar[0]), float(ar[1])), geometry.proximal_right.length,
                              geometry.distal_right.length))
 
     @property

@@ -235,8 +235,7 @@ def analyse_loop(model: pin.Model, motor_joints: tuple[str, ...], frame_ids: tup
     scale = max(float(np.linalg.norm(p - r)) for p in points for r in points)
     return LoopModel(contact, (int(frame_ids[0]), int(frame_ids[1])),
                      _effector(model, effector, frame_ids[0]),
-                     tuple(float(c) for c in (base_a + base_b) / 2.0),
-                     (tuple(map(float, e1)), tuple(map(float, e2))), rank, mobility,
+                     _point((base_a + base_b) / 2.0), (_point(e1), _point(e2)), rank, mobility,
                      scale or 1.0, tuple(map(float, q)))
 
 
@@ -244,3 +243,8 @@ def _moving_joints(model: pin.Model, null: np.ndarray, settings: Settings) -> li
     """Names of the joints whose speed is not zero in some motion of the loop."""
     return [model.names[j] for j in range(1, model.njoints)
             if float(np.linalg.norm(null[model.joints[j].idx_v])) >= settings.rank_tolerance]
+
+
+def _point(vector: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of floats."""
+    return (float(vector[0]), float(vector[1]), float(vector[2]))

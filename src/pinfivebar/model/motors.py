@@ -1,4 +1,4 @@
-"""Motors behind gearboxes: rotor inertia, friction and torque limits of each actuated joint.
+r"""Motors behind gearboxes: rotor inertia, friction and torque limits of each actuated joint.
 
 A :class:`MotorModel` describes one motor as the joint sees it through its gearbox:
 
@@ -21,8 +21,8 @@ speeds after the step are
 
 .. math::
 
-    v^+ = \\arg\\min_v \\tfrac12 (v - v_{free})^T H (v - v_{free})
-          + h \\sum_j c_j |s_j^T v|
+    v^+ = \arg\min_v \tfrac12 (v - v_{free})^T H (v - v_{free})
+          + h \sum_j c_j |s_j^T v|
 
 (``s_j``: row ``j`` of ``S``, the speed of joint ``j``), solved exactly (a convex problem
 in ``n`` motor speeds: the minimum over the faces where each joint slides forward,
@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -46,7 +47,7 @@ from ..exceptions import InvalidInputError
 __all__ = ["MotorModel", "apply_motors", "check_motors", "motors_match"]
 
 
-def _nonnegative(value: object, name: str, unit: str, allow_inf: bool = False) -> float:
+def _nonnegative(value: Any, name: str, unit: str, allow_inf: bool = False) -> float:
     try:
         out = float(value)
     except (TypeError, ValueError) as exc:
@@ -82,7 +83,8 @@ class MotorModel:
                            _nonnegative(self.rotor_inertia, "rotor_inertia", "kg m^2"))
         ratio = _nonnegative(self.gear_ratio, "gear_ratio", "-")
         if ratio == 0.0:
-            raise InvalidInputError(f"MotorModel gear_ratio must be > 0 [-], got {self.gear_ratio!r}")
+            raise InvalidInputError(
+                f"MotorModel gear_ratio must be > 0 [-], got {self.gear_ratio!r}")
         object.__setattr__(self, "gear_ratio", ratio)
         object.__setattr__(self, "viscous_friction",
                            _nonnegative(self.viscous_friction, "viscous_friction", "N m s/rad"))

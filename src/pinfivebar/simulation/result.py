@@ -17,15 +17,29 @@ __all__ = ["SimulationResult", "TrackingError"]
 
 
 class TrackingError(NamedTuple):
-    """Endpoint tracking error of a run.
+    """Tracking error of a run: of the endpoint [m], or of the joints [rad] for a serial robot.
 
     Attributes:
-        rms: Root mean square of |x - x_desired| over the run [m].
-        max: Maximum of |x - x_desired| [m].
+        rms: Root mean square of |x - x_desired| over the run [m] (``space == "task"``),
+            or of |q - q_desired| [rad] (``space == "joint"``: a robot without an
+            endpoint, whose ``x`` is NaN).
+        max: Its maximum [m] or [rad], as ``rms``.
+        space: ``"task"`` (endpoint error [m]) or ``"joint"`` (motor-angle error [rad]).
     """
 
     rms: float
     max: float
+    space: str = "task"
+
+    @property
+    def unit(self) -> str:
+        """The unit of :attr:`rms` and :attr:`max`: ``"m"`` or ``"rad"``."""
+        return "m" if self.space == "task" else "rad"
+
+    @property
+    def name(self) -> str:
+        """What is measured, ``"endpoint"`` or ``"joint"`` (as in the summary's keys)."""
+        return "endpoint" if self.space == "task" else "joint"
 
 
 @dataclass(frozen=True)
@@ -91,27 +105,43 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
-        """True if the run did not diverge."""
+        """True if ``status`` is ``"ok"``: the run reached its end and its loop is stable.
+
+        False for ``"unstable"`` (it ran to the end, but its torque oscillates at the
+        control rate) as for ``"diverged"`` (it stopped early).
+        """
         return self.status == "ok"
 
     def tracking_error(self) -> TrackingError:
-        """RMS and maximum endpoint tracking error [m] (joint error for serial robots)."""
+        """RMS and maximum tracking error [m], or [rad] for a serial robot.
+
+        Returns:
+            The endpoint error [m]; for a serial robot (no endpoint), the motor-angle error
+            [rad]. Its ``space`` says which.
+        """
         if np.all(np.isnan(self.x_desired)):
             err = np.linalg.norm(self.q - self.q_desired, axis=1)
+            space = "joint"
         else:
             err = np.linalg.norm(self.x - self.x_desired, axis=1)
-        return TrackingError(float(np.sqrt(np.mean(err**2))), float(np.max(err)))
+            space = "task"
+        return TrackingError(float(np.sqrt(np.mean(err**2))), float(np.max(err)), space)
 
     def summary(self) -> dict:
-        """Plain-number summary: status, errors [m], closure residual [m], saturation."""
+        """Plain-number summary: status, errors, closure residual [m], saturation.
+
+        The error keys name what they measure and its unit: ``rms_endpoint_error_m`` and
+        ``max_endpoint_error_m`` for a robot with an endpoint, ``rms_joint_error_rad`` and
+        ``max_joint_error_rad`` for a serial robot.
+        """
         err = self.tracking_error()
         return {
             "controller": self.controller,
             "status": self.status,
             "diverged_at_s": None if math.isnan(self.diverged_at) else self.diverged_at,
             "reason": self.reason,
-            "rms_endpoint_error_m": err.rms,
-            "max_endpoint_error_m": err.max,
+            f"rms_{err.name}_error_{err.unit}": err.rms,
+            f"max_{err.name}_error_{err.unit}": err.max,
             "max_closure_residual_m": float(np.max(self.closure_residual)),
             "saturated_fraction": float(np.mean(np.any(self.saturated, axis=1))),
             "duration_s": float(self.t[-1] - self.t[0]),
@@ -192,8 +222,9 @@ def _read_npz(path: Path, names: list[str]) -> dict[str, np.ndarray]:
 #: Fields of a result by kind: per-sample arrays with their trailing shape ("n" motors,
 #: "nq" tree coordinates), and scalars.
 _VECTORS = {"t": (), "closure_residual": ()}
-_MATRICES = {"q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n",
-             "q_desired": "n", "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
+_MATRICES: dict[str, str | int] = {
+    "q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n", "q_desired": "n",
+    "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
 _TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
 #: The outcomes a result can have.
 STATUSES = ("ok", "unstable", "diverged")
@@ -241,10 +272,12 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
         raise fail("q_full", f"an array of shape (N, nq) with N = {n_samples} (the samples "
                              f"of t) and nq >= n = {n} (the motors of q)")
     sizes = {"n": n, "nq": q_full.shape[1]}
-    for name in list(_VECTORS) + list(_MATRICES):
+    names: list[str] = [*_VECTORS, *_MATRICES]
+    for name in names:
         value = raw[name]
         width = _MATRICES.get(name)
-        shape = (n_samples,) if width is None else (n_samples, sizes.get(width, width))
+        shape = ((n_samples,) if width is None
+                 else (n_samples, width if isinstance(width, int) else sizes[width]))
         kinds = "b" if name == "saturated" else "iuf"
         if value.shape != shape or value.dtype.kind not in kinds:
             what = "booleans" if kinds == "b" else "real numbers"

@@ -1,13 +1,13 @@
-"""Encoders: what a digital controller reads of the motor angles and speeds.
+r"""Encoders: what a digital controller reads of the motor angles and speeds.
 
 An :class:`EncoderModel` turns the true motor angle ``q`` [rad] at a control tick into
 the reading
 
 .. math::
 
-    q_m = \\Delta \\, \\mathrm{round}\\big((q + n) / \\Delta\\big), \\qquad
-    \\Delta = 2 \\pi / \\mathrm{counts\\_per\\_revolution},
-    \\quad n \\sim \\mathcal{N}(0, \\mathrm{noise\\_std}^2)
+    q_m = \Delta \, \mathrm{round}\big((q + n) / \Delta\big), \qquad
+    \Delta = 2 \pi / \mathrm{counts\_per\_revolution},
+    \quad n \sim \mathcal{N}(0, \mathrm{noise\_std}^2)
 
 (an incremental encoder on the joint, its count rounded to the nearest line, with
 Gaussian jitter ahead of the count), and estimates the speed from the readings by the

@@ -120,7 +120,8 @@ def _run(job: _Job) -> SweepRow:
                                                   velocity_estimate=job.velocity_estimate)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate,
-                   control_delay=job.control_delay, torque_limit=job.torque_limit,
+                   control_delay=job.control_delay,
+                   torque_limit=None if job.torque_limit is None else np.array(job.torque_limit),
                    integrator=job.integrator, sensor=job.sensor)
     err = res.tracking_error()
     saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
@@ -190,17 +191,18 @@ def gain_sweep(
     """
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
-    if isinstance(gains, (str, bytes)) or np.ndim(gains) == 0 and not hasattr(gains, "__next__"):
+    if isinstance(gains, (str, bytes)) or np.ndim(gains) == 0 and not hasattr(  # type: ignore[arg-type]
+            gains, "__next__"):
         raise InvalidInputError(
             f"gains must be a sequence of numbers [N m/rad] (e.g. [{gains!r}] for one K), got "
             f"the {type(gains).__name__} {gains!r}")
     blob = pickle.dumps(robot)
     key = hashlib.sha256(blob).hexdigest()
     try:
-        gains = [float(g) for g in gains]
+        gain_list = [float(g) for g in gains]
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"gains must be numbers [N m/rad], got {gains!r}") from exc
-    bad = [g for g in gains if not (math.isfinite(g) and g >= 0.0)]
+    bad = [g for g in gain_list if not (math.isfinite(g) and g >= 0.0)]
     if bad:
         raise InvalidInputError(f"gains must be finite and >= 0, got {bad}")
     k = as_finite_float(k, "k [s]")
@@ -222,8 +224,11 @@ def gain_sweep(
     if not isinstance(integrator, str) or integrator not in INTEGRATORS:
         raise InvalidInputError(
             f"unknown integrator {integrator!r}; valid: {sorted(INTEGRATORS)}")
-    if torque_limit is not None and np.ndim(torque_limit) > 0:
-        torque_limit = tuple(float(t) for t in torque_limit)
+    limit: float | tuple[float, ...] | None
+    if torque_limit is None or np.ndim(torque_limit) == 0:  # type: ignore[arg-type]
+        limit = None if torque_limit is None else float(torque_limit)  # type: ignore[arg-type]
+    else:
+        limit = tuple(float(t) for t in torque_limit)  # type: ignore[union-attr]
     if sensor is not None and not isinstance(sensor, EncoderModel):
         raise InvalidInputError(
             f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")
@@ -231,11 +236,12 @@ def gain_sweep(
         raise InvalidInputError(f"unknown velocity_estimate {velocity_estimate!r}; valid: "
                                 f"{list(VELOCITY_ESTIMATES)}")
     jobs = [_Job(key, blob, reference, c, g, float(k), p, float(dt), duration,
-                 bool(saturate), int(control_delay), torque_limit, integrator, sensor,
+                 bool(saturate), int(control_delay), limit, integrator, sensor,
                  velocity_estimate)
-            for c in controllers for p in periods for g in gains]
+            for c in controllers for p in periods for g in gain_list]
     own = executor is None
-    if own:
+    pool: Executor
+    if executor is None:
         workers = os.cpu_count() or 1
         pool = (ThreadPoolExecutor(workers) if robot.backend == "compiled"
                 else ProcessPoolExecutor(workers))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -248,7 +248,7 @@ def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float 
         handles.append(Line2D([], [], color="0.3", marker="o", mfc="none", ls="", ms=9,
                               label="torque clipped at its limit"))
     loop = f"{_rate_name(sampled[0])} loop" if len(sampled) == 1 else "sampled loop"
-    lines = (
+    lines: tuple[tuple[float | None, dict[str, Any], str], ...] = (
         (predicted_threshold, dict(color="crimson", lw=7.0, alpha=0.3, solid_capstyle="butt"),
          f"{loop} unstable above K = {{:.4f}} at the start pose (eigenvalues)"),
         (simulated_threshold, dict(color="k", ls=(0, (4, 3)), lw=1.2),

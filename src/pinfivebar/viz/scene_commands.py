@@ -139,7 +139,7 @@ def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]
     Boxes, cylinders, spheres and STL, OBJ or COLLADA mesh files are drawn; other
     shapes are skipped with a warning.
     """
-    import coal
+    import coal  # type: ignore[import-untyped]
     import meshcat.geometry as mg
 
     loaders = {".stl": mg.StlMeshGeometry.from_file, ".obj": mg.ObjMeshGeometry.from_file,
@@ -173,7 +173,8 @@ def _scene_visuals(robot: Robot, geom_model: pin.GeometryModel) -> list[_Visual]
             continue
         if half is not None:
             bounds = np.array([-half, half])
-        rgba = tuple(float(c) for c in obj.meshColor)
+        c = [float(v) for v in obj.meshColor]
+        rgba = (c[0], c[1], c[2], c[3])
         visuals.append(_Visual(_path_name(obj.name), index, mc_shape, rgba,
                                offset, scale, bounds, obj.parentJoint != 0))
     if skipped:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from ..model.modes import check_assembly_mode
 from ..model.workspace import Workspace, compute_workspace
 
 if TYPE_CHECKING:
+    from matplotlib.artist import Artist
     from matplotlib.axes import Axes
     from matplotlib.path import Path as MplPath
 
@@ -66,7 +67,7 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
     other = ws.working_reachable & ~ws.reachable
     with np.errstate(divide="ignore"):
         dexterity = 1.0 / ws.condition_number
-    handles = []
+    handles: list[Artist] = []
     image = None
     # Each region: its cells, their values, the sign of the type 2 measure on its side.
     regions = ((ws.reachable, dexterity, sigma, "viridis", 1.0),
@@ -88,10 +89,11 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
                                  label="other assembly mode only"))
     if colorbar and image is not None:
         ax.figure.colorbar(image, ax=ax, label=r"inverse condition number $1/\kappa(J)$")
-    curves = ((margin, dict(colors="tab:red", linestyles="solid"), "type 1 singularity",
-               dict(color="tab:red")),
-              (np.ma.masked_invalid(ws.type2), dict(colors="tab:purple", linestyles="--"),
-               "type 2 singularity", dict(color="tab:purple", ls="--")))
+    curves: tuple[tuple[np.ndarray, dict[str, Any], str, dict[str, Any]], ...] = (
+        (margin, dict(colors="tab:red", linestyles="solid"), "type 1 singularity",
+         dict(color="tab:red")),
+        (np.ma.masked_invalid(ws.type2), dict(colors="tab:purple", linestyles="--"),
+         "type 2 singularity", dict(color="tab:purple", ls="--")))
     for field, style, label, handle in curves:
         segments = _zero_curves(ws.x, ws.y, field)
         if segments:
@@ -152,7 +154,9 @@ def _region_path(x: np.ndarray, y: np.ndarray, field: np.ndarray) -> MplPath:
 
     finite = np.where(np.isfinite(field), field, -1.0)
     generator = contourpy.contour_generator(x, y, finite, fill_type="OuterCode")
-    points, codes = generator.filled(0.0, max(1.0, float(finite.max())) * 2.0)
+    filled = generator.filled(0.0, max(1.0, float(finite.max())) * 2.0)
+    points = [np.asarray(p) for p in filled[0] if p is not None]
+    codes = [np.asarray(c) for c in filled[1] if c is not None]
     if not points:
         return MplPath(np.zeros((1, 2)))
     return MplPath(np.concatenate(points), np.concatenate(codes))
@@ -166,7 +170,7 @@ def _zero_curves(x: np.ndarray, y: np.ndarray, field: np.ndarray) -> list[np.nda
     import contourpy
 
     lines = contourpy.contour_generator(x, y, field, line_type="Separate").lines(0.0)
-    return [line for line in lines if len(line) >= 2]
+    return [np.asarray(line) for line in lines if len(line) >= 2]
 
 
 def save_workspace_figure(source: Robot | FiveBarGeometry, path: str | os.PathLike, *,
