@@ -160,7 +160,7 @@ def general_geometry_value() -> FiveBarGeometry:
     )
 
 
-BACKENDS = ("python", "compiled")
+BACKENDS = tuple(pinfivebar.backends.REGISTRY)  # the package's one registry
 
 
 @pytest.fixture(scope="session", params=BACKENDS, autouse=True)

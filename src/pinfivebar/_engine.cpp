@@ -38,6 +38,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -51,10 +52,20 @@
 // ============================================================================ all parts
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// Integration outcome codes (module attributes of the same names): SPEED, |v_tree|^2 reached
-// max_speed2; NON_FINITE, the state is NaN or infinite; PROJECTION, the state could not be
-// projected back onto the loop.
+// The engine's codes, exported by the module as dicts (STATUS, LAWS, INTEGRATORS: name -> code)
+// from the tables below; Python keeps the same tables (pinfivebar.backends.protocol: Status, LAWS,
+// INTEGRATORS) so that it runs without the engine, and a test checks them against these.
+struct Code {
+  const char * name;
+  int code;
+};
+
+// Integration outcome codes: SPEED, |v_tree|^2 reached max_speed2; NON_FINITE, the state is NaN
+// or infinite; PROJECTION, the state could not be projected back onto the loop; CONTROLLER, a
+// model-based law met a singularity at a tick.
 enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3, CONTROLLER = 4 };
+constexpr Code STATUS_CODES[] = {{"OK", OK}, {"SPEED", SPEED}, {"NON_FINITE", NON_FINITE},
+                                 {"PROJECTION", PROJECTION}, {"CONTROLLER", CONTROLLER}};
 
 // Model-based control laws the engine evaluates at each control tick, in motor coordinates
 // (q, v the motor angles and speeds, H, b, J, J_dot the motor terms at the tick's state,
@@ -62,15 +73,22 @@ enum Status : int { OK = 0, SPEED = 1, NON_FINITE = 2, PROJECTION = 3, CONTROLLE
 //   GRAVITY_PD        tau = pd + b(q, 0)
 //   FEEDFORWARD_TASK  tau = H J^-1 (ref[i] - J_dot v) + b(q, v) + pd   (ref: endpoint accelerations)
 //   FEEDFORWARD_JOINT tau = H ref[i] + b(q, v) + pd                    (ref: motor accelerations)
-//   COMPUTED_TORQUE   tau = H (ref[i] - kd v - kp q) + b(q, v)         (ref: a_d + kd v_d + kp q_d)
+//   COMPUTED_TORQUE   tau = H (ref[i] + pd) + b(q, v)                  (ref: motor accelerations)
 //   PD                tau = pd                                         (ref: unused, may be empty)
 // The terms come from the first RK4 stage of the tick's step (the same state): its crba pass
-// gives M, S and J; one more rnea pass at the motor speeds gives b and J_dot v.
+// gives M, S and J; one more rnea pass at the motor speeds gives b and J_dot v. A task-space
+// feedforward with |det J| < jacobian_tolerance or det J = 0 is at a type 1 singularity
+// (SingularFailure: the run stops with CONTROLLER). pinfivebar.backends.laws.law_torque is
+// the Python definition of the same laws.
 enum LawKind : int { GRAVITY_PD = 1, FEEDFORWARD_TASK = 2, FEEDFORWARD_JOINT = 3, COMPUTED_TORQUE = 4, PD = 5 };
+constexpr Code LAW_CODES[] = {{"gravity-pd", GRAVITY_PD}, {"feedforward-task", FEEDFORWARD_TASK},
+                              {"feedforward-joint", FEEDFORWARD_JOINT}, {"computed-torque", COMPUTED_TORQUE},
+                              {"pd", PD}};
 
 // Fixed-step integrators (module attributes of the same names): RK4, classical fourth order;
 // EULER, explicit y += h f(y); SEMI_IMPLICIT_EULER, v += h a(q, v) then q += h v (symplectic).
 enum Method : int { RK4 = 0, EULER = 1, SEMI_IMPLICIT_EULER = 2 };
+constexpr Code METHOD_CODES[] = {{"rk4", RK4}, {"euler", EULER}, {"semi-implicit-euler", SEMI_IMPLICIT_EULER}};
 
 // Relative size of a singular value of the stuck joints' rows counted as zero (Coulomb friction;
 // pinfivebar.backends.coulomb.RANK_TOLERANCE).
@@ -127,6 +145,7 @@ struct Run {
   int kind = 0;
   int delay = 0;  // model-based law: ticks between sampling the state and applying its torque
                   // (zero torque until the first delayed command arrives)
+  double jacobian_tolerance = 0.0;  // task-space feedforward: |det J| [m^2] of a type 1 singularity
   const double *pd_off = nullptr, *ref = nullptr, *kp = nullptr, *kd = nullptr;
   long long ref_rows = 0, ref_cols = 0, cmd_rows = 0, cmd_cols = 0;
   double *commands = nullptr;
@@ -538,6 +557,7 @@ void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
 
 namespace {
   const char * const SINGULAR = "parallel singularity: |det J_p| < det_tolerance";
+  const char * const SERIAL_SINGULAR = "serial singularity: |det J| < jacobian_tolerance";
 
   // Closure residual p_a - p_b [m], the frames' Jacobians a, b and the planar closure Jacobian
   // j, after a pass that left d.oMi and d.J (computeJointJacobians or crba WORLD).
@@ -755,6 +775,8 @@ void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
       if (r.kind == FEEDFORWARD_TASK) {
         Eigen::Matrix2d jac;  // 2 x 2 (check(): two motors)
         jac.noalias() = s.pja2 * s.sm;
+        const double det_j = jac.determinant();
+        if (!(std::abs(det_j) >= r.jacobian_tolerance) || det_j == 0.0) throw SingularFailure(SERIAL_SINGULAR, det_j);
         const Eigen::Vector2d a_ff = jac.partialPivLu().solve(ref.row(i).transpose() - s.jdv);
         tau_m.noalias() = hm * a_ff;
         tau_m += s.mb + pd;
@@ -762,7 +784,7 @@ void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
         tau_m.noalias() = hm * ref.row(i).transpose();
         tau_m += s.mb + pd;
       } else {
-        tau_m.noalias() = hm * (ref.row(i).transpose() - kd.cwiseProduct(vm) - kp.cwiseProduct(qm));
+        tau_m.noalias() = hm * (ref.row(i).transpose() + pd);
         tau_m += s.mb;
       }
     }
@@ -1016,10 +1038,12 @@ void Engine::check(const Run & r) const {
   require(r.method == RK4 || r.method == EULER || r.method == SEMI_IMPLICIT_EULER, "method must be 0, 1 or 2");
   if (r.kind != 0) {
     const long long n = s_->n_motors();
-    require(r.kind >= GRAVITY_PD && r.kind <= PD, "kind must be 1, 2, 3, 4 or 5");
-    require(r.off_rows >= r.stop && r.off_cols == n, "pd_off must have shape (>= stop, n_motors)");
+    std::string valid;
+    for (const Code & c : LAW_CODES) valid += (valid.empty() ? "" : ", ") + std::string(c.name) + " " + std::to_string(c.code);
+    require(r.kind >= GRAVITY_PD && r.kind <= PD, "unknown law code " + std::to_string(r.kind) + "; valid: " + valid);
+    require(r.off_rows >= r.stop && r.off_cols == n, "law.pd_offset must have shape (>= stop, n_motors)");
     require(r.kind == PD || (r.ref_rows >= r.stop && r.ref_cols == (r.kind == FEEDFORWARD_TASK ? 2 : n)),
-            "ref must have shape (>= stop, 2) for a task-space feedforward, (>= stop, n_motors) otherwise");
+            "law.reference must have shape (>= stop, 2) for a task-space feedforward, (>= stop, n_motors) otherwise");
     require(r.kind != FEEDFORWARD_TASK || (s_->closed && n == 2),
             "a task-space feedforward needs a closed robot with two motors");
     require(r.cmd_rows >= r.stop && r.cmd_cols == n, "commands must have shape (>= stop, n_motors)");
@@ -1121,11 +1145,15 @@ namespace {
 
 PYBIND11_MODULE(_engine, m) {
   m.doc() = "Compiled engine of pinfivebar on Pinocchio's C++ algorithms (internal).";
-  m.attr("OK") = static_cast<int>(OK), m.attr("SPEED") = static_cast<int>(SPEED);
-  m.attr("NON_FINITE") = static_cast<int>(NON_FINITE), m.attr("PROJECTION") = static_cast<int>(PROJECTION);
-  m.attr("CONTROLLER") = static_cast<int>(CONTROLLER);
-  m.attr("RK4") = static_cast<int>(RK4), m.attr("EULER") = static_cast<int>(EULER);
-  m.attr("SEMI_IMPLICIT_EULER") = static_cast<int>(SEMI_IMPLICIT_EULER);
+  // The code tables, name -> code: STATUS, LAWS, INTEGRATORS.
+  const std::pair<const char *, const Code *> tables[] = {{"STATUS", STATUS_CODES}, {"LAWS", LAW_CODES},
+                                                          {"INTEGRATORS", METHOD_CODES}};
+  const std::size_t sizes[] = {std::size(STATUS_CODES), std::size(LAW_CODES), std::size(METHOD_CODES)};
+  for (std::size_t t = 0; t < 3; ++t) {
+    py::dict table;
+    for (std::size_t k = 0; k < sizes[t]; ++k) table[tables[t].second[k].name] = tables[t].second[k].code;
+    m.attr(tables[t].first) = table;
+  }
 
   // ClosureFailure(message, residual) and SingularFailure(message, det): Exception subclasses.
   PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> closure_type, singular_type;
@@ -1214,23 +1242,29 @@ PYBIND11_MODULE(_engine, m) {
          py::arg("lim"), py::arg("every"), py::arg("h"), py::arg("max_speed2"),
          py::arg("method") = static_cast<int>(RK4))
     .def("run_model_law",
-         [](Engine & e, py::array states, py::array tips, py::array commands, int start, int stop, int kind,
-            const InArray & pd_off, const InArray & ref, const InArray & kp, const InArray & kd, const InArray & lim,
-            int every, double h, double max_speed2, int method, int delay) {
+         // spec: a pinfivebar.backends.laws.LawRun (lim, every, h, max_speed2, method, delay and
+         // law: code, pd_offset, reference, kp, kd, jacobian_tolerance), read once per run.
+         [](Engine & e, py::array states, py::array tips, py::array commands, int start, int stop,
+            const py::object & spec) {
+           const py::object law = spec.attr("law");
+           // The arrays stay alive in this frame while the engine reads them.
+           const InArray pd_off = py::cast<InArray>(law.attr("pd_offset")), ref = py::cast<InArray>(law.attr("reference"));
+           const InArray kp = py::cast<InArray>(law.attr("kp")), kd = py::cast<InArray>(law.attr("kd"));
+           const InArray lim = py::cast<InArray>(spec.attr("lim"));
            Run r;
-           r.start = start, r.stop = stop, r.h = h, r.max_speed2 = max_speed2, r.every = every, r.method = method;
-           r.kind = kind, r.delay = delay;
-           r.pd_off = matrix_in(pd_off, "pd_off", r.off_rows, r.off_cols);
-           r.ref = matrix_in(ref, "ref", r.ref_rows, r.ref_cols);
-           r.kp = vector_in(kp, e.n_motors(), "kp"), r.kd = vector_in(kd, e.n_motors(), "kd");
+           r.start = start, r.stop = stop, r.h = spec.attr("h").cast<double>();
+           r.max_speed2 = spec.attr("max_speed2").cast<double>(), r.every = spec.attr("every").cast<int>();
+           r.method = spec.attr("method").cast<int>(), r.delay = spec.attr("delay").cast<int>();
+           r.kind = law.attr("code").cast<int>(), r.jacobian_tolerance = law.attr("jacobian_tolerance").cast<double>();
+           r.kp = vector_in(kp, e.n_motors(), "law.kp"), r.kd = vector_in(kd, e.n_motors(), "law.kd");
            r.lim = vector_in(lim, e.nv(), "lim");
+           r.pd_off = matrix_in(pd_off, "law.pd_offset", r.off_rows, r.off_cols);
+           r.ref = matrix_in(ref, "law.reference", r.ref_rows, r.ref_cols);
            r.commands = writable(commands, "commands", r.cmd_rows, r.cmd_cols);
            return run_released(e, states, tips, r);
          },
          py::arg("states"), py::arg("tips"), py::arg("commands"), py::arg("start"), py::arg("stop"),
-         py::arg("kind"), py::arg("pd_off"), py::arg("ref"), py::arg("kp"), py::arg("kd"), py::arg("lim"),
-         py::arg("every"), py::arg("h"), py::arg("max_speed2"), py::arg("method") = static_cast<int>(RK4),
-         py::arg("delay") = 0);
+         py::arg("spec"));
 }
 
 #endif

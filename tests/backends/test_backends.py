@@ -35,8 +35,8 @@ from pinfivebar import (
     minimum_jerk,
     simulate,
 )
-from pinfivebar.backends import Status, available_backends
-from pinfivebar.backends.protocol import LAWS
+from pinfivebar.backends import REGISTRY, Status, available_backends
+from pinfivebar.backends.laws import LawRun, ModelLaw
 
 pytestmark = pytest.mark.skipif("compiled" not in available_backends(),
                                 reason="the compiled backend was not built")
@@ -67,7 +67,7 @@ def geometry(request, tmp_path_factory):
 def test_backend_names_and_choice(tutorial_urdf, monkeypatch):
     """available_backends(), Robot.backend, an unknown name listing the valid ones, and
     PINFIVEBAR_PURE_PYTHON=1 as the meaning of "auto"."""
-    assert set(available_backends()) == {"compiled", "python"}
+    assert available_backends() == tuple(sorted(REGISTRY)) == ("compiled", "python")
     assert pinfivebar.load_robot(tutorial_urdf, backend="python").backend == "python"
     assert pinfivebar.load_robot(tutorial_urdf, backend="compiled").backend == "compiled"
     with pytest.raises(InvalidInputError, match=r"unknown backend 'fast'; valid: \['auto', "
@@ -356,9 +356,9 @@ def test_a_run_to_the_last_sample_places_its_closure_frames_there(tutorial_urdf,
             status, _ = impl.run_law(states, tips, 0, stop, np.zeros((rows, nq)),
                                      np.zeros((nq, 2 * nq)), lim, 1, 1e-3, 1e6)
         else:
+            law = ModelLaw("pd", pd_off, np.empty((0, 2)), kp, kd)
             status, _ = impl.run_model_law(states, tips, np.zeros((rows, 2)), 0, stop,
-                                           LAWS["pd"], pd_off, np.empty((0, 2)), kp, kd, lim,
-                                           1, 1e-3, 1e6)
+                                           LawRun(law, lim, 1, 1e-3, 1e6))
         assert status == Status.OK
         for i in range(stop + (stop == rows - 1)):
             np.testing.assert_allclose(tips[i].reshape(2, 3),

@@ -19,21 +19,26 @@ import pinocchio as pin
 
 from ..exceptions import BackendError, InvalidInputError
 from ..model.settings import Settings
-from .compiled import CompiledBackend, built
+from .compiled import CompiledBackend
 from .general import GeneralBackend
 from .protocol import Backend, Status, Topology
 from .python import PythonBackend
 
-__all__ = ["BACKENDS", "Backend", "Status", "Topology", "available_backends", "make_backend"]
+__all__ = ["BACKENDS", "REGISTRY", "Backend", "Status", "Topology", "available_backends",
+           "make_backend"]
 
-#: The names ``load_robot(..., backend=...)`` accepts.
-BACKENDS = ("auto", "compiled", "python")
-_IMPLEMENTATIONS = {"python": PythonBackend, "compiled": CompiledBackend}
+#: Every backend by name, the reference first: the one registry that
+#: :func:`make_backend`, :func:`available_backends` and the tests read. A class's
+#: ``available()`` says whether this installation can run it.
+REGISTRY: dict[str, type[PythonBackend] | type[CompiledBackend]] = {
+    PythonBackend.name: PythonBackend, CompiledBackend.name: CompiledBackend}
+#: The names ``load_robot(..., backend=...)`` accepts: "auto" and the registry's.
+BACKENDS = ("auto", *sorted(REGISTRY))
 
 
 def available_backends() -> tuple[str, ...]:
-    """Names of the backends this installation has (``"python"`` always)."""
-    return ("compiled", "python") if built() else ("python",)
+    """Names of the backends this installation has, sorted (``"python"`` always)."""
+    return tuple(sorted(name for name, cls in REGISTRY.items() if cls.available()))
 
 
 def _default() -> str | None:
@@ -41,10 +46,10 @@ def _default() -> str | None:
     if os.environ.get("PINFIVEBAR_PURE_PYTHON"):
         return "python"
     name = os.environ.get("PINFIVEBAR_BACKEND", "").strip().lower()
-    if name and name not in _IMPLEMENTATIONS:
+    if name and name not in REGISTRY:
         raise InvalidInputError(
             f"environment variable PINFIVEBAR_BACKEND={name!r} is not a backend; valid: "
-            f"{sorted(_IMPLEMENTATIONS)}")
+            f"{sorted(REGISTRY)}")
     return name or None
 
 
@@ -68,13 +73,16 @@ def make_backend(name: str, model: pin.Model, topology: Topology, settings: Sett
     requested = name
     if name == "auto":
         name = _default() or "auto"
+    # The reference runs every robot (a general loop on its general form); the others
+    # refuse what they cannot run (BackendError), and "auto" then falls back to it.
     python = GeneralBackend if topology.loop is not None else PythonBackend
-    if name == "python":
+    if name == PythonBackend.name:
         return python(model, topology, settings)
-    if name == "compiled" and (requested == "compiled" or topology.loop is None):
-        return CompiledBackend(model, topology, settings)
+    cls = REGISTRY.get(name, CompiledBackend)  # "auto": the compiled one if it can
+    if name != "auto" and (requested == name or topology.loop is None):
+        return cls(model, topology, settings)
     try:
-        return CompiledBackend(model, topology, settings)
+        return cls(model, topology, settings)
     except BackendError as exc:
         warnings.warn(f"pinfivebar: using the Python backend, the compiled one is not "
                       f"available: {exc}", RuntimeWarning, stacklevel=4)

@@ -19,8 +19,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import BackendError
+from ..exceptions import BackendError, InvalidInputError
 from ..model.settings import Settings
+from .laws import LawRun
 from .protocol import Status, Topology, closure_failure, mass_matrix_error, type2_singularity
 
 try:
@@ -36,10 +37,10 @@ __all__ = ["CompiledBackend", "built", "unavailable_reason"]
 _KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
           "JointModelRevoluteUnaligned": 3, "JointModelPX": 4, "JointModelPY": 5,
           "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
-#: Engine outcome codes to the one Status enum.
+#: Engine outcome codes to the one Status enum, from the engine's own table (its names
+#: are Status's; tests/backends/test_codes.py checks the codes).
 _STATUS = {} if _engine is None else {
-    _engine.OK: Status.OK, _engine.SPEED: Status.SPEED, _engine.NON_FINITE: Status.NON_FINITE,
-    _engine.PROJECTION: Status.PROJECTION, _engine.CONTROLLER: Status.CONTROLLER}
+    code: Status[name] for name, code in _engine.STATUS.items()}
 
 
 def built() -> bool:
@@ -91,6 +92,11 @@ class CompiledBackend:
     """
 
     name = "compiled"
+
+    @staticmethod
+    def available() -> bool:
+        """True if the extension was built and imports (see :func:`built`)."""
+        return built()
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         if _engine is None:
@@ -189,12 +195,14 @@ class CompiledBackend:
                                              every, h, max_speed2, method)
         return _STATUS[status], valid
 
-    def run_model_law(self, states, tips, commands, start, stop, kind, pd_off, ref,  # noqa: D102
-                      kp, kd, lim, every, h, max_speed2, method=0, delay=0):
+    def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
+                      commands: np.ndarray, start: int, stop: int, run: LawRun
+                      ) -> tuple[Status, int]:
         self.key = None
-        status, valid = self._engine.run_model_law(states, tips, commands, start, stop, kind,
-                                                   pd_off, ref, kp, kd, lim, every, h,
-                                                   max_speed2, method, delay)
+        try:  # the engine reads the run's attributes (its binding names them)
+            status, valid = self._engine.run_model_law(states, tips, commands, start, stop, run)
+        except ValueError as exc:  # the shapes it refuses: the Python backend's error
+            raise InvalidInputError(str(exc)) from None
         return _STATUS[status], valid
 
 

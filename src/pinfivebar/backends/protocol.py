@@ -11,7 +11,8 @@ and implements, at a *current configuration*:
 - ``hold(...)`` and ``run_law(...)``: a fixed-step integrator (:data:`INTEGRATORS`) in
   tree coordinates on the loop's constrained dynamics, with a held torque or an affine
   state-feedback law, checking the closure drift and the speed at every step (see
-  :data:`Status`).
+  :data:`Status`); ``run_model_law(..., run)``: the same under a built-in model-based law
+  (a :class:`~.laws.LawRun`, evaluated by :func:`~.laws.law_torque`).
 
 :mod:`pinfivebar.backends.python` is the reference; :mod:`pinfivebar.backends.compiled`
 runs the same steps in C++. A serial tree is the same code with no passive joints.
@@ -21,15 +22,19 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from ..exceptions import ClosureError, RobotFileError, SingularityError
 from ..model.loop import LoopModel
 
-__all__ = ["INTEGRATORS", "LAWS", "Backend", "Status", "Topology", "closure_failure",
-           "mass_matrix_error", "type2_singularity"]
+if TYPE_CHECKING:
+    from .laws import LawRun
+
+__all__ = ["ENGINE_STATUSES", "INTEGRATORS", "LAWS", "Backend", "MotorTerms", "Status",
+           "Topology", "closure_failure", "mass_matrix_error", "type1_singularity",
+           "type2_singularity"]
 
 #: The fixed-step integrators, by name, with the code the backends take. Each steps
 #: y = (q, v) from the constrained acceleration a(q, v) of the step's start (RK4: of its
@@ -44,8 +49,10 @@ INTEGRATORS = {"rk4": 0, "euler": 1, "semi-implicit-euler": 2}
 #: ``ref[i]`` one row of a reference array:
 #: "gravity-pd" ``pd + b(q, 0)``; "feedforward-task" ``H J^-1 (ref[i] - J_dot v) + b + pd``
 #: (ref: endpoint accelerations [m/s^2]); "feedforward-joint" ``H ref[i] + b + pd`` (ref:
-#: motor accelerations); "computed-torque" ``H (ref[i] - kd v - kp q) + b`` (ref:
-#: ``a_d + kd v_d + kp q_d``); "pd" ``pd`` (no model term; ref unused, may be empty).
+#: motor accelerations); "computed-torque" ``H (ref[i] + pd) + b`` (ref: motor
+#: accelerations); "pd" ``pd`` (no model term; ref unused, may be empty). Evaluated by
+#: :func:`~.laws.law_torque` (and the engine's ``Engine::model_law``). The engine exports
+#: the same table (``_engine.LAWS``; a test checks it).
 LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "computed-torque": 4,
         "pd": 5}
 
@@ -53,7 +60,8 @@ LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "compute
 class Status(enum.IntEnum):
     """Why a simulation stopped (OK: it ran to the end).
 
-    The values of the first four are the compiled engine's codes.
+    The values of :data:`ENGINE_STATUSES` are the compiled engine's codes (it exports
+    them, ``_engine.STATUS``; a test checks them); the others are found after a run.
     """
 
     OK = 0
@@ -68,6 +76,10 @@ class Status(enum.IntEnum):
         """The sentence that explains this outcome, with its numbers filled in."""
         return _REASONS[self].format(**values)
 
+
+#: The outcomes a backend's stepper reports (the engine's codes); the rest are Python's.
+ENGINE_STATUSES = (Status.OK, Status.SPEED, Status.NON_FINITE, Status.PROJECTION,
+                   Status.CONTROLLER)
 
 #: One table of reasons, filled with the run's numbers by :meth:`Status.reason`.
 _REASONS = {
@@ -113,20 +125,31 @@ class Topology:
         return self.frame_ids is not None
 
 
-class Backend(Protocol):
-    """The operations both backends implement (see the module docstring)."""
+class MotorTerms(Protocol):
+    """The motor terms at one state: a backend at its current configuration."""
+
+    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
+    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
+
+
+class Backend(MotorTerms, Protocol):
+    """The operations both backends implement (see the module docstring).
+
+    Attributes:
+        name: The registry's name of the backend (``"python"``, ``"compiled"``).
+        key: The motor angles of the current configuration (None: none, or stale).
+    """
 
     name: str
+    key: tuple[float, ...] | None
 
     def close(self, guess: np.ndarray) -> None: ...  # noqa: D102
     def set_configuration(self, q_full: np.ndarray) -> None: ...  # noqa: D102
     def configuration(self) -> np.ndarray: ...  # noqa: D102
     def null_space(self) -> np.ndarray: ...  # noqa: D102
-    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
-    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
     def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray: ...  # noqa: D102
     def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray: ...  # noqa: D102
-    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
 
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,  # noqa: D102
              tau: np.ndarray, h: float, max_speed2: float, method: int = 0
@@ -137,10 +160,16 @@ class Backend(Protocol):
                 max_speed2: float, method: int = 0) -> tuple[Status, int]: ...
 
     def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
-                      commands: np.ndarray, start: int, stop: int, kind: int,
-                      pd_off: np.ndarray, ref: np.ndarray, kp: np.ndarray, kd: np.ndarray,
-                      lim: np.ndarray, every: int, h: float, max_speed2: float,
-                      method: int = 0, delay: int = 0) -> tuple[Status, int]: ...
+                      commands: np.ndarray, start: int, stop: int, run: LawRun
+                      ) -> tuple[Status, int]: ...
+
+
+def type1_singularity(q: np.ndarray, det: float) -> SingularityError:
+    """The error for a singular endpoint Jacobian (``det`` [m^2]) at motor angles q."""
+    q = np.asarray(q, dtype=float)
+    return SingularityError(
+        f"serial (type 1) singularity at q = {q.tolist()} rad: det J = {det:.3e} m^2 "
+        "(a leg is stretched or folded)", q=q, kind="type 1", measure=float(det))
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

@@ -31,6 +31,7 @@ import pinocchio as pin
 from ..exceptions import SingularityError
 from ..model.settings import Settings
 from .coulomb import coulomb_speeds
+from .laws import LawRun, check_law_run, law_torque
 from .protocol import LAWS, Status, Topology, closure_failure, mass_matrix_error, type2_singularity
 
 __all__ = ["PythonBackend"]
@@ -67,6 +68,11 @@ class PythonBackend:
     """
 
     name = "python"
+
+    @staticmethod
+    def available() -> bool:
+        """True: the reference runs wherever Pinocchio's Python bindings do."""
+        return True
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         self._model = model
@@ -280,30 +286,39 @@ class PythonBackend:
                                gain, np.asarray(lim, float), every, h, max_speed2, method)
 
     def run_model_law(self, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
-                      start: int, stop: int, kind: int, pd_off: np.ndarray, ref: np.ndarray,
-                      kp: np.ndarray, kd: np.ndarray, lim: np.ndarray, every: int, h: float,
-                      max_speed2: float, method: int = 0, delay: int = 0) -> tuple[Status, int]:
-        """Integrate steps start..stop-1 under a model-based law (:data:`~.protocol.LAWS`).
+                      start: int, stop: int, run: LawRun) -> tuple[Status, int]:
+        """Integrate steps start..stop-1 under a model-based law (:class:`~.laws.LawRun`).
 
-        Each tick's motor torques go to ``commands[i]``; the tree torque applied, clipped
-        to ``lim`` [N m] and held to the next tick, is the command of ``delay`` ticks
-        before (zero until the first). A singular state at a tick: ``Status.CONTROLLER``.
+        Each tick's motor torques (:func:`~.laws.law_torque`) go to ``commands[i]``; the
+        tree torque applied, clipped to ``run.lim`` [N m] and held to the next tick, is the
+        command of ``run.delay`` ticks before (zero until the first). A singular state at
+        a tick: ``Status.CONTROLLER``.
+
+        Raises:
+            InvalidInputError: On the shapes the engine refuses (its messages).
+            IndexError: If the steps are not rows of ``states``.
         """
-        nq, m = self._model.nq, self._m
+        nq, m, law = self._model.nq, self._m, run.law
+        check_law_run(run, states, tips, commands, start, stop, self._model.nv, self._n,
+                      self._topology.closed)
         tau_tree = np.zeros(self._model.nv)
-        lim = np.asarray(lim, float)
-        if kind == LAWS["pd"] and delay == 0:  # affine in the state: one pass, as run_law
+        every, h, max_speed2, method, delay = (run.every, run.h, run.max_speed2, run.method,
+                                               run.delay)
+        kp, kd, pd_off, ref = law.kp, law.kd, law.pd_offset, law.reference
+        if law.code == LAWS["pd"] and delay == 0:  # affine in the state: one pass, as run_law
             offsets, gain = _tree_pd_law(self._model.nv, m, pd_off, kp, kd)
-            return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, lim,
+            return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, run.lim,
                                    every, h, max_speed2, method, commands)
         zero = np.zeros(self._n)
+        code, tolerance, lim = law.code, law.jacobian_tolerance, run.lim
         sent: list[np.ndarray] = []  # the commands so far (a delayed law applies older ones)
         for i in range(start, stop, every):
             y = states[i]
             q, v = y[m], y[nq + m]
             self.set_configuration(y[:nq])
             try:
-                tau = _law_torque(self, kind, i, q, v, pd_off, ref, kp, kd, zero)
+                tau = law_torque(code, self, q, v, pd_off[i] - kp * q - kd * v,
+                                 ref[i] if len(ref) else ref, tolerance)
             except SingularityError:
                 self.key = None
                 return Status.CONTROLLER, i + 1
@@ -407,24 +422,6 @@ class PythonBackend:
         if closed and stop == len(states) - 1:
             _place_closure_frames(model, cdata, self._topology.frame_ids, states, tips, stop)
         return Status.OK, stop
-
-
-def _law_torque(backend: PythonBackend, kind, i, q, v, pd_off, ref, kp, kd, zero
-                ) -> np.ndarray:
-    """One tick of a model-based law at the backend's current configuration [N m]."""
-    pd = pd_off[i] - kp * q - kd * v
-    if kind == LAWS["pd"]:
-        return pd
-    if kind == LAWS["gravity-pd"]:
-        return pd + backend.bias_forces(zero)
-    if kind == LAWS["feedforward-task"]:
-        hm, bias, jac, jac_dot = backend.motor_dynamics(v)
-        a_ff = np.linalg.solve(jac, ref[i] - jac_dot @ v)
-        return hm @ a_ff + bias + pd
-    hm, bias = backend.mass_matrix(), backend.bias_forces(v)
-    if kind == LAWS["feedforward-joint"]:
-        return hm @ ref[i] + bias + pd
-    return hm @ (ref[i] - kd * v - kp * q) + bias
 
 
 def _place_closure_frames(model: pin.Model, cdata: pin.Data, frame_ids: tuple[int, int],

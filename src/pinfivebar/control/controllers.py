@@ -7,6 +7,11 @@ Jacobians — ``q_d = IK(x_d)``, ``v_d = J^-1 x_dot_d``,
 ``a_d = J^-1 (x_ddot_d - J_dot v_d)`` — precomputed on the simulation's time grid.
 
 Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad].
+
+A built-in controller holds its law as data (a :class:`~pinfivebar.backends.laws.ModelLaw`
+made at :meth:`Controller.bind`), and its ``torque`` evaluates it with
+:func:`~pinfivebar.backends.laws.law_torque`, the function the Python backend calls at
+each tick of a one-call run (the compiled engine has its C++ translation).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .._validation import as_gain
+from ..backends.laws import ModelLaw, law_torque
 from ..exceptions import InvalidInputError
 from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, task_to_joint
 from .planner import MinimumJerkPath
@@ -31,7 +37,6 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
-    "ModelLaw",
     "PDController",
     "ReferenceSamples",
     "VELOCITY_ESTIMATES",
@@ -40,30 +45,6 @@ __all__ = [
 
 #: The speed estimates a controller may use (see :class:`Controller`).
 VELOCITY_ESTIMATES = ("measured", "backward_difference")
-
-
-class ModelLaw(NamedTuple):
-    """A model-based law as data, for a simulator to evaluate without calling ``torque``.
-
-    In motor coordinates at grid sample i, with H, b, J, J_dot the motor terms at the
-    state and ``pd = pd_offset[i] - kp q - kd v`` (see
-    :data:`pinfivebar.backends.protocol.LAWS` for the formula of each kind).
-
-    Attributes:
-        kind: ``"pd"``, ``"gravity-pd"``, ``"feedforward-task"``, ``"feedforward-joint"``
-            or ``"computed-torque"``.
-        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
-        reference: The law's reference on the grid, shape (N, 2) [m/s^2] (endpoint
-            accelerations) or (N, n); shape (0, n) for ``"pd"``, which has none.
-        kp: Proportional gains, shape (n,).
-        kd: Derivative gains, shape (n,).
-    """
-
-    kind: str
-    pd_offset: np.ndarray
-    reference: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
 
 
 class ReferenceSamples(NamedTuple):
@@ -173,6 +154,9 @@ class Controller:
     #: Whether :meth:`torque` evaluates the robot model (then the simulator caches the
     #: sample's tree configuration for it).
     uses_model = True
+    #: The built-in law (a kind of :data:`~pinfivebar.backends.protocol.LAWS`) that
+    #: :meth:`torque` evaluates, or None for a controller that writes its own.
+    law_kind: str | None = None
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, velocity_estimate: str = "measured") -> None:
@@ -249,6 +233,36 @@ class Controller:
         self._last: tuple[float, np.ndarray] | None = None
         # kp q_d + kd v_d on the grid: a PD law is then kp, kd and one row lookup.
         self._pd_offset = self.kp * self.samples.q + self.kd * self.samples.v
+        kind = self._law_kind(robot)
+        self._law = None if kind is None else ModelLaw(
+            kind, self._pd_offset, _law_reference(kind, self.samples.a, self.samples.xdd),
+            self.kp, self.kd, _jacobian_tolerance(robot))
+
+    def _law_kind(self, robot: Robot) -> str | None:
+        """The kind of the built-in law for this robot (None: :meth:`torque` is the law)."""
+        return self.law_kind
+
+    def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The bound built-in law's torques [N m] at t [s], (q [rad], v [rad/s]).
+
+        On the grid the law's rows; between grid times the reference sampled at t. The
+        model terms are the robot's at q (its current configuration, when the simulator
+        set one there).
+        """
+        c = self._grid_index(t)
+        law = self._law
+        if c >= 0:
+            offset = law.pd_offset[c]
+            reference = law.reference[c] if len(law.reference) else law.reference
+        else:
+            qd, vd, ad = self.desired(t)
+            offset = self.kp * qd + self.kd * vd
+            xdd = (self._desired_task_acceleration(t) if law.kind == "feedforward-task"
+                   else ad)
+            reference = _law_reference(law.kind, ad, xdd)
+        pd = offset - self.kp * q - self.kd * self._speed(t, q, v)
+        return law_torque(law.code, _RobotTerms(self.robot, q), q, v, pd, reference,
+                          law.jacobian_tolerance)
 
     def reset(self) -> None:
         """Forget the controller's memory (previous sample) before a new run."""
@@ -342,9 +356,10 @@ class PDController(Controller):
 
     name = "feedback"
     uses_model = False
+    law_kind = "pd"
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        return self._pd(t, q, v)
+        return self._evaluate(t, q, v)
 
     def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The law as ``tau_k = offsets[k] - gain @ (q, v)`` on the bound grid, if it is one.
@@ -362,24 +377,20 @@ class PDController(Controller):
         return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
 
     def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(PDController):
-            return None
-        return ModelLaw("pd", self._pd_offset, np.empty((0, len(self.kp))), self.kp, self.kd)
+        return self._law if self._law_is_own(PDController) else None
 
 
 class GravityCompensatedPDController(Controller):
     """PD plus gravity compensation: tau = Kp e + Kd e_dot + g(q)."""
 
     name = "pd+gravity"
+    law_kind = "gravity-pd"
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        return self._pd(t, q, v) + self.robot.gravity_forces(q)
+        return self._evaluate(t, q, v)
 
     def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(GravityCompensatedPDController):
-            return None
-        return ModelLaw("gravity-pd", self._pd_offset, np.zeros_like(self._pd_offset),
-                        self.kp, self.kd)
+        return self._law if self._law_is_own(GravityCompensatedPDController) else None
 
 
 class FeedforwardPDController(Controller):
@@ -391,32 +402,23 @@ class FeedforwardPDController(Controller):
         a_{ff} = J^{-1} (\ddot x_d - \dot J \dot q)
 
     with H, the bias b (Coriolis, centrifugal and gravity), J and J_dot from the
-    Pinocchio model at the actual state. For a serial robot a_ff is the joint reference's
-    acceleration.
+    Pinocchio model at the actual state. For a joint-space reference (and a serial robot)
+    a_ff is the joint reference's acceleration. At a serial (type 1) singularity, where J
+    cannot be inverted, :meth:`torque` raises
+    :class:`~pinfivebar.exceptions.SingularityError` (a simulation then ends diverged).
     """
 
     name = "feedforward"
 
+    def _law_kind(self, robot: Robot) -> str:
+        return ("feedforward-task" if robot.is_closed and self.reference.space == "task"
+                else "feedforward-joint")
+
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        qd, vd, ad = self.desired(t)
-        robot = self.robot
-        terms = robot.motor_dynamics(q, v)
-        if robot.is_closed and self.reference.space == "task":
-            xdd = self._desired_task_acceleration(t)
-            a_ff = robot.solve_jacobian(q, xdd - terms.jacobian_derivative @ v,
-                                        jacobian=terms.jacobian)
-        else:
-            a_ff = ad
-        pd = self._pd(t, q, v)
-        return terms.mass_matrix @ a_ff + terms.bias_forces + pd
+        return self._evaluate(t, q, v)
 
     def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(FeedforwardPDController):
-            return None
-        if self.robot.is_closed and self.reference.space == "task":
-            return ModelLaw("feedforward-task", self._pd_offset, self.samples.xdd, self.kp,
-                            self.kd)
-        return ModelLaw("feedforward-joint", self._pd_offset, self.samples.a, self.kp, self.kd)
+        return self._law if self._law_is_own(FeedforwardPDController) else None
 
 
 class ComputedTorqueController(Controller):
@@ -438,6 +440,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed-torque"
+    law_kind = "computed-torque"
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, model: object | None = None, **kwargs) -> None:
@@ -451,19 +454,68 @@ class ComputedTorqueController(Controller):
             self.uses_model = False  # the simulated robot's terms are not needed
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
+        if self.model is None:
+            return self._evaluate(t, q, v)
         qd, vd, ad = self.desired(t)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
-        if self.model is not None:
-            return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
-        terms = self.robot.motor_dynamics(q, v)
-        return terms.mass_matrix @ a + terms.bias_forces
+        return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
 
     def model_law(self) -> ModelLaw | None:  # noqa: D102
         if self.model is not None or not self._law_is_own(ComputedTorqueController):
             return None
-        s = self.samples
-        return ModelLaw("computed-torque", np.zeros_like(s.a), s.a + self.kd * s.v + self.kp * s.q,
-                        self.kp, self.kd)
+        return self._law
+
+
+def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
+    """A law's reference from the desired motor (a) and endpoint (xdd) accelerations.
+
+    Rows on a grid (N, .) or one row; ``"pd"`` has none (zero rows), ``"gravity-pd"``
+    zeros (unused).
+    """
+    if kind == "feedforward-task":
+        return xdd
+    if kind == "pd":
+        return a[:0]
+    if kind == "gravity-pd":
+        return np.zeros_like(a)
+    return a
+
+
+def _jacobian_tolerance(robot: Robot) -> float:
+    """|det J| [m^2] below which a five-bar is at a type 1 singularity (0 without legs).
+
+    ``settings.singular_tolerance`` times the proximal lengths, as
+    :func:`pinfivebar.model.kinematics.solve_jacobian` judges it.
+    """
+    legs = robot.legs
+    if legs is None:
+        return 0.0
+    return robot.settings.singular_tolerance * legs.left.proximal * legs.right.proximal
+
+
+class _RobotTerms:
+    """A robot's motor terms at motor angles q, as a backend gives them at its configuration.
+
+    (A :class:`~pinfivebar.backends.protocol.MotorTerms` for
+    :func:`~pinfivebar.backends.laws.law_torque`.)
+    """
+
+    __slots__ = ("q", "robot")
+
+    def __init__(self, robot: Robot, q: np.ndarray) -> None:
+        self.robot, self.q = robot, q
+
+    def mass_matrix(self) -> np.ndarray:
+        """H(q) [kg m^2]."""
+        return self.robot.mass_matrix(self.q)
+
+    def bias_forces(self, v: np.ndarray) -> np.ndarray:
+        """b(q, v) [N m]."""
+        return self.robot.bias_forces(self.q, v)
+
+    def motor_dynamics(self, v: np.ndarray) -> tuple:
+        """(H, b, J, J_dot) at (q, v)."""
+        return self.robot.motor_dynamics(self.q, v)
 
 
 #: Every built-in controller by its name: the one registry (the command line, sweeps and

@@ -33,7 +33,8 @@ import numpy as np
 from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Status
-from ..backends.protocol import INTEGRATORS, LAWS
+from ..backends.laws import LawRun
+from ..backends.protocol import INTEGRATORS
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
@@ -168,8 +169,7 @@ def simulate(
         max_speed = 10.0 * max(vlim) if min(vlim) > 0.0 else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
     lim = _torque_limit(robot, saturate, torque_limit)
-    run = _Run(robot, controller, times, every, delay, lim, max_speed, INTEGRATORS[integrator],
-               sensor)
+    run = _Run(robot, controller, times, every, delay, lim, max_speed, integrator, sensor)
     nq = robot.model.nq
     run.states[0, :nq] = robot.full_configuration(q0)
     run.states[0, nq:] = robot.full_velocity(q0, v0)
@@ -205,13 +205,13 @@ class _Run:
     """The arrays of one run and the control schedule that fills them."""
 
     def __init__(self, robot: Robot, controller: Controller, times: np.ndarray, every: int,
-                 delay: int, lim: np.ndarray | None, max_speed: float, method: int,
+                 delay: int, lim: np.ndarray | None, max_speed: float, integrator: str,
                  sensor: EncoderModel | None = None) -> None:
         self.robot, self.controller, self.times = robot, controller, times
         self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
         # Whether any motor's torque is bounded (a finite limit): the result clips then.
         self.bounded = lim is not None and any(math.isfinite(x) for x in lim.tolist())
-        self.method = method
+        self.integrator, self.method = integrator, INTEGRATORS[integrator]
         self.sensor = sensor
         self.measured: np.ndarray | None = None  # (ticks, 2 n): readings and speed estimates
         self.impl = robot.implementation
@@ -233,10 +233,9 @@ class _Run:
             lim_tree[iq] = self.lim
         law = controller.model_law() if self.sensor is None else None  # the true state
         if law is not None:
-            status, valid = self.impl.run_model_law(
-                self.states, self.tips, self.tau_cmd, 0, n_steps, LAWS[law.kind],
-                law.pd_offset, law.reference, law.kp, law.kd, lim_tree, every, self.h, max2,
-                self.method, self.delay)
+            spec = LawRun(law, lim_tree, every, self.h, max2, self.integrator, self.delay)
+            status, valid = self.impl.run_model_law(self.states, self.tips, self.tau_cmd, 0,
+                                                    n_steps, spec)
             if status == Status.OK:
                 return status, n_steps + 1, ""
             return status, valid, self._law_error(status, valid)
@@ -306,16 +305,22 @@ class _Run:
         return status, n_steps + 1 if status == Status.OK else valid, ""
 
     def _law_error(self, status: Status, valid: int) -> str:
-        """Why a model-based law failed at sample valid - 1: the motor terms' error there."""
+        """Why a model-based law failed at sample valid - 1: the controller's error there.
+
+        The controller's ``torque`` evaluates the same law (``law_torque``) at that state,
+        so the reason is the one of the per-tick path.
+        """
         if status != Status.CONTROLLER:
             return ""
         robot, nq, iq = self.robot, self.robot.model.nq, self.robot.motor_v_idx
         y = self.states[valid - 1]
         try:
             robot.use_configuration(y[:nq])
-            robot.motor_dynamics(y[iq], y[nq + iq])
+            self.controller.torque(float(self.times[valid - 1]), y[iq], y[nq + iq])
         except PinFiveBarError as exc:
             return str(exc)
+        finally:
+            self.controller.reset()
         return "the motor terms could not be evaluated"
 
     def _log(self, log: list[np.ndarray]) -> None:

@@ -1,0 +1,237 @@
+"""The built-in control laws, defined once: their data, one run of them, and their torque.
+
+A model-based law is data (:class:`ModelLaw`: a kind of :data:`~.protocol.LAWS`, PD
+offsets, a reference, gains) that :func:`law_torque` evaluates from the motor terms at
+one state. The Python backend calls :func:`law_torque` at each control tick of
+``run_model_law``, the built-in controllers call it in their ``torque``, and the
+compiled engine's ``Engine::model_law`` is its one C++ translation. A :class:`LawRun`
+is what ``run_model_law`` takes: the law plus its schedule (torque limit, control
+period, step, speed bound, integrator, delay).
+
+In motor coordinates, with H, b, J, J_dot the motor terms at the tick's state (q, v)
+and ``pd = pd_offset[i] - kp q - kd v``:
+
+- ``"pd"``: ``pd``;
+- ``"gravity-pd"``: ``pd + b(q, 0)``;
+- ``"feedforward-task"``: ``H J^-1 (reference[i] - J_dot v) + b + pd`` (reference:
+  endpoint accelerations [m/s^2]);
+- ``"feedforward-joint"``: ``H reference[i] + b + pd`` (reference: motor accelerations
+  [rad/s^2]);
+- ``"computed-torque"``: ``H (reference[i] + pd) + b`` (reference: motor accelerations;
+  the gains are then the error dynamics', kp [1/s^2] and kd [1/s]).
+
+A task-space feedforward at a serial (type 1) singularity, ``|det J| <
+jacobian_tolerance`` (or ``det J = 0``), raises :class:`~pinfivebar.exceptions.SingularityError`
+(:func:`~.protocol.type1_singularity`) on every path: a run then ends at that tick with
+``Status.CONTROLLER``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from .protocol import INTEGRATORS, LAWS, MotorTerms, type1_singularity
+
+__all__ = ["LawRun", "ModelLaw", "check_law_run", "law_torque"]
+
+_PD, _GRAVITY_PD, _TASK, _JOINT, _COMPUTED = (LAWS[k] for k in (
+    "pd", "gravity-pd", "feedforward-task", "feedforward-joint", "computed-torque"))
+
+
+def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (not copied if it is one)."""
+    try:
+        array = np.ascontiguousarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+    if array.ndim != ndim:
+        raise InvalidInputError(f"{name} must be {ndim}-D, got shape {array.shape}")
+    return array
+
+
+@dataclass(frozen=True)
+class ModelLaw:
+    """A model-based law as data, on a time grid (see the module docstring).
+
+    Attributes:
+        kind: One of :data:`~.protocol.LAWS` (``"pd"``, ``"gravity-pd"``,
+            ``"feedforward-task"``, ``"feedforward-joint"``, ``"computed-torque"``).
+        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
+        reference: The law's reference on the grid: (N, 2) endpoint accelerations
+            [m/s^2] for ``"feedforward-task"``, (N, n) motor accelerations [rad/s^2]
+            otherwise (zeros for ``"gravity-pd"``; shape (0, n) for ``"pd"``, unused).
+        kp: Proportional gains, shape (n,).
+        kd: Derivative gains, shape (n,).
+        jacobian_tolerance: |det J| [m^2] below which a task-space feedforward is at a
+            type 1 singularity (0: only an exactly singular J).
+        code: The kind's code in :data:`~.protocol.LAWS` (set from ``kind``).
+
+    Raises:
+        InvalidInputError: On an unknown kind (the valid ones listed), non-numeric arrays
+            or a negative or non-finite tolerance.
+    """
+
+    kind: str
+    pd_offset: np.ndarray
+    reference: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    jacobian_tolerance: float = 0.0
+    code: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, str) or self.kind not in LAWS:
+            raise InvalidInputError(
+                f"unknown law kind {self.kind!r}; valid: {', '.join(map(repr, LAWS))}")
+        for name, ndim in (("pd_offset", 2), ("reference", 2), ("kp", 1), ("kd", 1)):
+            object.__setattr__(self, name, _float_array(getattr(self, name), ndim, name))
+        tolerance = self.jacobian_tolerance
+        if not (isinstance(tolerance, (int, float)) and 0.0 <= tolerance < math.inf):
+            raise InvalidInputError(
+                f"jacobian_tolerance must be finite and >= 0 [m^2], got {tolerance!r}")
+        object.__setattr__(self, "jacobian_tolerance", float(tolerance))
+        object.__setattr__(self, "code", LAWS[self.kind])
+
+
+@dataclass(frozen=True)
+class LawRun:
+    """One run of a model-based law: what ``Backend.run_model_law`` takes.
+
+    Attributes:
+        law: The law and its data on the run's grid.
+        lim: Bound of each tree joint's torque [N m], shape (nv,), tree order (inf: none).
+        every: Steps per control period (the law is sampled every ``every`` steps and its
+            torque held in between).
+        h: Integration step [s].
+        max_speed2: Bound on the squared joint speed norm |v_tree|^2 [rad^2/s^2].
+        integrator: One of :data:`~.protocol.INTEGRATORS`.
+        delay: Control periods between sampling the state and applying its torque
+            (zero torque until the first delayed command arrives).
+        method: The integrator's code (set from ``integrator``).
+
+    Raises:
+        InvalidInputError: On a value the engine would refuse (the messages are the
+            engine's).
+    """
+
+    law: ModelLaw
+    lim: np.ndarray
+    every: int
+    h: float
+    max_speed2: float
+    integrator: str = "rk4"
+    delay: int = 0
+    method: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.law, ModelLaw):
+            raise InvalidInputError(f"law must be a ModelLaw, got {type(self.law).__name__}")
+        if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
+            raise InvalidInputError(f"unknown integrator {self.integrator!r}; valid: "
+                                    f"{', '.join(map(repr, INTEGRATORS))}")
+        lim = _float_array(self.lim, 1, "lim")
+        if not np.all(lim >= 0.0):
+            raise InvalidInputError("lim must be >= 0 (inf: no limit)")
+        if not (self.h > 0.0 and math.isfinite(self.h)):
+            raise InvalidInputError("h must be positive and finite")
+        if not self.max_speed2 > 0.0:
+            raise InvalidInputError("max_speed2 must be positive")
+        for name in ("every", "delay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.every < 1:
+            raise InvalidInputError("every must be >= 1")
+        if self.delay < 0:
+            raise InvalidInputError("delay must be >= 0")
+        object.__setattr__(self, "lim", lim)
+        object.__setattr__(self, "h", float(self.h))
+        object.__setattr__(self, "max_speed2", float(self.max_speed2))
+        object.__setattr__(self, "method", INTEGRATORS[self.integrator])
+
+
+def check_law_run(run: LawRun, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
+                  start: int, stop: int, nv: int, n_motors: int, closed: bool) -> None:
+    """The shape checks of the engine's ``run_model_law``, with its messages.
+
+    Raises:
+        InvalidInputError: On a wrong shape or an unknown law code.
+        IndexError: If the steps start..stop-1 are not rows of ``states``.
+    """
+    law = run.law
+    for name in ("kp", "kd"):
+        if getattr(law, name).shape != (n_motors,):
+            raise InvalidInputError(f"law.{name} must have shape ({n_motors},)")
+    if run.lim.shape != (nv,):
+        raise InvalidInputError(f"lim must have shape ({nv},)")
+    for name, array in (("commands", commands), ("states", states), ("tips", tips)):
+        if not (isinstance(array, np.ndarray) and array.dtype == np.float64):
+            raise InvalidInputError(f"{name} must be a float64 array")
+        if array.ndim != 2:
+            raise InvalidInputError(f"{name} must be 2-D")
+        if not array.flags.c_contiguous:
+            raise InvalidInputError(f"{name} must be C-contiguous")
+        if not array.flags.writeable:
+            raise InvalidInputError(f"{name} must be writable")
+    rows = len(states)
+    if states.shape[1] != 2 * nv:
+        raise InvalidInputError("states must have shape (N, 2 nv)")
+    if tips.shape[1] != 6 or (closed and len(tips) < rows):
+        raise InvalidInputError("tips must have shape (>= N, 6)")
+    if not 0 <= start <= stop <= rows - 1:
+        raise IndexError(f"steps {start} .. {stop} out of range for {rows} samples")
+    if law.code not in LAWS.values():
+        raise InvalidInputError(f"unknown law code {law.code}; valid: "
+                                + ", ".join(f"{k} {v}" for k, v in LAWS.items()))
+    if len(law.pd_offset) < stop or law.pd_offset.shape[1] != n_motors:
+        raise InvalidInputError("law.pd_offset must have shape (>= stop, n_motors)")
+    width = 2 if law.code == _TASK else n_motors
+    if law.code != _PD and (len(law.reference) < stop or law.reference.shape[1] != width):
+        raise InvalidInputError("law.reference must have shape (>= stop, 2) for a task-space "
+                                "feedforward, (>= stop, n_motors) otherwise")
+    if law.code == _TASK and not (closed and n_motors == 2):
+        raise InvalidInputError("a task-space feedforward needs a closed robot with two motors")
+    if len(commands) < stop or commands.shape[1] != n_motors:
+        raise InvalidInputError("commands must have shape (>= stop, n_motors)")
+
+
+def law_torque(code: int, terms: MotorTerms, q: np.ndarray, v: np.ndarray, pd: np.ndarray,
+               reference: np.ndarray, jacobian_tolerance: float) -> np.ndarray:
+    """Motor torques [N m] of a built-in law at one state (see the module docstring).
+
+    Args:
+        code: The law's code in :data:`~.protocol.LAWS`.
+        terms: The motor terms at the state (a backend at its current configuration).
+        q: Motor angles [rad] (for the error message).
+        v: Motor speeds [rad/s] of the model terms.
+        pd: ``pd_offset[i] - kp q - kd v_est`` [N m].
+        reference: The reference's row at this tick (unused by ``"pd"``, ``"gravity-pd"``).
+        jacobian_tolerance: See :class:`ModelLaw` [m^2].
+
+    Raises:
+        SingularityError: At a type 2 singularity (from the terms), or a task-space
+            feedforward at a type 1 singularity.
+        InvalidInputError: On an unknown code (the valid ones listed).
+    """
+    if code == _PD:
+        return pd
+    if code == _GRAVITY_PD:
+        return pd + terms.bias_forces(np.zeros_like(v))
+    if code == _TASK:
+        h, b, jac, jac_dot = terms.motor_dynamics(v)
+        (j00, j01), (j10, j11) = jac.tolist()
+        det = j00 * j11 - j01 * j10  # as Eigen's 2 x 2 determinant
+        if not abs(det) >= jacobian_tolerance or det == 0.0:
+            raise type1_singularity(q, det)
+        return h @ np.linalg.solve(jac, reference - jac_dot @ v) + b + pd
+    if code not in (_JOINT, _COMPUTED):
+        raise InvalidInputError(f"unknown law code {code!r}; valid: "
+                                + ", ".join(f"{k} {v}" for k, v in LAWS.items()))
+    h, b = terms.mass_matrix(), terms.bias_forces(v)
+    if code == _JOINT:
+        return h @ reference + b + pd
+    return h @ (reference + pd) + b
