@@ -29,8 +29,10 @@ def test_engine_law_and_integrator_codes_are_pythons():
 
 @needs_engine
 def test_engine_status_codes_are_pythons():
-    """The engine's outcomes are Status members of the same names and values; the others
-    (a fold, the tracking bound) are found by Python after a run."""
+    """The engine's outcomes are Status members of the same names and values.
+
+    The others (a fold, the tracking bound) are found by Python after a run.
+    """
     from pinfivebar import _engine
 
     assert _engine.STATUS == {s.name: s.value for s in ENGINE_STATUSES}
@@ -40,8 +42,10 @@ def test_engine_status_codes_are_pythons():
 
 
 def test_one_registry_names_every_backend(tutorial_urdf):
-    """The registry's keys are the classes' names, load_robot accepts them and "auto", and
-    each one that is available loads the robot under that name."""
+    """The registry's keys are the classes' names, and load_robot accepts them and "auto".
+
+    Each one that is available loads the robot under that name.
+    """
     assert all(cls.name == name for name, cls in REGISTRY.items())
     assert BACKENDS == ("auto", *sorted(REGISTRY))
     assert set(available_backends()) <= set(REGISTRY)

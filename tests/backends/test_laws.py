@@ -71,8 +71,10 @@ def test_each_law_against_the_dynamics(general_robot, general_reference, rng):
 
 
 def test_task_feedforward_raises_below_the_jacobian_tolerance(general_robot):
-    """|det J| (of Robot.jacobian) just below the tolerance raises SingularityError with
-    the type 1 message; just above it, the law runs."""
+    """|det J| (of Robot.jacobian) below the tolerance raises SingularityError (type 1).
+
+    Just above it, the law runs.
+    """
     robot = general_robot
     q = robot.inverse_kinematics(np.array([0.05, 0.25]))
     det = abs(np.linalg.det(robot.jacobian(q)))

@@ -7,6 +7,8 @@ the same backend; and the Python backend for the compiled one.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,46 @@ def test_both_backends_agree(tutorial_urdf):
             for b in ("python", "compiled")]
     np.testing.assert_allclose(runs[1].q, runs[0].q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(runs[1].tau_commanded, runs[0].tau_commanded, rtol=0, atol=1e-9)
+
+
+def _numbers(text: str) -> tuple[str, list[float]]:
+    """A message with its numbers taken out, and the numbers."""
+    pattern = r"-?\d+\.\d+(?:e[-+]\d+)?"
+    return re.sub(pattern, "#", text), [float(x) for x in re.findall(pattern, text)]
+
+
+def test_task_feedforward_into_a_type1_singularity(general_geometry, tmp_path, backend):
+    """A reach that stretches a leg ends diverged at the same sample on every path.
+
+    The general five-bar's left leg, with singular_tolerance 0.2 (the path itself stays
+    above the planner's 1e-2): the law meets the type 1 singularity before the end. The
+    one-call run, the per-tick path and the Python backend's run end diverged at the same
+    sample, the first whose |det J| / (l1_L l1_R) is below 0.2, with the same reason.
+    """
+    path = general_geometry.write_urdf(tmp_path / "general.urdf")
+    settings = pinfivebar.Settings(singular_tolerance=0.2)
+    robot = pinfivebar.load_robot(path, backend=backend, settings=settings)
+    reference = pinfivebar.load_robot(path, backend="python", settings=settings)
+    legs = robot.legs
+    motor, out = np.asarray(legs.left.motor), np.array([np.cos(0.5), np.sin(0.5)])
+    reach = legs.left.proximal + legs.left.distal
+    ref = minimum_jerk(motor + 0.81 * reach * out, motor + 0.9986 * reach * out, 1.0)
+    runs = [simulate(robot, FeedforwardPDController(ref, 0.5, 0.05)),
+            simulate(robot, per_tick(FeedforwardPDController)(ref, 0.5, 0.05)),
+            simulate(reference, FeedforwardPDController(ref, 0.5, 0.05))]
+    want = runs[0]
+    assert want.status == "diverged"
+    assert want.reason.startswith("the controller failed: serial (type 1) singularity at q = ")
+    text, values = _numbers(want.reason)
+    for res in runs[1:]:
+        assert (res.status, len(res.t), res.diverged_at) == (want.status, len(want.t),
+                                                              want.diverged_at)
+        got_text, got_values = _numbers(res.reason)
+        assert got_text == text
+        np.testing.assert_allclose(got_values, values, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(res.q_full, want.q_full, rtol=0, atol=1e-12)
+    # Independently: the Jacobian of the robot at the samples of the last two ticks.
+    scale = legs.left.proximal * legs.right.proximal
+    measure = [abs(np.linalg.det(robot.jacobian(q))) / scale for q in want.q[-2:]]
+    assert measure[0] >= 0.2 > measure[1]
+    assert len(want.t) < len(ref.sample(np.arange(0.0, 1.0, 1e-3)).position)

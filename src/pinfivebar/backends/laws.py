@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..exceptions import InvalidInputError
@@ -42,7 +43,7 @@ _PD, _GRAVITY_PD, _TASK, _JOINT, _COMPUTED = (LAWS[k] for k in (
 
 
 def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
-    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (not copied if it is one)."""
+    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (no copy if it is)."""
     try:
         array = np.ascontiguousarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -249,8 +249,10 @@ class Controller:
         model terms are the robot's at q (its current configuration, when the simulator
         set one there).
         """
-        c = self._grid_index(t)
-        law = self._law
+        c = self._grid_index(t)  # raises if unbound
+        law, robot = self._law, self.robot
+        if law is None or robot is None:
+            raise InvalidInputError(f"controller {self.name!r} has no built-in law to evaluate")
         if c >= 0:
             offset = law.pd_offset[c]
             reference = law.reference[c] if len(law.reference) else law.reference
@@ -261,7 +263,7 @@ class Controller:
                    else ad)
             reference = _law_reference(law.kind, ad, xdd)
         pd = offset - self.kp * q - self.kd * self._speed(t, q, v)
-        return law_torque(law.code, _RobotTerms(self.robot, q), q, v, pd, reference,
+        return law_torque(law.code, _RobotTerms(robot, q), q, v, pd, reference,
                           law.jacobian_tolerance)
 
     def reset(self) -> None:
