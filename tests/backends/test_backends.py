@@ -36,7 +36,7 @@ from pinfivebar import (
     simulate,
 )
 from pinfivebar.backends import REGISTRY, Status, available_backends
-from pinfivebar.backends.laws import LawRun, ModelLaw
+from pinfivebar.backends.protocol import LawRun, ModelLaw
 
 pytestmark = pytest.mark.skipif("compiled" not in available_backends(),
                                 reason="the compiled backend was not built")

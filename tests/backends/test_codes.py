@@ -51,6 +51,6 @@ def test_one_registry_names_every_backend(tutorial_urdf):
     assert set(available_backends()) <= set(REGISTRY)
     assert "python" in available_backends()
     assert available_backends() == tuple(
-        sorted(name for name, cls in REGISTRY.items() if cls.available()))
+        sorted(name for name, cls in REGISTRY.items() if cls.available))
     for name in available_backends():
         assert pinfivebar.load_robot(tutorial_urdf, backend=name).backend == name

@@ -17,8 +17,8 @@ import pytest
 import pinfivebar
 from pinfivebar import InvalidInputError, SingularityError
 from pinfivebar.backends.compiled import built
-from pinfivebar.backends.laws import LawRun, ModelLaw, law_torque
-from pinfivebar.backends.protocol import LAWS
+from pinfivebar.backends.laws import law_torque
+from pinfivebar.backends.protocol import LAWS, LawRun, ModelLaw
 
 
 def at(robot: pinfivebar.Robot, q: np.ndarray):

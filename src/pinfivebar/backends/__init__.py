@@ -29,7 +29,7 @@ __all__ = ["BACKENDS", "REGISTRY", "Backend", "Status", "Topology", "available_b
 
 #: Every backend by name, the reference first: the one registry that
 #: :func:`make_backend`, :func:`available_backends` and the tests read. A class's
-#: ``available()`` says whether this installation can run it.
+#: ``available`` says whether this installation has it.
 REGISTRY: dict[str, type[PythonBackend] | type[CompiledBackend]] = {
     PythonBackend.name: PythonBackend, CompiledBackend.name: CompiledBackend}
 #: The names ``load_robot(..., backend=...)`` accepts: "auto" and the registry's.
@@ -38,7 +38,7 @@ BACKENDS = ("auto", *sorted(REGISTRY))
 
 def available_backends() -> tuple[str, ...]:
     """Names of the backends this installation has, sorted (``"python"`` always)."""
-    return tuple(sorted(name for name, cls in REGISTRY.items() if cls.available()))
+    return tuple(sorted(name for name, cls in REGISTRY.items() if cls.available))
 
 
 def _default() -> str | None:

@@ -21,8 +21,14 @@ import pinocchio as pin
 
 from ..exceptions import BackendError, InvalidInputError
 from ..model.settings import Settings
-from .laws import LawRun
-from .protocol import Status, Topology, closure_failure, mass_matrix_error, type2_singularity
+from .protocol import (
+    LawRun,
+    Status,
+    Topology,
+    closure_failure,
+    mass_matrix_error,
+    type2_singularity,
+)
 
 try:
     from .. import _engine
@@ -92,11 +98,7 @@ class CompiledBackend:
     """
 
     name = "compiled"
-
-    @staticmethod
-    def available() -> bool:
-        """True if the extension was built and imports (see :func:`built`)."""
-        return built()
+    available = _engine is not None  # the extension was built and imports (see built())
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         if _engine is None:

@@ -1,12 +1,13 @@
-"""The built-in control laws, defined once: their data, one run of them, and their torque.
+"""The built-in control laws, defined once: their torque and the checks of a run of them.
 
-A model-based law is data (:class:`ModelLaw`: a kind of :data:`~.protocol.LAWS`, PD
-offsets, a reference, gains) that :func:`law_torque` evaluates from the motor terms at
-one state. The Python backend calls :func:`law_torque` at each control tick of
-``run_model_law``, the built-in controllers call it in their ``torque``, and the
-compiled engine's ``Engine::model_law`` is its one C++ translation. A :class:`LawRun`
-is what ``run_model_law`` takes: the law plus its schedule (torque limit, control
-period, step, speed bound, integrator, delay).
+A model-based law is data (:class:`~.protocol.ModelLaw`: a kind of
+:data:`~.protocol.LAWS`, PD offsets, a reference, gains) that :func:`law_torque`
+evaluates from the motor terms at one state. The Python backend calls :func:`law_torque`
+at each control tick of ``run_model_law``, the built-in controllers call it in their
+``torque``, and the compiled engine's ``Engine::model_law`` is its one C++ translation.
+A :class:`~.protocol.LawRun` is what ``run_model_law`` takes: the law plus its schedule
+(torque limit, control period, step, speed bound, integrator, delay);
+:func:`check_law_run` makes the engine's shape checks of one.
 
 In motor coordinates, with H, b, J, J_dot the motor terms at the tick's state (q, v)
 and ``pd = pd_offset[i] - kp q - kd v``:
@@ -28,131 +29,15 @@ jacobian_tolerance`` (or ``det J = 0``), raises :class:`~pinfivebar.exceptions.S
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from .protocol import INTEGRATORS, LAWS, MotorTerms, type1_singularity
+from .protocol import LAWS, LawRun, MotorTerms, type1_singularity
 
-__all__ = ["LawRun", "ModelLaw", "check_law_run", "law_torque"]
+__all__ = ["check_law_run", "law_torque"]
 
 _PD, _GRAVITY_PD, _TASK, _JOINT, _COMPUTED = (LAWS[k] for k in (
     "pd", "gravity-pd", "feedforward-task", "feedforward-joint", "computed-torque"))
-
-
-def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
-    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (no copy if it is)."""
-    try:
-        array = np.ascontiguousarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
-    if array.ndim != ndim:
-        raise InvalidInputError(f"{name} must be {ndim}-D, got shape {array.shape}")
-    return array
-
-
-@dataclass(frozen=True)
-class ModelLaw:
-    """A model-based law as data, on a time grid (see the module docstring).
-
-    Attributes:
-        kind: One of :data:`~.protocol.LAWS` (``"pd"``, ``"gravity-pd"``,
-            ``"feedforward-task"``, ``"feedforward-joint"``, ``"computed-torque"``).
-        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
-        reference: The law's reference on the grid: (N, 2) endpoint accelerations
-            [m/s^2] for ``"feedforward-task"``, (N, n) motor accelerations [rad/s^2]
-            otherwise (zeros for ``"gravity-pd"``; shape (0, n) for ``"pd"``, unused).
-        kp: Proportional gains, shape (n,).
-        kd: Derivative gains, shape (n,).
-        jacobian_tolerance: |det J| [m^2] below which a task-space feedforward is at a
-            type 1 singularity (0: only an exactly singular J).
-        code: The kind's code in :data:`~.protocol.LAWS` (set from ``kind``).
-
-    Raises:
-        InvalidInputError: On an unknown kind (the valid ones listed), non-numeric arrays
-            or a negative or non-finite tolerance.
-    """
-
-    kind: str
-    pd_offset: np.ndarray
-    reference: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
-    jacobian_tolerance: float = 0.0
-    code: int = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.kind, str) or self.kind not in LAWS:
-            raise InvalidInputError(
-                f"unknown law kind {self.kind!r}; valid: {', '.join(map(repr, LAWS))}")
-        for name, ndim in (("pd_offset", 2), ("reference", 2), ("kp", 1), ("kd", 1)):
-            object.__setattr__(self, name, _float_array(getattr(self, name), ndim, name))
-        tolerance = self.jacobian_tolerance
-        if not (isinstance(tolerance, (int, float)) and 0.0 <= tolerance < math.inf):
-            raise InvalidInputError(
-                f"jacobian_tolerance must be finite and >= 0 [m^2], got {tolerance!r}")
-        object.__setattr__(self, "jacobian_tolerance", float(tolerance))
-        object.__setattr__(self, "code", LAWS[self.kind])
-
-
-@dataclass(frozen=True)
-class LawRun:
-    """One run of a model-based law: what ``Backend.run_model_law`` takes.
-
-    Attributes:
-        law: The law and its data on the run's grid.
-        lim: Bound of each tree joint's torque [N m], shape (nv,), tree order (inf: none).
-        every: Steps per control period (the law is sampled every ``every`` steps and its
-            torque held in between).
-        h: Integration step [s].
-        max_speed2: Bound on the squared joint speed norm |v_tree|^2 [rad^2/s^2].
-        integrator: One of :data:`~.protocol.INTEGRATORS`.
-        delay: Control periods between sampling the state and applying its torque
-            (zero torque until the first delayed command arrives).
-        method: The integrator's code (set from ``integrator``).
-
-    Raises:
-        InvalidInputError: On a value the engine would refuse (the messages are the
-            engine's).
-    """
-
-    law: ModelLaw
-    lim: np.ndarray
-    every: int
-    h: float
-    max_speed2: float
-    integrator: str = "rk4"
-    delay: int = 0
-    method: int = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.law, ModelLaw):
-            raise InvalidInputError(f"law must be a ModelLaw, got {type(self.law).__name__}")
-        if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
-            raise InvalidInputError(f"unknown integrator {self.integrator!r}; valid: "
-                                    f"{', '.join(map(repr, INTEGRATORS))}")
-        lim = _float_array(self.lim, 1, "lim")
-        if not np.all(lim >= 0.0):
-            raise InvalidInputError("lim must be >= 0 (inf: no limit)")
-        if not (self.h > 0.0 and math.isfinite(self.h)):
-            raise InvalidInputError("h must be positive and finite")
-        if not self.max_speed2 > 0.0:
-            raise InvalidInputError("max_speed2 must be positive")
-        for name in ("every", "delay"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise InvalidInputError(f"{name} must be an integer, got {value!r}")
-            object.__setattr__(self, name, int(value))
-        if self.every < 1:
-            raise InvalidInputError("every must be >= 1")
-        if self.delay < 0:
-            raise InvalidInputError("delay must be >= 0")
-        object.__setattr__(self, "lim", lim)
-        object.__setattr__(self, "h", float(self.h))
-        object.__setattr__(self, "max_speed2", float(self.max_speed2))
-        object.__setattr__(self, "method", INTEGRATORS[self.integrator])
 
 
 def check_law_run(run: LawRun, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
@@ -211,7 +96,7 @@ def law_torque(code: int, terms: MotorTerms, q: np.ndarray, v: np.ndarray, pd: n
         v: Motor speeds [rad/s] of the model terms.
         pd: ``pd_offset[i] - kp q - kd v_est`` [N m].
         reference: The reference's row at this tick (unused by ``"pd"``, ``"gravity-pd"``).
-        jacobian_tolerance: See :class:`ModelLaw` [m^2].
+        jacobian_tolerance: See :class:`~.protocol.ModelLaw` [m^2].
 
     Raises:
         SingularityError: At a type 2 singularity (from the terms), or a task-space

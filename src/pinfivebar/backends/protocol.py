@@ -21,20 +21,18 @@ runs the same steps in C++. A serial tree is the same code with no passive joint
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from ..exceptions import ClosureError, RobotFileError, SingularityError
+from ..exceptions import ClosureError, InvalidInputError, RobotFileError, SingularityError
 from ..model.loop import LoopModel
 
-if TYPE_CHECKING:
-    from .laws import LawRun
-
-__all__ = ["ENGINE_STATUSES", "INTEGRATORS", "LAWS", "Backend", "MotorTerms", "Status",
-           "Topology", "closure_failure", "mass_matrix_error", "type1_singularity",
-           "type2_singularity"]
+__all__ = ["ENGINE_STATUSES", "INTEGRATORS", "LAWS", "Backend", "LawRun", "ModelLaw",
+           "MotorTerms", "Status", "Topology", "closure_failure", "mass_matrix_error",
+           "type1_singularity", "type2_singularity"]
 
 #: The fixed-step integrators, by name, with the code the backends take. Each steps
 #: y = (q, v) from the constrained acceleration a(q, v) of the step's start (RK4: of its
@@ -123,6 +121,119 @@ class Topology:
     def closed(self) -> bool:
         """True if the tree has a loop closure."""
         return self.frame_ids is not None
+
+
+def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (no copy if it is)."""
+    try:
+        array = np.ascontiguousarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+    if array.ndim != ndim:
+        raise InvalidInputError(f"{name} must be {ndim}-D, got shape {array.shape}")
+    return array
+
+
+@dataclass(frozen=True)
+class ModelLaw:
+    """A model-based law as data, on a time grid (see :mod:`~.laws`).
+
+    Attributes:
+        kind: One of :data:`LAWS` (``"pd"``, ``"gravity-pd"``,
+            ``"feedforward-task"``, ``"feedforward-joint"``, ``"computed-torque"``).
+        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
+        reference: The law's reference on the grid: (N, 2) endpoint accelerations
+            [m/s^2] for ``"feedforward-task"``, (N, n) motor accelerations [rad/s^2]
+            otherwise (zeros for ``"gravity-pd"``; shape (0, n) for ``"pd"``, unused).
+        kp: Proportional gains, shape (n,).
+        kd: Derivative gains, shape (n,).
+        jacobian_tolerance: |det J| [m^2] below which a task-space feedforward is at a
+            type 1 singularity (0: only an exactly singular J).
+        code: The kind's code in :data:`~.protocol.LAWS` (set from ``kind``).
+
+    Raises:
+        InvalidInputError: On an unknown kind (the valid ones listed), non-numeric arrays
+            or a negative or non-finite tolerance.
+    """
+
+    kind: str
+    pd_offset: np.ndarray
+    reference: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    jacobian_tolerance: float = 0.0
+    code: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, str) or self.kind not in LAWS:
+            raise InvalidInputError(
+                f"unknown law kind {self.kind!r}; valid: {', '.join(map(repr, LAWS))}")
+        for name, ndim in (("pd_offset", 2), ("reference", 2), ("kp", 1), ("kd", 1)):
+            object.__setattr__(self, name, _float_array(getattr(self, name), ndim, name))
+        tolerance = self.jacobian_tolerance
+        if not (isinstance(tolerance, (int, float)) and 0.0 <= tolerance < math.inf):
+            raise InvalidInputError(
+                f"jacobian_tolerance must be finite and >= 0 [m^2], got {tolerance!r}")
+        object.__setattr__(self, "jacobian_tolerance", float(tolerance))
+        object.__setattr__(self, "code", LAWS[self.kind])
+
+
+@dataclass(frozen=True)
+class LawRun:
+    """One run of a model-based law: what :meth:`Backend.run_model_law` takes.
+
+    Attributes:
+        law: The law and its data on the run's grid.
+        lim: Bound of each tree joint's torque [N m], shape (nv,), tree order (inf: none).
+        every: Steps per control period (the law is sampled every ``every`` steps and its
+            torque held in between).
+        h: Integration step [s].
+        max_speed2: Bound on the squared joint speed norm |v_tree|^2 [rad^2/s^2].
+        integrator: One of :data:`INTEGRATORS`.
+        delay: Control periods between sampling the state and applying its torque
+            (zero torque until the first delayed command arrives).
+        method: The integrator's code (set from ``integrator``).
+
+    Raises:
+        InvalidInputError: On a value the engine would refuse (the messages are the
+            engine's).
+    """
+
+    law: ModelLaw
+    lim: np.ndarray
+    every: int
+    h: float
+    max_speed2: float
+    integrator: str = "rk4"
+    delay: int = 0
+    method: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.law, ModelLaw):
+            raise InvalidInputError(f"law must be a ModelLaw, got {type(self.law).__name__}")
+        if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
+            raise InvalidInputError(f"unknown integrator {self.integrator!r}; valid: "
+                                    f"{', '.join(map(repr, INTEGRATORS))}")
+        lim = _float_array(self.lim, 1, "lim")
+        if not np.all(lim >= 0.0):
+            raise InvalidInputError("lim must be >= 0 (inf: no limit)")
+        if not (self.h > 0.0 and math.isfinite(self.h)):
+            raise InvalidInputError("h must be positive and finite")
+        if not self.max_speed2 > 0.0:
+            raise InvalidInputError("max_speed2 must be positive")
+        for name in ("every", "delay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.every < 1:
+            raise InvalidInputError("every must be >= 1")
+        if self.delay < 0:
+            raise InvalidInputError("delay must be >= 0")
+        object.__setattr__(self, "lim", lim)
+        object.__setattr__(self, "h", float(self.h))
+        object.__setattr__(self, "max_speed2", float(self.max_speed2))
+        object.__setattr__(self, "method", INTEGRATORS[self.integrator])
 
 
 class MotorTerms(Protocol):

@@ -31,8 +31,16 @@ import pinocchio as pin
 from ..exceptions import SingularityError
 from ..model.settings import Settings
 from .coulomb import coulomb_speeds
-from .laws import LawRun, check_law_run, law_torque
-from .protocol import LAWS, Status, Topology, closure_failure, mass_matrix_error, type2_singularity
+from .laws import check_law_run, law_torque
+from .protocol import (
+    LAWS,
+    LawRun,
+    Status,
+    Topology,
+    closure_failure,
+    mass_matrix_error,
+    type2_singularity,
+)
 
 __all__ = ["PythonBackend"]
 
@@ -68,11 +76,7 @@ class PythonBackend:
     """
 
     name = "python"
-
-    @staticmethod
-    def available() -> bool:
-        """True: the reference runs wherever Pinocchio's Python bindings do."""
-        return True
+    available = True  # runs wherever Pinocchio's Python bindings do
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         self._model = model
@@ -287,51 +291,40 @@ class PythonBackend:
 
     def run_model_law(self, states: np.ndarray, tips: np.ndarray, commands: np.ndarray,
                       start: int, stop: int, run: LawRun) -> tuple[Status, int]:
-        """Integrate steps start..stop-1 under a model-based law (:class:`~.laws.LawRun`).
+        """Integrate steps start..stop-1 under a model-based law (a :class:`~.laws.LawRun`).
 
-        Each tick's motor torques (:func:`~.laws.law_torque`) go to ``commands[i]``; the
-        tree torque applied, clipped to ``run.lim`` [N m] and held to the next tick, is the
-        command of ``run.delay`` ticks before (zero until the first). A singular state at
-        a tick: ``Status.CONTROLLER``.
-
-        Raises:
-            InvalidInputError: On the shapes the engine refuses (its messages).
-            IndexError: If the steps are not rows of ``states``.
+        Each tick's torques (:func:`~.laws.law_torque`) go to ``commands[i]``; the one applied,
+        clipped and held to the next tick, is that of ``run.delay`` ticks before (zero until
+        the first). A singular state: ``Status.CONTROLLER``; wrong shapes: the engine's errors.
         """
-        nq, m, law = self._model.nq, self._m, run.law
-        check_law_run(run, states, tips, commands, start, stop, self._model.nv, self._n,
-                      self._topology.closed)
-        tau_tree = np.zeros(self._model.nv)
-        every, h, max_speed2, method, delay = (run.every, run.h, run.max_speed2, run.method,
-                                               run.delay)
+        nq, nv, m, law, lim = self._model.nq, self._model.nv, self._m, run.law, run.lim
+        check_law_run(run, states, tips, commands, start, stop, nv, self._n, self._topology.closed)
+        tau_tree, zero, steps = np.zeros(nv), np.zeros(self._n), (run.h, run.max_speed2, run.method)
         kp, kd, pd_off, ref = law.kp, law.kd, law.pd_offset, law.reference
-        if law.code == LAWS["pd"] and delay == 0:  # affine in the state: one pass, as run_law
-            offsets, gain = _tree_pd_law(self._model.nv, m, pd_off, kp, kd)
-            return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, run.lim,
-                                   every, h, max_speed2, method, commands)
-        zero = np.zeros(self._n)
-        code, tolerance, lim = law.code, law.jacobian_tolerance, run.lim
+        if law.code == LAWS["pd"] and run.delay == 0:  # affine in the state: one pass
+            offsets, gain = _tree_pd_law(nv, m, pd_off, kp, kd)
+            return self._integrate(states, tips, start, stop, tau_tree, offsets, gain, lim,
+                                   run.every, *steps, commands)
         sent: list[np.ndarray] = []  # the commands so far (a delayed law applies older ones)
-        for i in range(start, stop, every):
-            y = states[i]
-            q, v = y[m], y[nq + m]
-            self.set_configuration(y[:nq])
+        for i in range(start, stop, run.every):
+            q, v = states[i, m], states[i, nq + m]
+            self.set_configuration(states[i, :nq])
             try:
-                tau = law_torque(code, self, q, v, pd_off[i] - kp * q - kd * v,
-                                 ref[i] if len(ref) else ref, tolerance)
+                tau = law_torque(law.code, self, q, v, pd_off[i] - kp * q - kd * v,
+                                 ref[i] if len(ref) else ref, law.jacobian_tolerance)
             except SingularityError:
                 self.key = None
                 return Status.CONTROLLER, i + 1
             commands[i] = tau
             sent.append(tau)
-            tau_tree[m] = sent[-1 - delay] if len(sent) > delay else zero
+            tau_tree[m] = sent[-1 - run.delay] if len(sent) > run.delay else zero
             np.minimum(np.maximum(tau_tree, -lim), lim, out=tau_tree)
-            status, valid = self._integrate(states, tips, i, min(i + every, stop), tau_tree, None,
-                                            None, None, 1, h, max_speed2, method)
+            status, valid = self._integrate(states, tips, i, min(i + run.every, stop), tau_tree,
+                                            None, None, None, 1, *steps)
             if status != Status.OK:
                 return status, valid
         if stop == start:  # no step ran: the last sample's closure frames still placed
-            return self.hold(states, tips, start, 0, tau_tree, h, max_speed2, method)
+            return self.hold(states, tips, start, 0, tau_tree, *steps)
         return Status.OK, stop
 
     def _integrate(self, states, tips, start, stop, tau, offsets, gain, lim, every, h,

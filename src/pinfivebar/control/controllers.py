@@ -6,12 +6,9 @@ task-space reference into motor references through the robot's inverse kinematic
 Jacobians — ``q_d = IK(x_d)``, ``v_d = J^-1 x_dot_d``,
 ``a_d = J^-1 (x_ddot_d - J_dot v_d)`` — precomputed on the simulation's time grid.
 
-Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad].
-
-A built-in controller holds its law as data (a :class:`~pinfivebar.backends.laws.ModelLaw`
-made at :meth:`Controller.bind`), and its ``torque`` evaluates it with
-:func:`~pinfivebar.backends.laws.law_torque`, the function the Python backend calls at
-each tick of a one-call run (the compiled engine has its C++ translation).
+Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad]. A
+built-in controller holds its law as data (a :class:`~pinfivebar.backends.protocol.ModelLaw`),
+evaluated by :func:`~pinfivebar.backends.laws.law_torque`, as the Python backend does.
 """
 
 from __future__ import annotations
@@ -23,7 +20,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .._validation import as_gain
-from ..backends.laws import ModelLaw, law_torque
+from ..backends.laws import law_torque
+from ..backends.protocol import ModelLaw
 from ..exceptions import InvalidInputError
 from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, task_to_joint
 from .planner import MinimumJerkPath
@@ -243,12 +241,7 @@ class Controller:
         return self.law_kind
 
     def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The bound built-in law's torques [N m] at t [s], (q [rad], v [rad/s]).
-
-        On the grid the law's rows; between grid times the reference sampled at t. The
-        model terms are the robot's at q (its current configuration, when the simulator
-        set one there).
-        """
+        """The built-in law's torques [N m] at t [s] (off the grid: the reference at t)."""
         c = self._grid_index(t)  # raises if unbound
         law, robot = self._law, self.robot
         if law is None or robot is None:
@@ -259,8 +252,8 @@ class Controller:
         else:
             qd, vd, ad = self.desired(t)
             offset = self.kp * qd + self.kd * vd
-            xdd = (self._desired_task_acceleration(t) if law.kind == "feedforward-task"
-                   else ad)
+            task = law.kind == "feedforward-task"
+            xdd = self.reference.sample(t).acceleration if task else ad
             reference = _law_reference(law.kind, ad, xdd)
         pd = offset - self.kp * q - self.kd * self._speed(t, q, v)
         return law_torque(law.code, _RobotTerms(robot, q), q, v, pd, reference,
@@ -299,20 +292,6 @@ class Controller:
         one = reference_samples(self.robot, self.reference, np.array([t]))
         return one.q[0], one.v[0], one.a[0]
 
-    def _desired_task_acceleration(self, t: float) -> np.ndarray:
-        c = self._grid_index(t)
-        if c >= 0:
-            return self.samples.xdd[c]
-        return self.reference.sample(t).acceleration
-
-    def _pd(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Kp (q_d - q) + Kd (v_d - v_est) [N m]."""
-        c = self._grid_index(t)
-        if c >= 0:
-            return self._pd_offset[c] - self.kp * q - self.kd * self._speed(t, q, v)
-        qd, vd, _ = self.desired(t)
-        return self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
-
     def _speed(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         if self.velocity_estimate == "measured":
             return v
@@ -341,7 +320,10 @@ class Controller:
         state alone (measured speeds) and :meth:`torque` is theirs (a subclass that
         overrides it is called at each tick instead).
         """
-        return None
+        owner = next(k for k in type(self).__mro__ if "torque" in vars(k))  # torque's class
+        if owner not in CONTROLLERS.values() or not self._law_is_own(owner):
+            return None
+        return self._law
 
     def _law_is_own(self, cls: type) -> bool:
         """Measured speeds, bound, and ``torque`` not overridden below ``cls``."""
@@ -378,9 +360,6 @@ class PDController(Controller):
             return None
         return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
 
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        return self._law if self._law_is_own(PDController) else None
-
 
 class GravityCompensatedPDController(Controller):
     """PD plus gravity compensation: tau = Kp e + Kd e_dot + g(q)."""
@@ -390,9 +369,6 @@ class GravityCompensatedPDController(Controller):
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._evaluate(t, q, v)
-
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        return self._law if self._law_is_own(GravityCompensatedPDController) else None
 
 
 class FeedforwardPDController(Controller):
@@ -418,9 +394,6 @@ class FeedforwardPDController(Controller):
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._evaluate(t, q, v)
-
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        return self._law if self._law_is_own(FeedforwardPDController) else None
 
 
 class ComputedTorqueController(Controller):
@@ -462,18 +435,12 @@ class ComputedTorqueController(Controller):
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
         return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
 
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if self.model is not None or not self._law_is_own(ComputedTorqueController):
-            return None
-        return self._law
+    def _law_kind(self, robot: Robot) -> str | None:
+        return None if self.model is not None else self.law_kind  # a model's: per tick
 
 
 def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
-    """A law's reference from the desired motor (a) and endpoint (xdd) accelerations.
-
-    Rows on a grid (N, .) or one row; ``"pd"`` has none (zero rows), ``"gravity-pd"``
-    zeros (unused).
-    """
+    """A law's reference (rows or one row) from the motor (a), endpoint (xdd) accelerations."""
     if kind == "feedforward-task":
         return xdd
     if kind == "pd":
@@ -484,11 +451,7 @@ def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
 
 
 def _jacobian_tolerance(robot: Robot) -> float:
-    """|det J| [m^2] below which a five-bar is at a type 1 singularity (0 without legs).
-
-    ``settings.singular_tolerance`` times the proximal lengths, as
-    :func:`pinfivebar.model.kinematics.solve_jacobian` judges it.
-    """
+    """|det J| [m^2] of a type 1 singularity, as :meth:`Robot.solve_jacobian` judges it."""
     legs = robot.legs
     if legs is None:
         return 0.0
@@ -496,11 +459,7 @@ def _jacobian_tolerance(robot: Robot) -> float:
 
 
 class _RobotTerms:
-    """A robot's motor terms at motor angles q, as a backend gives them at its configuration.
-
-    (A :class:`~pinfivebar.backends.protocol.MotorTerms` for
-    :func:`~pinfivebar.backends.laws.law_torque`.)
-    """
+    """A robot's motor terms at motor angles q (the ``MotorTerms`` of ``law_torque``)."""
 
     __slots__ = ("q", "robot")
 

@@ -33,8 +33,7 @@ import numpy as np
 from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Status
-from ..backends.laws import LawRun
-from ..backends.protocol import INTEGRATORS
+from ..backends.protocol import INTEGRATORS, LawRun
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
