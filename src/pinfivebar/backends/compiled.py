@@ -1,14 +1,14 @@
 """The compiled backend: the robot's tree rebuilt in C++ (``pinfivebar._engine``).
 
 :class:`CompiledBackend` copies every quantity of the Pinocchio model that the Python
-backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the joints'
-friction (``damping``, ``friction``), the loop closure -- and the :class:`~pinfivebar.model.settings.Settings` into the extension's
-``Engine``, which runs Pinocchio's C++ templates (``crba``, ``rnea``, frame Jacobians
-and their time variation) on a joint collection of revolute and prismatic joints only,
-and steps the loop's equations of motion by solving their KKT system exactly (the system
+backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the
+joints' friction (``damping``, ``friction``), the loop closure -- and the
+:class:`~pinfivebar.model.settings.Settings` into the extension's ``Engine``, which runs
+Pinocchio's C++ templates (``crba``, ``rnea``, frame Jacobians and their time variation)
+on a joint collection of revolute and prismatic joints only, and steps the loop's
+equations of motion by solving their KKT system exactly (the system
 ``pin.constraintDynamics`` solves in the Python backend; ``Settings.prox_*`` apply there
-only). It
-checks the rebuilt tree against the Python model once, at construction, and refuses the
+only). It checks the rebuilt tree against the Python model once, at construction, and refuses the
 model (:class:`~pinfivebar.exceptions.BackendError`) when the engine is not built, the
 model has other joints, or the check fails. The engine's typed exceptions are mapped to
 the package's errors here, once.

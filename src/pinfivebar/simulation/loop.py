@@ -1,13 +1,13 @@
 """Closed-loop simulation: ``simulate(urdf, controller)``, one loop for every backend.
 
 The plant is integrated in the robot's *tree* coordinates with a fixed-step integrator
-(classical RK4 by default, or explicit or semi-implicit Euler) by the robot's backend (:mod:`pinfivebar.backends`): each stage solves the loop's
-equations of motion with the closure as a bilateral point constraint (Pinocchio's
-``constraintDynamics`` in the Python backend, the same KKT system solved exactly in the
-compiled one), so the loop is exact at the acceleration level; at every step the
-closure residual is checked and the passive joints are projected back onto the loop
-(Newton on the closure Jacobian) if it exceeds ``settings.projection_threshold``, and
-the speed is checked against its bound.
+(classical RK4 by default, or explicit or semi-implicit Euler) by the robot's backend
+(:mod:`pinfivebar.backends`): each stage solves the loop's equations of motion with the
+closure as a bilateral point constraint (Pinocchio's ``constraintDynamics`` in the Python
+backend, the same KKT system solved exactly in the compiled one), so the loop is exact
+at the acceleration level; at every step the closure residual is checked and the passive
+joints are projected back onto the loop (Newton on the closure Jacobian) if it exceeds
+``settings.projection_threshold``, and the speed is checked against its bound.
 
 This module is the one skeleton around the backend's stepper: the control schedule
 (the controller is called every ``control_period``, a multiple of ``dt``), the
@@ -32,7 +32,7 @@ import numpy as np
 
 from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
-from ..backends import Status
+from ..backends import Backend, Status
 from ..backends.protocol import INTEGRATORS, LawRun
 from ..control.controllers import Controller
 from ..exceptions import InvalidInputError, PinFiveBarError
@@ -213,7 +213,7 @@ class _Run:
         self.integrator, self.method = integrator, INTEGRATORS[integrator]
         self.sensor = sensor
         self.measured: np.ndarray | None = None  # (ticks, 2 n): readings and speed estimates
-        self.impl = robot.implementation
+        self.impl: Backend = robot.implementation
         nv = robot.model.nv
         n_samples = len(times)
         self.states = np.empty((n_samples, 2 * nv))
