@@ -160,7 +160,7 @@ def general_geometry_value() -> FiveBarGeometry:
     )
 
 
-BACKENDS = ("python", "compiled")
+BACKENDS = tuple(pinfivebar.backends.REGISTRY)  # the package's one registry
 
 #: What ``PINFIVEBAR_BACKEND`` holds during a test that did not ask for the ``backend``
 #: fixture. It is not a backend name, so loading a robot with the default ``"auto"`` there

@@ -1,14 +1,14 @@
 """The compiled backend: the robot's tree rebuilt in C++ (``pinfivebar._engine``).
 
 :class:`CompiledBackend` copies every quantity of the Pinocchio model that the Python
-backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the joints'
-friction (``damping``, ``friction``), the loop closure -- and the :class:`~pinfivebar.model.settings.Settings` into the extension's
-``Engine``, which runs Pinocchio's C++ templates (``crba``, ``rnea``, frame Jacobians
-and their time variation) on a joint collection of revolute and prismatic joints only,
-and steps the loop's equations of motion by solving their KKT system exactly (the system
+backend reads -- joint kinds and axes, placements, inertias, armature, gravity, the
+joints' friction (``damping``, ``friction``), the loop closure -- and the
+:class:`~pinfivebar.model.settings.Settings` into the extension's ``Engine``, which runs
+Pinocchio's C++ templates (``crba``, ``rnea``, frame Jacobians and their time variation)
+on a joint collection of revolute and prismatic joints only, and steps the loop's
+equations of motion by solving their KKT system exactly (the system
 ``pin.constraintDynamics`` solves in the Python backend; ``Settings.prox_*`` apply there
-only). It
-checks the rebuilt tree against the Python model once, at construction, and refuses the
+only). It checks the rebuilt tree against the Python model once, at construction, and refuses the
 model (:class:`~pinfivebar.exceptions.BackendError`) when the engine is not built, the
 model has other joints, or the check fails. The engine's typed exceptions are mapped to
 the package's errors here, once.
@@ -19,9 +19,16 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import BackendError
+from ..exceptions import BackendError, InvalidInputError
 from ..model.settings import Settings
-from .protocol import Status, Topology, closure_failure, mass_matrix_error, type2_singularity
+from .protocol import (
+    LawRun,
+    Status,
+    Topology,
+    closure_failure,
+    mass_matrix_error,
+    type2_singularity,
+)
 
 try:
     from .. import _engine
@@ -36,10 +43,10 @@ __all__ = ["CompiledBackend", "built", "unavailable_reason"]
 _KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
           "JointModelRevoluteUnaligned": 3, "JointModelPX": 4, "JointModelPY": 5,
           "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
-#: Engine outcome codes to the one Status enum.
+#: Engine outcome codes to the one Status enum, from the engine's own table (its names
+#: are Status's; tests/backends/test_codes.py checks the codes).
 _STATUS = {} if _engine is None else {
-    _engine.OK: Status.OK, _engine.SPEED: Status.SPEED, _engine.NON_FINITE: Status.NON_FINITE,
-    _engine.PROJECTION: Status.PROJECTION, _engine.CONTROLLER: Status.CONTROLLER}
+    code: Status[name] for name, code in _engine.STATUS.items()}
 
 
 def built() -> bool:
@@ -91,6 +98,7 @@ class CompiledBackend:
     """
 
     name = "compiled"
+    available = _engine is not None  # the extension was built and imports (see built())
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
         if _engine is None:
@@ -189,12 +197,14 @@ class CompiledBackend:
                                              every, h, max_speed2, method)
         return _STATUS[status], valid
 
-    def run_model_law(self, states, tips, commands, start, stop, kind, pd_off, ref,  # noqa: D102
-                      kp, kd, lim, every, h, max_speed2, method=0, delay=0):
+    def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
+                      commands: np.ndarray, start: int, stop: int, run: LawRun
+                      ) -> tuple[Status, int]:
         self.key = None
-        status, valid = self._engine.run_model_law(states, tips, commands, start, stop, kind,
-                                                   pd_off, ref, kp, kd, lim, every, h,
-                                                   max_speed2, method, delay)
+        try:  # the engine reads the run's attributes (its binding names them)
+            status, valid = self._engine.run_model_law(states, tips, commands, start, stop, run)
+        except ValueError as exc:  # the shapes it refuses: the Python backend's error
+            raise InvalidInputError(str(exc)) from None
         return _STATUS[status], valid
 
 

@@ -11,7 +11,8 @@ and implements, at a *current configuration*:
 - ``hold(...)`` and ``run_law(...)``: a fixed-step integrator (:data:`INTEGRATORS`) in
   tree coordinates on the loop's constrained dynamics, with a held torque or an affine
   state-feedback law, checking the closure drift and the speed at every step (see
-  :data:`Status`).
+  :data:`Status`); ``run_model_law(..., run)``: the same under a built-in model-based law
+  (a :class:`~.laws.LawRun`, evaluated by :func:`~.laws.law_torque`).
 
 :mod:`pinfivebar.backends.python` is the reference; :mod:`pinfivebar.backends.compiled`
 runs the same steps in C++. A serial tree is the same code with no passive joints.
@@ -20,16 +21,18 @@ runs the same steps in C++. A serial tree is the same code with no passive joint
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-from ..exceptions import ClosureError, RobotFileError, SingularityError
+from ..exceptions import ClosureError, InvalidInputError, RobotFileError, SingularityError
 from ..model.loop import LoopModel
 
-__all__ = ["INTEGRATORS", "LAWS", "Backend", "Status", "Topology", "closure_failure",
-           "mass_matrix_error", "type2_singularity"]
+__all__ = ["ENGINE_STATUSES", "INTEGRATORS", "LAWS", "Backend", "LawRun", "ModelLaw",
+           "MotorTerms", "Status", "Topology", "closure_failure", "mass_matrix_error",
+           "type1_singularity", "type2_singularity"]
 
 #: The fixed-step integrators, by name, with the code the backends take. Each steps
 #: y = (q, v) from the constrained acceleration a(q, v) of the step's start (RK4: of its
@@ -44,8 +47,10 @@ INTEGRATORS = {"rk4": 0, "euler": 1, "semi-implicit-euler": 2}
 #: ``ref[i]`` one row of a reference array:
 #: "gravity-pd" ``pd + b(q, 0)``; "feedforward-task" ``H J^-1 (ref[i] - J_dot v) + b + pd``
 #: (ref: endpoint accelerations [m/s^2]); "feedforward-joint" ``H ref[i] + b + pd`` (ref:
-#: motor accelerations); "computed-torque" ``H (ref[i] - kd v - kp q) + b`` (ref:
-#: ``a_d + kd v_d + kp q_d``); "pd" ``pd`` (no model term; ref unused, may be empty).
+#: motor accelerations); "computed-torque" ``H (ref[i] + pd) + b`` (ref: motor
+#: accelerations); "pd" ``pd`` (no model term; ref unused, may be empty). Evaluated by
+#: :func:`~.laws.law_torque` (and the engine's ``Engine::model_law``). The engine exports
+#: the same table (``_engine.LAWS``; a test checks it).
 LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "computed-torque": 4,
         "pd": 5}
 
@@ -53,7 +58,8 @@ LAWS = {"gravity-pd": 1, "feedforward-task": 2, "feedforward-joint": 3, "compute
 class Status(enum.IntEnum):
     """Why a simulation stopped (OK: it ran to the end).
 
-    The values of the first four are the compiled engine's codes.
+    The values of :data:`ENGINE_STATUSES` are the compiled engine's codes (it exports
+    them, ``_engine.STATUS``; a test checks them); the others are found after a run.
     """
 
     OK = 0
@@ -68,6 +74,10 @@ class Status(enum.IntEnum):
         """The sentence that explains this outcome, with its numbers filled in."""
         return _REASONS[self].format(**values)
 
+
+#: The outcomes a backend's stepper reports (the engine's codes); the rest are Python's.
+ENGINE_STATUSES = (Status.OK, Status.SPEED, Status.NON_FINITE, Status.PROJECTION,
+                   Status.CONTROLLER)
 
 #: One table of reasons, filled with the run's numbers by :meth:`Status.reason`.
 _REASONS = {
@@ -113,20 +123,144 @@ class Topology:
         return self.frame_ids is not None
 
 
-class Backend(Protocol):
-    """The operations both backends implement (see the module docstring)."""
+def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (no copy if it is)."""
+    try:
+        array = np.ascontiguousarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+    if array.ndim != ndim:
+        raise InvalidInputError(f"{name} must be {ndim}-D, got shape {array.shape}")
+    return array
+
+
+@dataclass(frozen=True)
+class ModelLaw:
+    """A model-based law as data, on a time grid (see :mod:`~.laws`).
+
+    Attributes:
+        kind: One of :data:`LAWS` (``"pd"``, ``"gravity-pd"``,
+            ``"feedforward-task"``, ``"feedforward-joint"``, ``"computed-torque"``).
+        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
+        reference: The law's reference on the grid: (N, 2) endpoint accelerations
+            [m/s^2] for ``"feedforward-task"``, (N, n) motor accelerations [rad/s^2]
+            otherwise (zeros for ``"gravity-pd"``; shape (0, n) for ``"pd"``, unused).
+        kp: Proportional gains, shape (n,).
+        kd: Derivative gains, shape (n,).
+        jacobian_tolerance: |det J| [m^2] below which a task-space feedforward is at a
+            type 1 singularity (0: only an exactly singular J).
+        code: The kind's code in :data:`~.protocol.LAWS` (set from ``kind``).
+
+    Raises:
+        InvalidInputError: On an unknown kind (the valid ones listed), non-numeric arrays
+            or a negative or non-finite tolerance.
+    """
+
+    kind: str
+    pd_offset: np.ndarray
+    reference: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    jacobian_tolerance: float = 0.0
+    code: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, str) or self.kind not in LAWS:
+            raise InvalidInputError(
+                f"unknown law kind {self.kind!r}; valid: {', '.join(map(repr, LAWS))}")
+        for name, ndim in (("pd_offset", 2), ("reference", 2), ("kp", 1), ("kd", 1)):
+            object.__setattr__(self, name, _float_array(getattr(self, name), ndim, name))
+        tolerance = self.jacobian_tolerance
+        if not (isinstance(tolerance, (int, float)) and 0.0 <= tolerance < math.inf):
+            raise InvalidInputError(
+                f"jacobian_tolerance must be finite and >= 0 [m^2], got {tolerance!r}")
+        object.__setattr__(self, "jacobian_tolerance", float(tolerance))
+        object.__setattr__(self, "code", LAWS[self.kind])
+
+
+@dataclass(frozen=True)
+class LawRun:
+    """One run of a model-based law: what :meth:`Backend.run_model_law` takes.
+
+    Attributes:
+        law: The law and its data on the run's grid.
+        lim: Bound of each tree joint's torque [N m], shape (nv,), tree order (inf: none).
+        every: Steps per control period (the law is sampled every ``every`` steps and its
+            torque held in between).
+        h: Integration step [s].
+        max_speed2: Bound on the squared joint speed norm |v_tree|^2 [rad^2/s^2].
+        integrator: One of :data:`INTEGRATORS`.
+        delay: Control periods between sampling the state and applying its torque
+            (zero torque until the first delayed command arrives).
+        method: The integrator's code (set from ``integrator``).
+
+    Raises:
+        InvalidInputError: On a value the engine would refuse (the messages are the
+            engine's).
+    """
+
+    law: ModelLaw
+    lim: np.ndarray
+    every: int
+    h: float
+    max_speed2: float
+    integrator: str = "rk4"
+    delay: int = 0
+    method: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.law, ModelLaw):
+            raise InvalidInputError(f"law must be a ModelLaw, got {type(self.law).__name__}")
+        if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
+            raise InvalidInputError(f"unknown integrator {self.integrator!r}; valid: "
+                                    f"{', '.join(map(repr, INTEGRATORS))}")
+        lim = _float_array(self.lim, 1, "lim")
+        if not np.all(lim >= 0.0):
+            raise InvalidInputError("lim must be >= 0 (inf: no limit)")
+        if not (self.h > 0.0 and math.isfinite(self.h)):
+            raise InvalidInputError("h must be positive and finite")
+        if not self.max_speed2 > 0.0:
+            raise InvalidInputError("max_speed2 must be positive")
+        for name in ("every", "delay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.every < 1:
+            raise InvalidInputError("every must be >= 1")
+        if self.delay < 0:
+            raise InvalidInputError("delay must be >= 0")
+        object.__setattr__(self, "lim", lim)
+        object.__setattr__(self, "h", float(self.h))
+        object.__setattr__(self, "max_speed2", float(self.max_speed2))
+        object.__setattr__(self, "method", INTEGRATORS[self.integrator])
+
+
+class MotorTerms(Protocol):
+    """The motor terms at one state: a backend at its current configuration."""
+
+    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
+    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
+
+
+class Backend(MotorTerms, Protocol):
+    """The operations both backends implement (see the module docstring).
+
+    Attributes:
+        name: The registry's name of the backend (``"python"``, ``"compiled"``).
+        key: The motor angles of the current configuration (None: none, or stale).
+    """
 
     name: str
+    key: tuple[float, ...] | None
 
     def close(self, guess: np.ndarray) -> None: ...  # noqa: D102
     def set_configuration(self, q_full: np.ndarray) -> None: ...  # noqa: D102
     def configuration(self) -> np.ndarray: ...  # noqa: D102
     def null_space(self) -> np.ndarray: ...  # noqa: D102
-    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
-    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
     def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray: ...  # noqa: D102
     def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray: ...  # noqa: D102
-    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
 
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,  # noqa: D102
              tau: np.ndarray, h: float, max_speed2: float, method: int = 0
@@ -137,10 +271,16 @@ class Backend(Protocol):
                 max_speed2: float, method: int = 0) -> tuple[Status, int]: ...
 
     def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
-                      commands: np.ndarray, start: int, stop: int, kind: int,
-                      pd_off: np.ndarray, ref: np.ndarray, kp: np.ndarray, kd: np.ndarray,
-                      lim: np.ndarray, every: int, h: float, max_speed2: float,
-                      method: int = 0, delay: int = 0) -> tuple[Status, int]: ...
+                      commands: np.ndarray, start: int, stop: int, run: LawRun
+                      ) -> tuple[Status, int]: ...
+
+
+def type1_singularity(q: np.ndarray, det: float) -> SingularityError:
+    """The error for a singular endpoint Jacobian (``det`` [m^2]) at motor angles q."""
+    q = np.asarray(q, dtype=float)
+    return SingularityError(
+        f"serial (type 1) singularity at q = {q.tolist()} rad: det J = {det:.3e} m^2 "
+        "(a leg is stretched or folded)", q=q, kind="type 1", measure=float(det))
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

@@ -6,7 +6,9 @@ task-space reference into motor references through the robot's inverse kinematic
 Jacobians — ``q_d = IK(x_d)``, ``v_d = J^-1 x_dot_d``,
 ``a_d = J^-1 (x_ddot_d - J_dot v_d)`` — precomputed on the simulation's time grid.
 
-Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad].
+Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad]. A
+built-in controller holds its law as data (a :class:`~pinfivebar.backends.protocol.ModelLaw`),
+evaluated by :func:`~pinfivebar.backends.laws.law_torque`, as the Python backend does.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .._validation import as_gain
+from ..backends.laws import law_torque
+from ..backends.protocol import ModelLaw
 from ..exceptions import InvalidInputError
 from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, task_to_joint
 from .planner import MinimumJerkPath
@@ -31,7 +35,6 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
-    "ModelLaw",
     "PDController",
     "ReferenceSamples",
     "VELOCITY_ESTIMATES",
@@ -40,30 +43,6 @@ __all__ = [
 
 #: The speed estimates a controller may use (see :class:`Controller`).
 VELOCITY_ESTIMATES = ("measured", "backward_difference")
-
-
-class ModelLaw(NamedTuple):
-    """A model-based law as data, for a simulator to evaluate without calling ``torque``.
-
-    In motor coordinates at grid sample i, with H, b, J, J_dot the motor terms at the
-    state and ``pd = pd_offset[i] - kp q - kd v`` (see
-    :data:`pinfivebar.backends.protocol.LAWS` for the formula of each kind).
-
-    Attributes:
-        kind: ``"pd"``, ``"gravity-pd"``, ``"feedforward-task"``, ``"feedforward-joint"``
-            or ``"computed-torque"``.
-        pd_offset: ``kp q_d + kd v_d`` on the grid [N m], shape (N, n).
-        reference: The law's reference on the grid, shape (N, 2) [m/s^2] (endpoint
-            accelerations) or (N, n); shape (0, n) for ``"pd"``, which has none.
-        kp: Proportional gains, shape (n,).
-        kd: Derivative gains, shape (n,).
-    """
-
-    kind: str
-    pd_offset: np.ndarray
-    reference: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
 
 
 class ReferenceSamples(NamedTuple):
@@ -173,6 +152,9 @@ class Controller:
     #: Whether :meth:`torque` evaluates the robot model (then the simulator caches the
     #: sample's tree configuration for it).
     uses_model = True
+    #: The built-in law (a kind of :data:`~pinfivebar.backends.protocol.LAWS`) that
+    #: :meth:`torque` evaluates, or None for a controller that writes its own.
+    law_kind: str | None = None
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, velocity_estimate: str = "measured") -> None:
@@ -249,6 +231,33 @@ class Controller:
         self._last: tuple[float, np.ndarray] | None = None
         # kp q_d + kd v_d on the grid: a PD law is then kp, kd and one row lookup.
         self._pd_offset = self.kp * self.samples.q + self.kd * self.samples.v
+        kind = self._law_kind(robot)
+        self._law = None if kind is None else ModelLaw(
+            kind, self._pd_offset, _law_reference(kind, self.samples.a, self.samples.xdd),
+            self.kp, self.kd, _jacobian_tolerance(robot))
+
+    def _law_kind(self, robot: Robot) -> str | None:
+        """The kind of the built-in law for this robot (None: :meth:`torque` is the law)."""
+        return self.law_kind
+
+    def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The built-in law's torques [N m] at t [s] (off the grid: the reference at t)."""
+        c = self._grid_index(t)  # raises if unbound
+        law, robot = self._law, self.robot
+        if law is None or robot is None:
+            raise InvalidInputError(f"controller {self.name!r} has no built-in law to evaluate")
+        if c >= 0:
+            offset = law.pd_offset[c]
+            reference = law.reference[c] if len(law.reference) else law.reference
+        else:
+            qd, vd, ad = self.desired(t)
+            offset = self.kp * qd + self.kd * vd
+            task = law.kind == "feedforward-task"
+            xdd = self.reference.sample(t).acceleration if task else ad
+            reference = _law_reference(law.kind, ad, xdd)
+        pd = offset - self.kp * q - self.kd * self._speed(t, q, v)
+        return law_torque(law.code, _RobotTerms(robot, q), q, v, pd, reference,
+                          law.jacobian_tolerance)
 
     def reset(self) -> None:
         """Forget the controller's memory (previous sample) before a new run."""
@@ -283,20 +292,6 @@ class Controller:
         one = reference_samples(self.robot, self.reference, np.array([t]))
         return one.q[0], one.v[0], one.a[0]
 
-    def _desired_task_acceleration(self, t: float) -> np.ndarray:
-        c = self._grid_index(t)
-        if c >= 0:
-            return self.samples.xdd[c]
-        return self.reference.sample(t).acceleration
-
-    def _pd(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Kp (q_d - q) + Kd (v_d - v_est) [N m]."""
-        c = self._grid_index(t)
-        if c >= 0:
-            return self._pd_offset[c] - self.kp * q - self.kd * self._speed(t, q, v)
-        qd, vd, _ = self.desired(t)
-        return self.kp * (qd - q) + self.kd * (vd - self._speed(t, q, v))
-
     def _speed(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         if self.velocity_estimate == "measured":
             return v
@@ -325,7 +320,10 @@ class Controller:
         state alone (measured speeds) and :meth:`torque` is theirs (a subclass that
         overrides it is called at each tick instead).
         """
-        return None
+        owner = next(k for k in type(self).__mro__ if "torque" in vars(k))  # torque's class
+        if owner not in CONTROLLERS.values() or not self._law_is_own(owner):
+            return None
+        return self._law
 
     def _law_is_own(self, cls: type) -> bool:
         """Measured speeds, bound, and ``torque`` not overridden below ``cls``."""
@@ -342,9 +340,10 @@ class PDController(Controller):
 
     name = "feedback"
     uses_model = False
+    law_kind = "pd"
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        return self._pd(t, q, v)
+        return self._evaluate(t, q, v)
 
     def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The law as ``tau_k = offsets[k] - gain @ (q, v)`` on the bound grid, if it is one.
@@ -361,25 +360,15 @@ class PDController(Controller):
             return None
         return self._pd_offset, np.hstack([np.diag(self.kp), np.diag(self.kd)])
 
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(PDController):
-            return None
-        return ModelLaw("pd", self._pd_offset, np.empty((0, len(self.kp))), self.kp, self.kd)
-
 
 class GravityCompensatedPDController(Controller):
     """PD plus gravity compensation: tau = Kp e + Kd e_dot + g(q)."""
 
     name = "pd+gravity"
+    law_kind = "gravity-pd"
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        return self._pd(t, q, v) + self.robot.gravity_forces(q)
-
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(GravityCompensatedPDController):
-            return None
-        return ModelLaw("gravity-pd", self._pd_offset, np.zeros_like(self._pd_offset),
-                        self.kp, self.kd)
+        return self._evaluate(t, q, v)
 
 
 class FeedforwardPDController(Controller):
@@ -391,32 +380,20 @@ class FeedforwardPDController(Controller):
         a_{ff} = J^{-1} (\ddot x_d - \dot J \dot q)
 
     with H, the bias b (Coriolis, centrifugal and gravity), J and J_dot from the
-    Pinocchio model at the actual state. For a serial robot a_ff is the joint reference's
-    acceleration.
+    Pinocchio model at the actual state. For a joint-space reference (and a serial robot)
+    a_ff is the joint reference's acceleration. At a serial (type 1) singularity, where J
+    cannot be inverted, :meth:`torque` raises
+    :class:`~pinfivebar.exceptions.SingularityError` (a simulation then ends diverged).
     """
 
     name = "feedforward"
 
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        qd, vd, ad = self.desired(t)
-        robot = self.robot
-        terms = robot.motor_dynamics(q, v)
-        if robot.is_closed and self.reference.space == "task":
-            xdd = self._desired_task_acceleration(t)
-            a_ff = robot.solve_jacobian(q, xdd - terms.jacobian_derivative @ v,
-                                        jacobian=terms.jacobian)
-        else:
-            a_ff = ad
-        pd = self._pd(t, q, v)
-        return terms.mass_matrix @ a_ff + terms.bias_forces + pd
+    def _law_kind(self, robot: Robot) -> str:
+        return ("feedforward-task" if robot.is_closed and self.reference.space == "task"
+                else "feedforward-joint")
 
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if not self._law_is_own(FeedforwardPDController):
-            return None
-        if self.robot.is_closed and self.reference.space == "task":
-            return ModelLaw("feedforward-task", self._pd_offset, self.samples.xdd, self.kp,
-                            self.kd)
-        return ModelLaw("feedforward-joint", self._pd_offset, self.samples.a, self.kp, self.kd)
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
+        return self._evaluate(t, q, v)
 
 
 class ComputedTorqueController(Controller):
@@ -438,6 +415,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed-torque"
+    law_kind = "computed-torque"
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, model: object | None = None, **kwargs) -> None:
@@ -451,19 +429,54 @@ class ComputedTorqueController(Controller):
             self.uses_model = False  # the simulated robot's terms are not needed
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
+        if self.model is None:
+            return self._evaluate(t, q, v)
         qd, vd, ad = self.desired(t)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
-        if self.model is not None:
-            return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
-        terms = self.robot.motor_dynamics(q, v)
-        return terms.mass_matrix @ a + terms.bias_forces
+        return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
 
-    def model_law(self) -> ModelLaw | None:  # noqa: D102
-        if self.model is not None or not self._law_is_own(ComputedTorqueController):
-            return None
-        s = self.samples
-        return ModelLaw("computed-torque", np.zeros_like(s.a), s.a + self.kd * s.v + self.kp * s.q,
-                        self.kp, self.kd)
+    def _law_kind(self, robot: Robot) -> str | None:
+        return None if self.model is not None else self.law_kind  # a model's: per tick
+
+
+def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
+    """A law's reference (rows or one row) from the motor (a), endpoint (xdd) accelerations."""
+    if kind == "feedforward-task":
+        return xdd
+    if kind == "pd":
+        return a[:0]
+    if kind == "gravity-pd":
+        return np.zeros_like(a)
+    return a
+
+
+def _jacobian_tolerance(robot: Robot) -> float:
+    """|det J| [m^2] of a type 1 singularity, as :meth:`Robot.solve_jacobian` judges it."""
+    legs = robot.legs
+    if legs is None:
+        return 0.0
+    return robot.settings.singular_tolerance * legs.left.proximal * legs.right.proximal
+
+
+class _RobotTerms:
+    """A robot's motor terms at motor angles q (the ``MotorTerms`` of ``law_torque``)."""
+
+    __slots__ = ("q", "robot")
+
+    def __init__(self, robot: Robot, q: np.ndarray) -> None:
+        self.robot, self.q = robot, q
+
+    def mass_matrix(self) -> np.ndarray:
+        """H(q) [kg m^2]."""
+        return self.robot.mass_matrix(self.q)
+
+    def bias_forces(self, v: np.ndarray) -> np.ndarray:
+        """b(q, v) [N m]."""
+        return self.robot.bias_forces(self.q, v)
+
+    def motor_dynamics(self, v: np.ndarray) -> tuple:
+        """(H, b, J, J_dot) at (q, v)."""
+        return self.robot.motor_dynamics(self.q, v)
 
 
 #: Every built-in controller by its name: the one registry (the command line, sweeps and
