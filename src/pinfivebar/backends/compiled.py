@@ -33,7 +33,7 @@ from .protocol import (
 try:
     from .. import _engine
 except ImportError as exc:  # built without a compiler: only the Python backend exists
-    _engine = None
+    _engine = None  # type: ignore[assignment]
     _IMPORT_ERROR = str(exc)
 else:
     _IMPORT_ERROR = ""
@@ -116,7 +116,7 @@ class CompiledBackend:
             engine_settings = _engine.Settings(**settings.engine_values())
             self._engine = _engine.Engine(*_tree_arrays(model), list(topology.motor_idx),
                                           engine_settings)
-            if topology.closed:
+            if topology.frame_ids is not None:
                 fa, fb = (model.frames[i] for i in topology.frame_ids)
                 self._engine.set_closure(int(fa.parentJoint), fa.placement.homogeneous,
                                          int(fb.parentJoint), fb.placement.homogeneous,
