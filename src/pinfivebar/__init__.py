@@ -105,9 +105,10 @@ from .model.geometry import FiveBarGeometry, Link
 from .model.legs import Legs, PlanarLeg
 from .model.motors import MotorModel
 from .model.settings import Settings
-from .model.singularities import SingularityMeasures, check_path, singularity_measures
+from .model.singularities import SingularityMeasures
 from .model.workspace import Workspace, compute_workspace
 from .robot import MotorDynamics, Robot
+from .robot.singularities import check_path, singularity_measures
 from .simulation import SimulationResult, TrackingError, simulate, simulate_batch
 from .simulation.sensors import EncoderModel
 from .viz.scene import export_scene

@@ -24,7 +24,7 @@ def test_general_loop_needs_a_reach_then_runs_as_the_api(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # compiled -> Python fallback
         robot = pinfivebar.load_robot(urdf)
-        x0 = robot.endpoint(robot.implementation.configuration()[robot.motor_v_idx])
+        x0 = robot.endpoint(robot.state.motor_angles)
         assert main(["simulate", "--robot", str(urdf), "--out", str(tmp_path / "no")]) == 2
         err = capsys.readouterr().err
         assert "is a general single loop (not a planar five-bar): its default reach cannot " \

@@ -27,7 +27,7 @@ from pinfivebar import (
     minimum_jerk,
     simulate,
 )
-from pinfivebar.model.kinematics import task_to_joint
+from pinfivebar.robot.paths import task_to_joint
 from pinfivebar.apps.tutorial import tutorial_reference
 from tutorial_formulas import analytic_ik, analytic_jacobian
 

@@ -80,7 +80,7 @@ def free_motion(robot, v0, duration=2.0, dt=1e-3):
                       max_error=10.0)
     v_full = []
     for q_full, q, v in zip(result.q_full, result.q, result.v, strict=True):
-        robot.use_configuration(q_full)  # S at the simulated state, on its own branch
+        robot.state.q_tree = q_full  # S at the simulated state, on its own branch
         v_full.append(robot.null_space(q) @ v)
     return result, energy(robot, result.q_full, np.array(v_full))
 

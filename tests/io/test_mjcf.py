@@ -17,7 +17,7 @@ import pytest
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, RobotFileError
 from pinfivebar.io.mjcf import load_mjcf, mjcf_string, write_mjcf
-from pinfivebar.model.singularities import singularity_measures
+from pinfivebar.robot.singularities import singularity_measures
 
 GENERAL = FiveBarGeometry(0.1, Link(0.15, 0.5, 0.07, 0.002), Link(0.22, 0.3, -0.03, 0.003),
                           Link(0.17, 0.6, 0.08, 0.002), Link(0.2, 0.35, 0.09, 0.004),

@@ -302,7 +302,7 @@ def test_path_through_a_motor_axis_names_the_singular_point(tutorial_urdf_path):
     motors' common axis (0, 0) at t = 1 s, where both 0.2 + 0.2 m legs fold back: the
     message says so instead of "0 m from the left motor, which reaches only between 0
     and 0.4 m"."""
-    from pinfivebar.model.kinematics import task_to_joint
+    from pinfivebar.robot.paths import task_to_joint
 
     robot = pinfivebar.load_robot(tutorial_urdf_path)
     t = np.linspace(0.0, 2.0, 201)

@@ -16,7 +16,7 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, SingularityError, WorkspaceError
-from pinfivebar.model.singularities import check_path, is_singular, singularity_measures
+from pinfivebar.robot.singularities import check_path, is_singular, singularity_measures
 
 
 def unit(angle: float) -> np.ndarray:

@@ -18,7 +18,7 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, SingularityError, WorkspaceError
-from pinfivebar.model.singularities import singularity_measures
+from pinfivebar.robot.singularities import singularity_measures
 from pinfivebar.workspace import (
     compute_workspace,
     plot_workspace,

@@ -186,7 +186,7 @@ def default_reach(loaded: LoadedRobot) -> tuple[np.ndarray, np.ndarray, float]:
     robot = loaded.robot
     legs = robot.legs
     if legs is None and robot.is_closed:  # a general single loop: no workspace map
-        x = robot.endpoint(robot.implementation.configuration()[robot.motor_v_idx])
+        x = robot.endpoint(robot.state.motor_angles)
         raise InvalidInputError(
             f"{loaded.name} is a general single loop (not a planar five-bar): its default "
             f"reach cannot be computed; give --start X Y and --goal X Y [m] in its plane "

@@ -117,6 +117,9 @@ class Backend(Protocol):
     """The operations both backends implement (see the module docstring)."""
 
     name: str
+    #: Motor angles of the configuration the backend holds (None: it holds none, e.g.
+    #: after a run, whose stepping overwrites it).
+    key: tuple[float, ...] | None
 
     def close(self, guess: np.ndarray) -> None: ...  # noqa: D102
     def set_configuration(self, q_full: np.ndarray) -> None: ...  # noqa: D102

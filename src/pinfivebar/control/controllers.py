@@ -19,7 +19,8 @@ import numpy as np
 
 from .._validation import as_gain
 from ..exceptions import InvalidInputError
-from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, task_to_joint
+from ..model.kinematics import PATH_SINGULARITY_TOLERANCE
+from ..robot.paths import task_to_joint
 from .planner import MinimumJerkPath
 
 if TYPE_CHECKING:

@@ -96,7 +96,7 @@ def random_states(robot: Robot, count: int, rng: np.random.Generator,
         Shape (count, 3, n): ``[k, 0]`` angles [rad], ``[k, 1]`` speeds, ``[k, 2]``
         accelerations.
     """
-    from ..model.singularities import singularity_measures
+    from ..robot.singularities import singularity_measures
 
     n = robot.n_motors
     out = np.empty((count, 3, n))

@@ -200,7 +200,7 @@ class _Design:
     def __init__(self, robot: Robot, centre: np.ndarray, period: float, harmonics: int,
                  samples: int, margin: float, limits: tuple[np.ndarray, np.ndarray, np.ndarray],
                  armature: bool, friction: bool) -> None:
-        from ..model.singularities import singularity_measures
+        from ..robot.singularities import singularity_measures
 
         self.robot = robot
         self.measures = singularity_measures
@@ -303,7 +303,7 @@ def excitation_trajectory(robot: Robot, period: float = 10.0, harmonics: int = 5
     """
     import scipy.optimize  # slow to import: only where it is used
 
-    from ..model.singularities import singularity_measures
+    from ..robot.singularities import singularity_measures
 
     if not getattr(robot, "is_closed", False):
         raise InvalidInputError(

@@ -32,25 +32,24 @@ working-mode sign; the sign of ``type2`` is the assembly mode (see
 :mod:`pinfivebar.modes`). For the tutorial's parallelogram
 ``det J = l^2 sin(q_R - q_L) = l^2 s_L s_R / type2``. The values come from Pinocchio's
 frame Jacobians at the closed tree configuration, and use the same definitions as the
-batch checks of :func:`pinfivebar.model.kinematics.task_to_joint` and the workspace
+batch checks of :func:`pinfivebar.model.kinematics.five_bar_path` and the workspace
 grid of :func:`pinfivebar.model.workspace.five_bar_solution`.
+
+:func:`five_bar_measures` takes the model data (the Pinocchio model and data, the legs,
+the indices and a closed tree configuration); :mod:`pinfivebar.robot.singularities`
+applies it to a robot's motor angles and checks paths.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from .._validation import as_positive_float
-from ..exceptions import InvalidInputError, SingularityError, WorkspaceError
+from .legs import Legs
 
-if TYPE_CHECKING:
-    from ..robot import Robot
-
-__all__ = ["PathMeasures", "SingularityMeasures", "check_path", "is_singular",
-           "singularity_measures"]
+__all__ = ["DEFAULT_TOLERANCE", "PathMeasures", "SingularityMeasures", "five_bar_measures"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Default tolerance on the dimensionless measures (|type1|, |type2|).
@@ -94,134 +93,36 @@ class PathMeasures(NamedTuple):
     condition_number: np.ndarray
 
 
-def _require_five_bar(robot: Robot, what: str) -> None:
-    if not robot.is_closed:
-        raise InvalidInputError(
-            f"{what} needs a five-bar (a robot with a loop closure); {robot.model.name!r} is a "
-            "serial tree, whose only singularities are those of its Jacobian")
-    if robot.legs is None:
-        raise InvalidInputError(
-            f"{what} needs a planar five-bar's closed-form legs; {robot.model.name!r} is a "
-            f"general {robot.closure_type} loop (its singularity measures: "
-            "pinfivebar.model.loop_kinematics.loop_measures)")
-
-
-def singularity_measures(robot: Robot, q: np.ndarray) -> SingularityMeasures:
-    """Type 1 and type 2 singularity measures at motor angles ``q``.
+def five_bar_measures(model: pin.Model, data: pin.Data, legs: Legs,
+                      frame_ids: tuple[int, int], motor_idx: tuple[int, ...],
+                      passive_idx: tuple[int, ...], q_tree: np.ndarray,
+                      jacobian: np.ndarray | None) -> SingularityMeasures:
+    """Type 1 and type 2 singularity measures of a five-bar at a closed tree configuration.
 
     Args:
-        robot: A five-bar.
-        q: Motor angles [rad], shape (2,).
+        model: Pinocchio model of the tree.
+        data: Pinocchio data (overwritten).
+        legs: The five-bar's legs.
+        frame_ids: The two closure frames (leg order).
+        motor_idx: Velocity indices of the motors (leg order).
+        passive_idx: Velocity indices of the passive joints (leg order).
+        q_tree: Closed tree configuration [rad], shape (nq,).
+        jacobian: The endpoint Jacobian there [m/rad] (None: singular, condition inf).
 
     Returns:
         The measures (see :class:`SingularityMeasures`).
-
-    Raises:
-        InvalidInputError: If the robot has no loop closure or ``q`` is malformed.
-        ClosureError: If the loop cannot close at ``q``.
     """
-    _require_five_bar(robot, "singularity_measures")
-    q_full = robot.full_configuration(q)
-    model, data = robot.model, robot.data
-    pin.computeJointJacobians(model, data, q_full)
-    legs = robot.legs
-    frame_ids = [model.getFrameId(name) for name in robot.closure_frames]
+    pin.computeJointJacobians(model, data, q_tree)
     tip_jacobians = [pin.getFrameJacobian(model, data, f, _LWA)[:2] for f in frame_ids]
     s = []
     for k, (leg, jac) in enumerate(zip(legs, tip_jacobians, strict=True)):
-        cols = [robot.motor_v_idx[k], robot.passive_v_idx[k]]
+        cols = [motor_idx[k], passive_idx[k]]
         # det J_leg = motor_sign passive_sign (E - A) x (P - E) = -ms ps l1 l2 s_k
         det_leg = float(np.linalg.det(jac[:, cols]))
         s.append(-leg.motor_sign * leg.passive_sign * det_leg / (leg.proximal * leg.distal))
-    jp = (tip_jacobians[0] - tip_jacobians[1])[:, robot.passive_v_idx]
+    jp = (tip_jacobians[0] - tip_jacobians[1])[:, list(passive_idx)]
     # det J_p = -ps_L ps_R (P - E_L) x (P - E_R)
     type2 = (-legs[0].passive_sign * legs[1].passive_sign * float(np.linalg.det(jp))
              / (legs[0].distal * legs[1].distal))
-    try:
-        condition = float(np.linalg.cond(robot.jacobian(q)))
-    except SingularityError:
-        condition = float("inf")
+    condition = float("inf") if jacobian is None else float(np.linalg.cond(jacobian))
     return SingularityMeasures(min(abs(s[0]), abs(s[1])), type2, condition, (s[0], s[1]))
-
-
-def is_singular(robot: Robot, q: np.ndarray, tol: float = DEFAULT_TOLERANCE) -> bool:
-    """True if ``q`` is within ``tol`` of a type 1 or a type 2 singularity.
-
-    Args:
-        robot: A five-bar.
-        q: Motor angles [rad], shape (2,).
-        tol: Threshold on ``type1`` and ``|type2|`` (dimensionless, > 0).
-    """
-    tol = as_positive_float(tol, "tol")
-    m = singularity_measures(robot, q)
-    return m.type1 < tol or abs(m.type2) < tol
-
-
-def _fmt(point: np.ndarray) -> str:
-    return "(" + ", ".join(f"{c:.6g}" for c in point) + ")"
-
-
-def check_path(robot: Robot, t: np.ndarray, x: np.ndarray, tol: float = DEFAULT_TOLERANCE
-               ) -> PathMeasures:
-    """Check that a sampled endpoint path stays in the workspace, away from singularities.
-
-    Each sample is solved with the robot's inverse kinematics (in its working and
-    assembly modes) and its singularity measures are compared with ``tol``. A path that
-    crosses the parallel-singularity curve between two samples is caught too: beyond
-    it the point is reached only in the other assembly mode, which is reported as
-    leaving the workspace.
-
-    Args:
-        robot: A five-bar.
-        t: Sample times [s], shape (N,).
-        x: Endpoint positions [m], shape (N, 2).
-        tol: Threshold on ``type1`` and ``|type2|`` (dimensionless, > 0).
-
-    Returns:
-        The motor angles and measures along the path.
-
-    Raises:
-        WorkspaceError: At the first sample outside the workspace (with its time).
-        SingularityError: At the first sample within ``tol`` of a singularity, with
-            ``kind`` ``"type 1"`` or ``"type 2"`` and the time.
-        InvalidInputError: On malformed ``t``, ``x`` or ``tol``.
-    """
-    _require_five_bar(robot, "check_path")
-    tol = as_positive_float(tol, "tol")
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    if t.ndim != 1 or x.shape != (len(t), 2):
-        raise InvalidInputError(
-            f"t must have shape (N,) and x shape (N, 2); got t {t.shape} and x {x.shape}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
-        raise InvalidInputError("t and x must be finite")
-    n = len(t)
-    q = np.empty((n, 2))
-    type1, type2, cond = np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        where = f"t = {t[i]:.6g} s, endpoint {_fmt(x[i])} m"
-        try:
-            q[i] = robot.inverse_kinematics(x[i])
-            m = singularity_measures(robot, q[i])
-        except WorkspaceError as exc:
-            raise WorkspaceError(f"the path leaves the workspace at {where}: {exc}",
-                                 point=x[i].copy(), time=float(t[i])) from exc
-        except SingularityError as exc:
-            raise SingularityError(f"the path meets a {exc.kind} singularity at {where}: {exc}",
-                                   q=exc.q, kind=exc.kind, measure=exc.measure,
-                                   time=float(t[i]), point=x[i].copy()) from exc
-        if m.type1 < tol:
-            raise SingularityError(
-                f"the path comes within {tol:g} of a type 1 (serial) singularity at {where}: "
-                f"type1 = {m.type1:.3g} (leg elbow sines {m.legs[0]:.3g}, "
-                f"{m.legs[1]:.3g}; a leg is nearly stretched or folded)",
-                q=q[i].copy(), kind="type 1", measure=m.type1, time=float(t[i]),
-                point=np.asarray(x[i], dtype=float).copy())
-        if abs(m.type2) < tol:
-            raise SingularityError(
-                f"the path comes within {tol:g} of a type 2 (parallel) singularity at {where}: "
-                f"|type2| = {abs(m.type2):.3g} (the distal links are nearly aligned)",
-                q=q[i].copy(), kind="type 2", measure=m.type2, time=float(t[i]),
-                point=np.asarray(x[i], dtype=float).copy())
-        type1[i], type2[i], cond[i] = m.type1, m.type2, m.condition_number
-    return PathMeasures(q, type1, type2, cond)

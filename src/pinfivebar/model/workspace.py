@@ -13,7 +13,7 @@ elbow line given by the assembly mode. The measures are those of
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -24,10 +24,24 @@ from .geometry import FiveBarGeometry
 from .legs import ARRAYS, Legs, PlanarLeg, side
 from .modes import check_assembly_mode, check_working_mode
 
-if TYPE_CHECKING:
-    from ..robot import Robot
 
-__all__ = ["FiveBarSolution", "Workspace", "compute_workspace", "five_bar_solution"]
+class CarriesLegs(Protocol):
+    """What a workspace reads off a five-bar robot: its legs and its modes.
+
+    :class:`~pinfivebar.Robot` has these; the workspace reads them as model data and
+    calls nothing on the robot.
+    """
+
+    @property
+    def legs(self) -> Legs | None: ...  # noqa: D102
+
+    @property
+    def working_mode(self) -> str: ...  # noqa: D102
+
+    @property
+    def assembly_mode(self) -> str: ...  # noqa: D102
+
+__all__ = ["CarriesLegs", "FiveBarSolution", "Workspace", "compute_workspace", "five_bar_solution"]
 
 
 @dataclass(frozen=True)
@@ -112,10 +126,12 @@ class FiveBarSolution(NamedTuple):
     serial_margin: np.ndarray
 
 
-def _legs_of(source: Robot | FiveBarGeometry) -> Legs:
-    """The legs of a geometry or of a five-bar robot (``robot.legs``)."""
+def _legs_of(source: CarriesLegs | Legs | FiveBarGeometry) -> Legs:
+    """The legs of a geometry, of legs themselves or of a five-bar robot (``robot.legs``)."""
     if isinstance(source, FiveBarGeometry):
         return Legs.from_geometry(source)
+    if isinstance(source, Legs):
+        return source
     if not getattr(source, "is_closed", False):
         raise InvalidInputError(
             f"a workspace needs a FiveBarGeometry or a five-bar Robot, got {source!r}")
@@ -198,7 +214,7 @@ def _default_bounds(legs: Legs) -> tuple[float, float, float, float]:
 
 
 def compute_workspace(
-    source: Robot | FiveBarGeometry,
+    source: CarriesLegs | Legs | FiveBarGeometry,
     *,
     working_mode: str | None = None,
     assembly_mode: str | None = None,
@@ -209,7 +225,8 @@ def compute_workspace(
 
     Args:
         source: A five-bar robot (its legs, ``robot.legs``, are read from its Pinocchio
-            model) or a geometry.
+            model, and its modes), a five-bar's :class:`~pinfivebar.model.legs.Legs` or
+            a geometry.
         working_mode: Elbow signs; None uses the robot's (``"+-"`` for a geometry).
         assembly_mode: Side of the elbow line; None uses the robot's (``"+"`` for a
             geometry).

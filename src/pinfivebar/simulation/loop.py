@@ -41,6 +41,7 @@ from ..io.record import record_json
 from ..model.legs import ARRAYS
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
+from ..robot.closure import endpoints
 from .oscillation import first_oscillation
 from .result import SimulationResult, TrackingError
 from .sensors import EncoderModel
@@ -274,7 +275,7 @@ class _Run:
             if reader is None:
                 q_c, v_c = y[iq], y[iv]
                 if uses_model:
-                    robot.use_configuration(y[:nq])
+                    robot.state.q_tree = y[:nq]
             else:  # the controller's model then closes the loop at the readings itself
                 q_c, v_c = reader.read(y[iq])
                 measured.append(np.concatenate([q_c, v_c]))
@@ -312,7 +313,7 @@ class _Run:
         robot, nq, iq = self.robot, self.robot.model.nq, self.robot.motor_v_idx
         y = self.states[valid - 1]
         try:
-            robot.use_configuration(y[:nq])
+            robot.state.q_tree = y[:nq]
             robot.motor_dynamics(y[iq], y[nq + iq])
         except PinFiveBarError as exc:
             return str(exc)
@@ -395,7 +396,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
     if robot.is_closed:
         tips = run.tips[:stop].reshape(-1, 2, 3)
         x = (tips[:, 0, :2] if robot.legs is not None  # a general loop: its effector
-             else robot.endpoints(q_full[:stop]))
+             else endpoints(robot.model, robot.data, robot.topology, q_full[:stop]))
         dx, dy, dz = (tips[:, 0, k] - tips[:, 1, k] for k in range(3))
         residual = np.sqrt(dx * dx + dy * dy + dz * dz)
         flip = _assembly_flip(robot, q_full[:stop])

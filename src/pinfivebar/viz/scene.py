@@ -60,7 +60,7 @@ def _default_q(robot: Robot) -> np.ndarray:
     if not robot.is_closed:
         return np.zeros(robot.n_motors)
     if robot.legs is None:  # a general loop: its current assembly (at load: the URDF's)
-        return robot.implementation.configuration()[robot.motor_v_idx]
+        return robot.state.motor_angles
     left, right = robot.legs
     motor_left, motor_right = np.array(left.motor), np.array(right.motor)
     centre = (motor_left + motor_right) / 2.0

@@ -1,72 +1,61 @@
-"""A robot on Pinocchio: the kinematic tree, its loop closure and motor coordinates.
+"""A robot on Pinocchio: the facade over its state, kinematics, closure and dynamics.
 
-:class:`Robot` is a facade. It holds a Pinocchio model of the robot's *tree* (two open
-chains for a five-bar), the loop closure ``p_a(q) = p_b(q)`` between two frames, the
-closed-form planar legs (:attr:`Robot.legs`) and one backend
-(:mod:`pinfivebar.backends`: the Python reference or the compiled engine) that computes
-every term in *motor coordinates* ``q = (q_L, q_R)`` [rad]:
+:class:`Robot` holds a Pinocchio model of the robot's *tree* (two open chains for a
+five-bar), the loop closure ``p_a(q) = p_b(q)`` between two frames, the closed-form
+planar legs (:attr:`Robot.legs`), one :class:`~.state.State` (the configuration and
+speeds of every tree joint) and one backend (:mod:`pinfivebar.backends`: the Python
+reference or the compiled engine). It is composed of parts, each in its module:
 
-- the full tree configuration: passive angles by Newton iterations on the constraint
-  Jacobian, from the closed-form assembly of the legs in the robot's assembly mode;
-- the null-space map ``S = d q_tree / d q_motor`` of the constraint Jacobian;
-- ``H = S^T M S`` (``crba``) and the bias ``S^T rnea(q, S v, S_dot v)``, so that
-  ``tau = H a + bias``.
+- :mod:`.state`: the explicit state, of which motor coordinates ``q = (q_L, q_R)``
+  [rad] are one chart (valid away from type 2 singularities);
+- :mod:`.kinematics`: the chart (the loop closed at motor angles ``q`` by Newton on the
+  passive angles, from the closed-form assembly of the legs in the robot's assembly
+  mode), the endpoint, its Jacobian and the inverse kinematics;
+- :mod:`.closure`: the closure frames, residual and constraint Jacobian;
+- :mod:`.dynamics`: ``H = S^T M S``, the bias ``S^T rnea(q, S v, S_dot v)`` (so that
+  ``tau = H a + bias``) and the friction, computed by the backend at the state.
 
-A robot without a loop (a serial URDF with no sidecar) is the plain tree: every joint is
-a motor and ``S = I``, through the same code.
+A motor-coordinate call (``robot.mass_matrix(q)``) evaluates at :attr:`Robot.state`
+when ``q`` is its motor angles, and otherwise moves the state to the loop closed at
+``q`` first. A robot without a loop (a serial URDF with no sidecar) is the plain tree:
+every joint is a motor and ``S = I``, through the same code.
 
 ``robot.model`` may be changed after loading (``robot.model.armature[:] = ...``): the
-next call sees that the model differs from the one the backend was built from and
-rebuilds the robot's legs, limits and backend from it, whichever backend is in use.
+next motor-term call sees that the model differs from the one the backend was built
+from and rebuilds the robot's legs, backend and state from it, whichever backend is in
+use. The limits (:attr:`Robot.effort_limit`, :attr:`Robot.velocity_limit`) read the
+model's arrays at every access.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector
-from .backends import make_backend
-from .backends.topology import read_topology
-from .exceptions import (
-    InvalidInputError,
-)
-from .model.kinematics import inverse_kinematics, solve_jacobian
-from .model.legs import Legs
-from .model.loop_kinematics import loop_inverse_kinematics
-from .model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
-from .model.motors import MotorModel, apply_motors, check_motors, motors_match
-from .model.settings import Settings
-from .robot_closure import ClosureMethods
-from .robot_motors import MotorMethods
+from .._validation import as_vector
+from ..backends import Backend, Topology, make_backend
+from ..backends.topology import read_topology
+from ..exceptions import InvalidInputError, PinFiveBarError
+from ..model.kinematics import solve_jacobian
+from ..model.legs import Legs
+from ..model.loop import LoopModel
+from ..model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
+from ..model.motors import MotorModel, apply_motors, check_motors, motors_match
+from ..model.settings import Settings
+from . import closure
+from .dynamics import MotorDynamics, friction_torque
+from .kinematics import Kinematics
+from .state import State
 
-__all__ = ["MotorDynamics", "Robot"]
+__all__ = ["Robot"]
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _FLOAT64 = np.dtype(np.float64)
 
 
-class MotorDynamics(NamedTuple):
-    """Dynamics and kinematics terms at one state, in motor coordinates.
-
-    Attributes:
-        mass_matrix: H(q), shape (n, n) [kg m^2].
-        bias_forces: Coriolis, centrifugal and gravity torques, shape (n,) [N m].
-        jacobian: Endpoint Jacobian dx/dq, shape (2, n) [m/rad] (closed robots).
-        jacobian_derivative: Its time derivative, shape (2, n) [m/(rad s)].
-    """
-
-    mass_matrix: np.ndarray
-    bias_forces: np.ndarray
-    jacobian: np.ndarray | None
-    jacobian_derivative: np.ndarray | None
-
-
-class Robot(ClosureMethods, MotorMethods):
+class Robot:
     """A robot tree in Pinocchio, with an optional loop closure, in motor coordinates.
 
     Use :func:`pinfivebar.load_robot` to build one from a URDF and its sidecar.
@@ -101,8 +90,6 @@ class Robot(ClosureMethods, MotorMethods):
         closure_frames: Names of the two closure frames, or None.
         working_mode: Working mode (see :mod:`pinfivebar.modes`).
         assembly_mode: Assembly mode.
-        effort_limit: Motor torque limits from the URDF [N m], shape (n,).
-        velocity_limit: Motor speed limits from the URDF [rad/s], shape (n,).
     """
 
     def __init__(self, model: pin.Model, motor_joints: list[str] | tuple[str, ...],
@@ -122,8 +109,8 @@ class Robot(ClosureMethods, MotorMethods):
         self._effector = effector
         self.working_mode = working_mode
         self.assembly_mode = assembly_mode
-        self._signs = check_working_mode(working_mode)
-        self._sigma = check_assembly_mode(assembly_mode)
+        check_working_mode(working_mode)
+        check_assembly_mode(assembly_mode)
         self._settings = settings or Settings()
         self._backend_request = backend
         self._motors = None
@@ -134,7 +121,7 @@ class Robot(ClosureMethods, MotorMethods):
         self._build()
 
     def _build(self) -> None:
-        """Read the topology, legs and limits off ``self.model`` and make the backend."""
+        """Read the topology, legs and limits off ``self.model``; make the backend and parts."""
         model = self.model
         self._snapshot = pin.Model(model)
         self._revision = getattr(self, "_revision", -1) + 1
@@ -143,17 +130,27 @@ class Robot(ClosureMethods, MotorMethods):
                                                    self.closure_frames, self._settings,
                                                    self.source, self.closure_type,
                                                    self._effector)
-        self.motor_v_idx = np.array(self._topology.motor_idx, dtype=int)
-        self.passive_v_idx = np.array(self._topology.passive_idx, dtype=int)
+        topology = self._topology
+        self.motor_v_idx = np.array(topology.motor_idx, dtype=int)
+        self.passive_v_idx = np.array(topology.passive_idx, dtype=int)
         self.n_motors = len(self.motor_joints)
-        self.effort_limit = np.array(model.effortLimit)[self.motor_v_idx].copy()
-        self.velocity_limit = np.array(model.velocityLimit)[self.motor_v_idx].copy()
-        self.endpoint_frame = model.frames[self._topology.endpoint_id].name
+        self.endpoint_frame = model.frames[topology.endpoint_id].name
         self._shape = (self.n_motors,)
-        self._coincidence = self._settings.coincidence_tolerance * self.length_scale
-        self._impl = make_backend(self._backend_request, model, self._topology, self._settings)
+        self._impl = make_backend(self._backend_request, model, topology, self._settings)
         if self._motors is not None and not motors_match(model, self.motor_v_idx, self._motors):
             self._motors = None  # robot.model was changed since: its arrays are the truth
+        # A general loop starts at its assembly found at load; a tree at q = 0.
+        q_tree = (topology.loop.assembly if topology.loop is not None
+                  else np.zeros(model.nq))
+        self._state = State(topology.motor_idx, topology.passive_idx, q_tree,
+                            legs=self._legs)
+        self._kinematics = Kinematics(model, self.data, topology, self._legs, self._impl,
+                                      self._state, self._settings, self.working_mode,
+                                      self.assembly_mode)
+        try:  # a five-bar: the loop closed at q = 0 if it closes there
+            self._kinematics.at(np.zeros(self.n_motors))
+        except PinFiveBarError:
+            pass
 
     def _sync(self) -> None:
         """Rebuild from ``self.model`` if it changed since the backend was built."""
@@ -161,6 +158,33 @@ class Robot(ClosureMethods, MotorMethods):
             self._build()
 
     # ----------------------------------------------------------------- properties
+    @property
+    def state(self) -> State:
+        """The robot's state: configuration and speeds of every tree joint (:mod:`.state`).
+
+        Read ``state.q_tree``, ``state.v_tree``, ``state.motor_angles``,
+        ``state.assembly_mode``; write by assigning ``state.q_tree = q`` (a closed tree
+        configuration [rad]): the next motor-term calls at its motor angles evaluate
+        there, as it is (the simulator hands its states to model-based controllers so).
+        """
+        return self._state
+
+    @property
+    def topology(self) -> Topology:
+        """Where the motors, passive joints and closure frames sit in the tree."""
+        self._sync()
+        return self._topology
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Motor torque limits [N m], shape (n,): ``model.effortLimit`` at the motors."""
+        return np.asarray(self.model.effortLimit)[self.motor_v_idx]
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Motor speed limits [rad/s], shape (n,): ``model.velocityLimit`` at the motors."""
+        return np.asarray(self.model.velocityLimit)[self.motor_v_idx]
+
     @property
     def revision(self) -> int:
         """How many times the robot was rebuilt from ``model`` (0 at load).
@@ -176,7 +200,7 @@ class Robot(ClosureMethods, MotorMethods):
         return self._impl.name
 
     @property
-    def implementation(self):
+    def implementation(self) -> Backend:
         """The backend object (see :class:`pinfivebar.backends.Backend`), up to date."""
         self._sync()
         return self._impl
@@ -193,9 +217,31 @@ class Robot(ClosureMethods, MotorMethods):
         return self._legs
 
     @property
+    def loop(self) -> LoopModel | None:
+        """The general loop (:mod:`pinfivebar.model.loop`), or None (five-bar or tree)."""
+        self._sync()
+        return self._topology.loop
+
+    @property
     def is_closed(self) -> bool:
         """True if the robot has a loop closure."""
         return self.closure_frames is not None
+
+    @property
+    def mobility(self) -> int:
+        """Degree of mobility: the tree's joints minus the rank of the constraint Jacobian.
+
+        It equals the number of motors (checked at load); for a tree, every joint.
+        """
+        loop = self._topology.loop
+        return self.n_motors if loop is None else loop.mobility
+
+    @property
+    def length_scale(self) -> float:
+        """The robot's size [m]: the legs' or the loop's longest span (1 for a tree)."""
+        loop = self._topology.loop
+        return (self._legs.length_scale if self._legs is not None
+                else loop.length_scale if loop is not None else 1.0)
 
     @property
     def working_modes(self) -> tuple[str, ...]:
@@ -214,6 +260,17 @@ class Robot(ClosureMethods, MotorMethods):
         """
         return ASSEMBLY_MODES if self.is_closed and self.legs is not None else ()
 
+    @property
+    def motors(self) -> tuple[MotorModel, ...] | None:
+        """The motors declared (sidecar ``motors:`` or :meth:`with_motors`), or None.
+
+        Their reflected inertia, friction and torque limit are in ``model.armature``,
+        ``model.damping``, ``model.friction`` and ``model.effortLimit``; a later change of
+        those arrays in ``robot.model`` drops the declaration (None).
+        """
+        self._sync()
+        return self._motors
+
     def with_modes(self, working_mode: str | None = None,
                    assembly_mode: str | None = None) -> Robot:
         """A copy of this robot in other working and/or assembly modes (same backend).
@@ -229,14 +286,32 @@ class Robot(ClosureMethods, MotorMethods):
             working_mode=self.working_mode if working_mode is None else working_mode,
             assembly_mode=self.assembly_mode if assembly_mode is None else assembly_mode)
 
-    def _copy(self, **changes) -> Robot:
+    def with_motors(self, motors: MotorModel | tuple[MotorModel, ...] | list[MotorModel]
+                    ) -> Robot:
+        """A copy of this robot with motor models (same modes, backend and settings).
+
+        Args:
+            motors: One :class:`~pinfivebar.MotorModel` per motor, in motor order, or one
+                for every motor.
+
+        Returns:
+            The new robot; its mass matrix includes each motor's reflected inertia
+            ``gear_ratio^2 rotor_inertia`` and its simulations the motors' friction.
+
+        Raises:
+            InvalidInputError: If ``motors`` is not MotorModel(s), one per motor.
+        """
+        return self._copy(motors=motors)
+
+    def _copy(self, **changes: object) -> Robot:
         """A new robot of this one's constructor arguments (backend: the one in use)."""
-        args = dict(source=self.source, working_mode=self.working_mode,
-                    assembly_mode=self.assembly_mode, backend=self.backend,
-                    settings=self._settings, motors=self._motors,
-                    closure_type=self.closure_type, effector=self._effector)
+        args: dict[str, object] = dict(
+            source=self.source, working_mode=self.working_mode,
+            assembly_mode=self.assembly_mode, backend=self.backend, settings=self._settings,
+            motors=self._motors, closure_type=self.closure_type, effector=self._effector)
         args.update(changes)
-        return type(self)(self.model, self.motor_joints, self.closure_frames, **args)
+        return type(self)(self.model, self.motor_joints, self.closure_frames,
+                          **args)  # type: ignore[arg-type]
 
     def __reduce__(self) -> tuple:
         """Pickle as the constructor's arguments (the Pinocchio model pickles itself).
@@ -257,47 +332,20 @@ class Robot(ClosureMethods, MotorMethods):
                 f"working_mode={self.working_mode!r}, assembly_mode={self.assembly_mode!r}, "
                 f"backend={self.backend!r})")
 
-    # ----------------------------------------------------------------- state
-    def _at(self, q, name: str = "q") -> np.ndarray:
-        """Checked motor angles q; the backend's current configuration closed at q."""
+    # ----------------------------------------------------------------- the motor chart
+    def _at(self, q: object, name: str = "q") -> np.ndarray:
+        """Checked motor angles q; the state (and the backend) at the loop closed at q."""
         self._sync()
-        q = self._vector(q, name)
-        items = q.tolist()
-        impl = self._impl
-        if impl.key != tuple(items):
-            impl.close(self._guess(items))
-        return q
+        checked = self._vector(q, name)
+        self._kinematics.at(checked)
+        return checked
 
-    def _vector(self, value, name: str) -> np.ndarray:
+    def _vector(self, value: object, name: str) -> np.ndarray:
         """``as_vector(value, n, name)``, with a cheap path for a finite float64 (n,) array."""
         if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == self._shape \
                 and math.isfinite(sum(value.tolist())):
             return value
         return as_vector(value, self.n_motors, name)
-
-    def _guess(self, items: list[float]) -> np.ndarray:
-        """Tree configuration at motor angles ``items`` from the closed-form assembly."""
-        guess = [0.0] * self.model.nq
-        for i, value in zip(self._topology.motor_idx, items, strict=True):
-            guess[i] = value
-        if self._legs is not None:
-            p_left, p_right = self._topology.passive_idx
-            guess[p_left], guess[p_right] = self._legs.passive_angles(
-                *items, self._sigma, self._coincidence)
-        return np.array(guess)
-
-    def use_configuration(self, q_full: np.ndarray) -> None:
-        """Take a closed tree configuration [rad] as the state at its motor angles.
-
-        The next motor-term calls at those motor angles use ``q_full`` as it is, without
-        solving the closure (the simulator hands its states to model-based controllers
-        this way; the simulator has brought the robot up to date with its model before
-        the run, so this hook does not check for model changes).
-        """
-        if not (type(q_full) is np.ndarray and q_full.dtype is _FLOAT64
-                and q_full.shape == (self.model.nq,)):
-            q_full = as_vector(q_full, self.model.nq, "q_full")
-        self._impl.set_configuration(q_full)
 
     def full_configuration(self, q: np.ndarray) -> np.ndarray:
         """Tree configuration [rad], shape (nq,), for motor angles q [rad] with the loop closed.
@@ -307,7 +355,7 @@ class Robot(ClosureMethods, MotorMethods):
             SingularityError: If the passive closure Jacobian is singular (type 2).
         """
         self._at(q)
-        return self._impl.configuration()
+        return self._state.q_tree.copy()
 
     def null_space(self, q: np.ndarray) -> np.ndarray:
         """Map S from motor to tree velocities, shape (nv, n): ``J_c S = 0``."""
@@ -359,24 +407,43 @@ class Robot(ClosureMethods, MotorMethods):
         self._at(q)
         return MotorDynamics._make(self._impl.motor_dynamics(v))
 
+    def friction_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).
+
+        ``S^T (b * v_tree + c * sign(v_tree))`` with ``v_tree = S v`` and the joints'
+        viscous ``b`` (``model.damping``) and Coulomb ``c`` (``model.friction``)
+        coefficients: the torque the motors must add to keep moving at ``v``. (A joint at
+        rest gets 0 here; in a simulation it sticks, see :mod:`pinfivebar.model.motors`.)
+
+        Args:
+            q: Motor angles [rad], shape (n,).
+            v: Motor speeds [rad/s], shape (n,).
+        """
+        return friction_torque(self.model, self.null_space(q), self._vector(v, "v"))
+
+    def motor_torque(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Torques the motors apply for accelerations ``a`` at a sliding state [N m].
+
+        :meth:`inverse_dynamics` plus :meth:`friction_torque`: what a model-based
+        controller that knows the friction commands.
+
+        Args:
+            q: Motor angles [rad], shape (n,).
+            v: Motor speeds [rad/s], shape (n,).
+            a: Motor accelerations [rad/s^2], shape (n,).
+        """
+        return self.inverse_dynamics(q, v, a) + self.friction_torque(q, v)
+
     # ----------------------------------------------------------------- kinematics
     def endpoint(self, q: np.ndarray) -> np.ndarray:
         """Endpoint position (x, y) [m] for motor angles q [rad] (the first closure frame)."""
-        q_full = self.full_configuration(q)
-        pin.forwardKinematics(self.model, self.data, q_full)
-        point = pin.updateFramePlacement(self.model, self.data,
-                                         self._topology.endpoint_id).translation
-        loop = self._topology.loop
-        return point[:2].copy() if loop is None else loop.to_plane(point)
+        self._sync()
+        return self._kinematics.endpoint(self._vector(q, "q"))
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Endpoint Jacobian dx/dq in motor coordinates, shape (2, n) [m/rad]."""
-        q_full = self.full_configuration(q)
-        s = self._impl.null_space()
-        pin.computeJointJacobians(self.model, self.data, q_full)
-        j = pin.getFrameJacobian(self.model, self.data, self._topology.endpoint_id, _LWA)
-        loop = self._topology.loop
-        return (j[:2] if loop is None else loop.plane.T @ j[:3]) @ s
+        self._sync()
+        return self._kinematics.jacobian(self._vector(q, "q"))
 
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Time derivative of the endpoint Jacobian, shape (2, n) [m/(rad s)]."""
@@ -385,22 +452,67 @@ class Robot(ClosureMethods, MotorMethods):
 
     def solve_jacobian(self, q: np.ndarray, rhs: np.ndarray, jacobian: np.ndarray | None = None
                        ) -> np.ndarray:
-        """Solve J(q) z = rhs (see :func:`pinfivebar.model.kinematics.solve_jacobian`)."""
-        return solve_jacobian(self, q, rhs, jacobian)
+        """Solve J(q) z = rhs, raising a clear error at a serial (type 1) singularity.
+
+        Args:
+            q: Motor angles [rad], shape (n,).
+            rhs: Right-hand side, shape (2,) or (2, k).
+            jacobian: J(q) if already known.
+
+        Raises:
+            SingularityError: If ``|det J| / (l1_L l1_R)`` is below
+                ``settings.singular_tolerance`` (a leg stretched or folded); see
+                :func:`pinfivebar.model.kinematics.solve_jacobian`.
+        """
+        q = as_vector(q, self.n_motors, "q")
+        if np.ndim(rhs) != 2:
+            rhs = as_vector(rhs, 2, "rhs")
+        self._sync()
+        j = self._kinematics.jacobian(q) if jacobian is None else jacobian
+        return solve_jacobian(j, rhs, q, self._kinematics.type1_tolerance())
 
     def inverse_kinematics(self, x: np.ndarray) -> np.ndarray:
         """Motor angles [rad] that put the endpoint at x [m], in this robot's working mode.
 
-        See :func:`pinfivebar.model.kinematics.inverse_kinematics`.
+        A five-bar: the closed-form legs give the start, Newton iterations on Pinocchio's
+        endpoint and Jacobian refine it to ``settings.ik_tolerance``. A general loop:
+        Newton iterations from the state's motor angles (its current assembly).
 
         Raises:
             WorkspaceError: If x is outside the workspace of this working and assembly mode.
         """
         self._require_closed("inverse_kinematics")
-        if self._topology.loop is not None:
-            return loop_inverse_kinematics(self, as_vector(x, 2, "x"))
-        return inverse_kinematics(self, as_vector(x, 2, "x"))
+        self._sync()
+        return self._kinematics.inverse_kinematics(as_vector(x, 2, "x"))
 
+    # ----------------------------------------------------------------- closure
+    def closure_jacobian(self, q_full: np.ndarray) -> np.ndarray:
+        """Closure constraint Jacobian d(p_a - p_b)/dq_tree at a tree configuration [m/rad].
+
+        Shape (2, nv) for a five-bar (the plane's rows); (3, nv) or (6, nv) for a general
+        loop's 3d or 6d closure.
+        """
+        self._require_closed("closure_jacobian")
+        return closure.closure_jacobian(self.model, self.data, self.topology,
+                                        as_vector(q_full, self.model.nq, "q_full"))
+
+    def closure_frame_positions(self, q_full: np.ndarray) -> np.ndarray:
+        """Positions [m] of the two closure frames at a tree configuration, shape (2, 3)."""
+        self._require_closed("closure_frame_positions")
+        return closure.closure_frame_positions(self.model, self.data, self.topology,
+                                               as_vector(q_full, self.model.nq, "q_full"))
+
+    def closure_residual(self, q_full: np.ndarray) -> float:
+        """Distance between the two closure frames at a tree configuration [m]."""
+        if not self.is_closed:
+            return 0.0
+        return closure.closure_residual(self.model, self.data, self.topology,
+                                        as_vector(q_full, self.model.nq, "q_full"))
+
+    def _require_closed(self, what: str) -> None:
+        if not self.is_closed:
+            raise InvalidInputError(
+                f"{what} needs a robot with a loop closure; {self.model.name!r} is a serial tree")
 
 
 def _rebuild_robot(model: pin.Model, motor_joints: tuple[str, ...],
