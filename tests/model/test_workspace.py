@@ -164,7 +164,8 @@ def test_saved_figures_are_images(tmp_path):
 
 
 def test_workspace_module_does_not_import_matplotlib():
-    code = ("import sys, pinfivebar.workspace, pinfivebar.singularities, pinfivebar.mjcf; "
+    code = ("import sys, pinfivebar.model.workspace, pinfivebar.robot.singularities, "
+            "pinfivebar.io.mjcf; "
             "print('matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
