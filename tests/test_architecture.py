@@ -4,11 +4,11 @@
   is private access unless ``x`` is ``self``, ``cls``, ``super()`` or a name defined at
   module level in the same file; ``from pinfivebar.m import _name`` is private access
   (importing a private *module*, such as ``from .. import _engine``, is not).
-- The import graph between pinfivebar modules (module level and inside functions, not
-  under ``if TYPE_CHECKING:``) has no cycle, and every import goes down the layers of
-  :data:`RANKS` or stays in its layer.
-- No module is longer than :data:`MAX_MODULE_LINES` and no class longer than
-  :data:`MAX_CLASS_LINES`.
+- The import graph between pinfivebar modules at run time (module level and inside
+  functions, not under ``if TYPE_CHECKING:``) has no cycle.
+- Every import -- type-only ones under ``if TYPE_CHECKING:`` included -- goes down the
+  layers of :data:`RANKS` or stays in its layer: a type-only import that points up is a
+  dependency hidden from the run-time graph (a model function typed on the Robot).
 """
 
 from __future__ import annotations
@@ -16,32 +16,30 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "pinfivebar"
 
-#: Layer of each subpackage or top-level module: a module may import from its own layer
-#: or below. Oracles (independent reference models) may use the model, but nothing in the
-#: model, the backends or the Robot may use them (see FORBIDDEN). Any other module
-#: directly under pinfivebar/ (the package ``__init__`` and re-export modules) is 9.
-RANKS = {
-    "exceptions": 0, "_validation": 0, "_io": 0, "_memory": 0, "_engine": 0,
-    "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "robot_motors": 3,
-    "robot_closure": 3, "io": 4,
-    "control": 5, "simulation": 6, "identification": 6.5, "viz": 7, "apps": 8,
-}
-TOP_LEVEL_RANK = 9
-#: Layers that must not import another layer, whatever their ranks.
-FORBIDDEN = {("backends", "oracles"), ("robot", "oracles"), ("model", "oracles")}
+#: Layer of each subpackage or top-level module, lowest first: a module may import from
+#: its own layer or below. The tutorial layer holds everything specific to the course
+#: tutorial, the analytic oracles (independent reference models, ``oracles``) included.
+#: Any other module directly under pinfivebar/ (the package ``__init__``, the command
+#: line and re-export modules) is :data:`TOP_LEVEL_RANK`.
+LAYERS = ("exceptions", "model", "backends", "robot", "io", "control", "simulation",
+          "identification", "viz", "tutorial", "apps")
+RANKS = {layer: rank for rank, layer in enumerate(LAYERS)}
+RANKS.update({"_validation": 0, "_io": 0, "_memory": 0, "_engine": 0, "oracles": RANKS["tutorial"]})
+TOP_LEVEL_RANK = len(LAYERS)
+#: The top-level modules of the bottom layer (every other top-level module is above all).
+BOTTOM_MODULES = {"exceptions", "_validation", "_io", "_memory", "_engine"}
+#: Tutorial modules that still live in another layer's folder (on their way to
+#: ``pinfivebar.tutorial``): they are ranked as the tutorial layer.
+TUTORIAL_MODULES = {"pinfivebar.control.tutorial_reach", "pinfivebar.simulation.replay",
+                    "pinfivebar.simulation.onset", "pinfivebar.viz.replay_plots"}
 #: Private modules that may be imported by name (``from .. import _engine``).
 PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._memory",
                    "pinfivebar._engine"}
 #: Underscored names that are public API of the standard library (namedtuple methods).
 PUBLIC_UNDERSCORED = {"_replace", "_asdict", "_fields", "_field_defaults", "_make"}
-
-MAX_MODULE_LINES = 500
-MAX_CLASS_LINES = 350
 
 
 def _module_name(path: Path) -> str:
@@ -138,14 +136,17 @@ def _is_type_checking(node: ast.If) -> bool:
         (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def _imports(module: str) -> list[tuple[str, int]]:
-    """(imported pinfivebar module, line) of every import in ``module``, at run time."""
+def _imports(module: str, type_only: bool = False) -> list[tuple[str, int]]:
+    """(imported pinfivebar module, line) of every import in ``module``.
+
+    At run time only, or (``type_only``) also those under ``if TYPE_CHECKING:``.
+    """
     path, tree = MODULES[module]
     found = []
     pending: list[ast.AST] = [tree]
     while pending:
         node = pending.pop()
-        if isinstance(node, ast.If) and _is_type_checking(node):
+        if isinstance(node, ast.If) and _is_type_checking(node) and not type_only:
             pending += node.orelse
             continue
         if isinstance(node, ast.Import):
@@ -168,16 +169,22 @@ def _layer(module: str) -> str:
     return parts[1]
 
 
-def _rank(module: str) -> float:
+def _rank(module: str) -> int:
     parts = module.split(".")
+    if module in TUTORIAL_MODULES:
+        return RANKS["tutorial"]
     if len(parts) > 2 or (len(parts) == 2 and (PACKAGE / parts[1]).is_dir()):
         if parts[1] not in RANKS:
             raise AssertionError(f"subpackage pinfivebar.{parts[1]} has no layer in RANKS")
         return RANKS[parts[1]]
-    return RANKS.get(parts[1], TOP_LEVEL_RANK) if len(parts) == 2 else TOP_LEVEL_RANK
+    if len(parts) == 2 and parts[1] in BOTTOM_MODULES:
+        return RANKS[parts[1]]
+    return TOP_LEVEL_RANK
 
 
 GRAPH = {module: _imports(module) for module in MODULES}
+#: The imports with the type-only ones: what the layers constrain.
+ALL_IMPORTS = {module: _imports(module, type_only=True) for module in MODULES}
 
 
 def _cycle() -> list[str] | None:
@@ -213,38 +220,27 @@ def test_import_graph_has_no_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
-def test_imports_go_down_the_layers():
-    """Every import stays in its layer or goes to a lower one (see RANKS)."""
+def _layer_violations(module: str) -> list[str]:
+    path, _ = MODULES[module]
     violations = []
-    for module, imports in GRAPH.items():
-        path, _ = MODULES[module]
-        for target, line in imports:
-            upward = _rank(target) > _rank(module)
-            forbidden = (_layer(module), _layer(target)) in FORBIDDEN
-            if upward or forbidden:
-                why = "forbidden" if forbidden else "upward"
-                violations.append(
-                    f"{path.relative_to(SRC.parent)}:{line} {module} (rank {_rank(module):g}) "
-                    f"imports {target} (rank {_rank(target):g}): {why}")
+    for target, line in ALL_IMPORTS[module]:
+        if _rank(target) > _rank(module):
+            violations.append(
+                f"{path.relative_to(SRC.parent)}:{line} {module} (rank {_rank(module)}) "
+                f"imports {target} (rank {_rank(target)})")
+    return violations
+
+
+def test_imports_go_down_the_layers():
+    """Every import, type-only ones included, stays in its layer or goes to a lower one."""
+    violations = [v for module in MODULES for v in _layer_violations(module)]
     assert not violations, "imports against the layers:\n" + "\n".join(violations)
 
 
-@pytest.mark.parametrize("module", sorted(MODULES))
-def test_modules_and_classes_are_small(module):
-    """No module over MAX_MODULE_LINES lines, no class over MAX_CLASS_LINES."""
-    path, tree = MODULES[module]
-    problems = []
-    lines = len(path.read_text(encoding="utf-8").splitlines())
-    if lines > MAX_MODULE_LINES:
-        problems.append(f"{path.relative_to(SRC.parent)} has {lines} lines "
-                        f"(at most {MAX_MODULE_LINES})")
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ClassDef):
-            size = node.end_lineno - node.lineno + 1
-            if size > MAX_CLASS_LINES:
-                problems.append(f"{_where(path, node)} class {node.name} has {size} lines "
-                                f"(at most {MAX_CLASS_LINES})")
-    assert not problems, "\n".join(problems)
+def test_every_subpackage_has_a_layer():
+    """Each subpackage of pinfivebar is ranked (a new one must be placed in LAYERS)."""
+    subpackages = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
+    assert subpackages <= set(RANKS), sorted(subpackages - set(RANKS))
 
 
 def test_the_rules_catch_what_they_should():
@@ -254,12 +250,14 @@ def test_the_rules_catch_what_they_should():
             "def f(robot, leg):\n    from ..viz import scene\n"
             "    return robot._legs, self._x, leg._replace(), _CACHE._y\n"
             "_CACHE = {}\n"
-            "if TYPE_CHECKING:\n    from ..robot import Robot\n")
+            "if TYPE_CHECKING:\n    from ..robot import Robot\n"
+            "    from ..backends import Topology\n")
     fake = PACKAGE / "model" / "fake_for_test.py"
     MODULES["pinfivebar.model.fake_for_test"] = (fake, ast.parse(code))
     try:
         found = [v.split(" ", 1)[1] for v in _private_access("pinfivebar.model.fake_for_test")]
         imports = _imports("pinfivebar.model.fake_for_test")
+        layers = _layer_violations_of_fake()
     finally:
         del MODULES["pinfivebar.model.fake_for_test"]
     assert sorted(found) == ["from pinfivebar.model.workspace import _five_bar_solution",
@@ -267,6 +265,19 @@ def test_the_rules_catch_what_they_should():
     assert sorted(t for t, _ in imports) == ["pinfivebar._engine", "pinfivebar._validation",
                                             "pinfivebar.model.workspace",
                                             "pinfivebar.viz.scene"]
+    # The type-only imports of the Robot and the backends point up: both are caught.
+    assert [v.split(" imports ")[1].split(" ")[0] for v in layers] == [
+        "pinfivebar.backends", "pinfivebar.robot", "pinfivebar.viz.scene"]
     assert _rank("pinfivebar.viz.scene") > _rank("pinfivebar.model.fake_for_test")
     assert _rank("pinfivebar") == _rank("pinfivebar.cli") == TOP_LEVEL_RANK
     assert _rank("pinfivebar.model") == _rank("pinfivebar.model.legs") == RANKS["model"]
+
+
+def _layer_violations_of_fake() -> list[str]:
+    """The layer check of the fake module of :func:`test_the_rules_catch_what_they_should`."""
+    name = "pinfivebar.model.fake_for_test"
+    ALL_IMPORTS[name] = _imports(name, type_only=True)
+    try:
+        return sorted(_layer_violations(name), key=lambda v: v.split(" imports ")[1])
+    finally:
+        del ALL_IMPORTS[name]

@@ -185,8 +185,8 @@ def five_bar_ik_start(legs: Legs, x: np.ndarray, working_mode: str, assembly_mod
     """
     (q_left, q_right), _ = legs.inverse(x, check_working_mode(working_mode), margin=margin)
     q = np.array([q_left, q_right])
-    elbows = legs.elbows(q)
-    if side(*elbows, x) * check_assembly_mode(assembly_mode) < 0.0:
+    elbow_left, elbow_right = legs.elbows(q)
+    if side(elbow_left, elbow_right, x) * check_assembly_mode(assembly_mode) < 0.0:
         other = "-" if assembly_mode == "+" else "+"
         raise WorkspaceError(
             f"endpoint {x.tolist()} m is outside the workspace of working mode "

@@ -104,7 +104,13 @@ class Robot:
                 f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
         self.source = Path(source) if source is not None else None
         self.motor_joints = tuple(motor_joints)
-        self.closure_frames = None if closure_frames is None else tuple(closure_frames)
+        self.closure_frames: tuple[str, str] | None = None
+        if closure_frames is not None:
+            frames = tuple(closure_frames)
+            if len(frames) != 2:
+                raise InvalidInputError(
+                    f"closure_frames must name two frames, got {list(frames)}")
+            self.closure_frames = (frames[0], frames[1])
         self.closure_type = str(closure_type).lower()
         self._effector = effector
         self.working_mode = working_mode
@@ -140,7 +146,7 @@ class Robot:
         if self._motors is not None and not motors_match(model, self.motor_v_idx, self._motors):
             self._motors = None  # robot.model was changed since: its arrays are the truth
         # A general loop starts at its assembly found at load; a tree at q = 0.
-        q_tree = (topology.loop.assembly if topology.loop is not None
+        q_tree = (np.asarray(topology.loop.assembly, dtype=float) if topology.loop is not None
                   else np.zeros(model.nq))
         self._state = State(topology.motor_idx, topology.passive_idx, q_tree,
                             legs=self._legs)
@@ -448,7 +454,9 @@ class Robot:
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Time derivative of the endpoint Jacobian, shape (2, n) [m/(rad s)]."""
         self._require_closed("jacobian_derivative")
-        return self.motor_dynamics(q, v).jacobian_derivative
+        derivative = self.motor_dynamics(q, v).jacobian_derivative
+        assert derivative is not None  # a closed robot's
+        return derivative
 
     def solve_jacobian(self, q: np.ndarray, rhs: np.ndarray, jacobian: np.ndarray | None = None
                        ) -> np.ndarray:

@@ -55,8 +55,9 @@ def singularity_measures(robot: Robot, q: np.ndarray) -> SingularityMeasures:
         jacobian: np.ndarray | None = robot.jacobian(q)
     except SingularityError:
         jacobian = None
-    topology = robot.topology
-    return five_bar_measures(robot.model, robot.data, robot.legs, topology.frame_ids,
+    topology, legs = robot.topology, robot.legs
+    assert legs is not None and topology.frame_ids is not None  # a five-bar (checked)
+    return five_bar_measures(robot.model, robot.data, legs, topology.frame_ids,
                              topology.motor_idx, topology.passive_idx, q_tree, jacobian)
 
 

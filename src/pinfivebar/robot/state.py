@@ -38,11 +38,11 @@ def _frozen(value: object, size: int, name: str) -> np.ndarray:
         array = value.copy()
     else:
         try:
-            array = np.array(value, dtype=float).reshape(-1)
+            array = np.array(value, dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidInputError(f"{name} must be {size} numbers, got {value!r}") from exc
         if array.shape != (size,):
-            raise InvalidInputError(f"{name} must have shape ({size},), got {np.shape(value)}")
+            raise InvalidInputError(f"{name} must have shape ({size},), got {array.shape}")
     if not np.isfinite(array).all():
         raise InvalidInputError(f"{name} must be finite, got {array.tolist()}")
     array.flags.writeable = False
