@@ -15,12 +15,15 @@ otherwise first moves the state to the loop closed at ``q`` in the robot's assem
 The chart is valid away from type 2 singularities, where the passive block of the
 constraint Jacobian is regular; the tree state is valid on both sides of them.
 
-The arrays read are read-only views: write by assigning (``state.q_tree = q``), so that
-every change goes through one place and the robot knows its state changed
-(:attr:`State.version`).
+The arrays read are live, read-only views of the state (as ``MjData.qpos`` is live):
+write by assigning (``state.q_tree = q``, which copies ``q``), so that every change goes
+through one place and the robot knows its state changed (:attr:`State.version`); take
+``state.q_tree.copy()`` to keep a configuration.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -30,23 +33,27 @@ from ..model.legs import ARRAYS, Legs
 __all__ = ["State"]
 
 _FLOAT64 = np.dtype(np.float64)
+# np.copyto past the __array_function__ dispatcher (a write per control tick).
+_copyto = getattr(np.copyto, "__wrapped__", np.copyto)
 
 
-def _frozen(value: object, size: int, name: str) -> np.ndarray:
-    """A read-only float64 copy of ``value``, shape (size,) and finite."""
-    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,):
-        array = value.copy()
-    else:
-        try:
-            array = np.array(value, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"{name} must be {size} numbers, got {value!r}") from exc
-        if array.shape != (size,):
-            raise InvalidInputError(f"{name} must have shape ({size},), got {array.shape}")
+def _checked(value: object, size: int, name: str) -> np.ndarray:
+    """``value`` as a finite float64 array of shape (size,) (a new array or ``value``)."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be {size} numbers, got {value!r}") from exc
+    if array.shape != (size,):
+        raise InvalidInputError(f"{name} must have shape ({size},), got {array.shape}")
     if not np.isfinite(array).all():
         raise InvalidInputError(f"{name} must be finite, got {array.tolist()}")
-    array.flags.writeable = False
     return array
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
 
 
 class State:
@@ -67,8 +74,8 @@ class State:
             configuration changed).
     """
 
-    __slots__ = ("_legs", "_motor_values", "_q", "_v", "motor_idx", "passive_idx",
-                 "version")
+    __slots__ = ("_legs", "_motor_values", "_q", "_q_buffer", "_v", "_v_buffer", "motor_idx",
+                 "passive_idx", "version")
 
     def __init__(self, motor_idx: tuple[int, ...], passive_idx: tuple[int, ...],
                  q_tree: np.ndarray, v_tree: np.ndarray | None = None,
@@ -77,10 +84,12 @@ class State:
         self.passive_idx = tuple(int(i) for i in passive_idx)
         self._legs = legs
         self.version = 0
-        q = _frozen(q_tree, len(np.asarray(q_tree).reshape(-1)), "q_tree")
-        self._q = q
+        q = _checked(q_tree, np.size(q_tree), "q_tree")
+        v = np.zeros(len(q)) if v_tree is None else _checked(v_tree, len(q), "v_tree")
+        # Private buffers, written in place; the arrays read are read-only views of them.
+        self._q_buffer, self._v_buffer = q.copy(), v.copy()
+        self._q, self._v = _read_only(self._q_buffer), _read_only(self._v_buffer)
         self._motor_values = self._motor_list(q)
-        self._v = _frozen(np.zeros(len(q)) if v_tree is None else v_tree, len(q), "v_tree")
 
     def _motor_list(self, q: np.ndarray) -> list[float]:
         values = q.tolist()
@@ -93,9 +102,20 @@ class State:
 
     @q_tree.setter
     def q_tree(self, value: np.ndarray) -> None:
-        q = _frozen(value, len(self._q), "q_tree")
-        self._q = q
-        self._motor_values = self._motor_list(q)
+        # The simulator writes a state per control tick: a float64 array of the right
+        # shape is checked with one sum of its values (NaN and inf make it non-finite).
+        buffer = self._q_buffer
+        if type(value) is np.ndarray and value.dtype is _FLOAT64 \
+                and value.shape == buffer.shape:
+            values = value.tolist()
+            if not math.isfinite(sum(values)):
+                raise InvalidInputError(f"q_tree must be finite, got {values}")
+            _copyto(buffer, value)
+        else:
+            checked = _checked(value, len(buffer), "q_tree")
+            _copyto(buffer, checked)
+            values = checked.tolist()
+        self._motor_values = [values[i] for i in self.motor_idx]
         self.version += 1
 
     @property
@@ -105,7 +125,7 @@ class State:
 
     @v_tree.setter
     def v_tree(self, value: np.ndarray) -> None:
-        self._v = _frozen(value, len(self._v), "v_tree")
+        _copyto(self._v_buffer, _checked(value, len(self._v_buffer), "v_tree"))
 
     @property
     def motor_values(self) -> list[float]:
@@ -150,7 +170,7 @@ class State:
         return "+" if cross > 0.0 else "-"
 
     def copy(self) -> State:
-        """An independent copy (same arrays' values, version 0)."""
+        """An independent copy (the same values, version 0)."""
         return State(self.motor_idx, self.passive_idx, self._q, self._v, self._legs)
 
     def __repr__(self) -> str:
