@@ -79,13 +79,18 @@ class Kinematics:
             topology.loop.length_scale if topology.loop is not None else 1.0)
         self._coincidence = settings.coincidence_tolerance * scale
         self._loaded = -1  # the state version the backend holds (-1: none)
+        # A general loop is closed by walking the motors from the configuration the
+        # backend holds (its current assembly), not from a closed-form guess.
+        self._walks = topology.loop is not None
 
     # ----------------------------------------------------------------- the chart
     def at(self, q: np.ndarray) -> None:
         """Put the state, and the backend, at motor angles ``q`` [rad] (checked array).
 
         At the state's own motor angles the state is kept as it is (whatever branch it
-        is on); elsewhere the loop is closed at ``q`` (the chart) and written to it.
+        is on); elsewhere the loop is closed at ``q`` (the chart) and written to it: a
+        five-bar from the closed-form assembly in the robot's assembly mode, a general
+        loop by walking its motors from the state's configuration.
 
         Raises:
             ClosureError: If the loop cannot close at ``q``.
@@ -94,6 +99,8 @@ class Kinematics:
         items = q.tolist()
         state, backend = self.state, self.backend
         if state.version == 0 or items != state.motor_values:
+            if self._walks and self._loaded != state.version and state.version > 0:
+                self.load()  # a general loop's closure walks from the state's assembly
             backend.close(self._guess(items))
             state.q_tree = backend.configuration()
             self._loaded = state.version
