@@ -144,7 +144,7 @@ def solve_jacobian(jacobian: np.ndarray, rhs: np.ndarray, q: np.ndarray,
 
     Args:
         jacobian: The endpoint Jacobian J(q), shape (2, 2) [m/rad].
-        rhs: Right-hand side, shape (2,) or (2, k).
+        rhs: Right-hand side [m] (or [m/s], [m/s^2]), shape (2,) or (2, k).
         q: Motor angles [rad] (for the message).
         tolerance: |det J| [m^2] below which J is singular: ``settings.singular_tolerance``
             times the proximal lengths for a five-bar (``det J = l1_L l1_R sin(elbow_L)

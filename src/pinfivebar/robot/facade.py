@@ -78,9 +78,9 @@ class Robot:
 
     A loop other than the planar five-bar (:mod:`pinfivebar.backends.topology`) is a
     *general loop* (:attr:`loop`; :attr:`legs` is None): its closure is solved
-    numerically from the previous configuration, its endpoint lives in the mechanism's
-    plane and :meth:`inverse_kinematics` starts from the current configuration (the
-    working and assembly modes do not apply).
+    numerically from the state's configuration, its endpoint lives in the mechanism's
+    plane and :meth:`inverse_kinematics` starts from the state (the working and
+    assembly modes do not apply).
 
     Attributes:
         model: Pinocchio model of the tree.
@@ -464,8 +464,9 @@ class Robot:
 
         Args:
             q: Motor angles [rad], shape (n,).
-            rhs: Right-hand side, shape (2,) or (2, k).
-            jacobian: J(q) if already known.
+            rhs: Right-hand side [m] (or [m/s], [m/s^2]: z then in [rad], [rad/s],
+                [rad/s^2]), shape (2,) or (2, k).
+            jacobian: J(q) [m/rad] if already known.
 
         Raises:
             SingularityError: If ``|det J| / (l1_L l1_R)`` is below
