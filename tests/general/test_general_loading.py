@@ -191,3 +191,23 @@ def test_a_general_robot_pickles(weld, backend):
     q, v, tau = np.array([0.1, 0.2]), np.array([0.3, -0.4]), np.array([0.2, 0.1])
     np.testing.assert_array_equal(copy.forward_dynamics(q, v, tau),
                                   robot.forward_dynamics(q, v, tau))
+
+
+def test_the_state_starts_at_the_assembly_and_the_chart_walks_from_it(cad, backend):
+    """At load the state is the URDF's closed assembly (motor angles 0); a call at other
+    motor angles moves it to the loop closed there; IK from it round-trips the endpoint."""
+    _, urdf = cad
+    robot = load(urdf, backend)
+    state = robot.state
+    np.testing.assert_array_equal(state.motor_angles, np.zeros(2))
+    assert robot.closure_residual(state.q_tree) < 1e-9
+    assert state.assembly_mode is None  # no closed-form legs to read it from
+    q = np.array([0.05, -0.04])
+    robot.mass_matrix(q)
+    np.testing.assert_array_equal(robot.state.motor_angles, q)
+    assert robot.closure_residual(robot.state.q_tree) < 1e-9
+    x = robot.endpoint(q)
+    robot.mass_matrix(np.zeros(2))  # the state moves back; IK walks from there
+    found = robot.inverse_kinematics(x)
+    np.testing.assert_allclose(found, q, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(robot.endpoint(found), x, rtol=0, atol=1e-9)
