@@ -17,7 +17,7 @@ import pytest
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, RobotFileError
 from pinfivebar.io.mjcf import load_mjcf, mjcf_string, write_mjcf
-from pinfivebar.model.singularities import singularity_measures
+from pinfivebar.robot.singularities import singularity_measures
 
 pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
 

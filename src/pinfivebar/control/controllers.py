@@ -23,7 +23,8 @@ from .._validation import as_gain
 from ..backends.laws import law_torque
 from ..backends.protocol import ModelLaw
 from ..exceptions import InvalidInputError
-from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, task_to_joint
+from ..model.kinematics import PATH_SINGULARITY_TOLERANCE
+from ..robot.paths import task_to_joint
 from .planner import MinimumJerkPath
 
 if TYPE_CHECKING:
