@@ -26,6 +26,8 @@ from pinfivebar.control.planner import minimum_jerk
 from pinfivebar.exceptions import InvalidInputError, SingularityError
 from pinfivebar.robot import State
 
+pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
+
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
