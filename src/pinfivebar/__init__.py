@@ -42,19 +42,27 @@ Main entry points:
   controller with optional delay, torque saturation -> :class:`SimulationResult` (arrays,
   ``status`` ``"ok"``, ``"unstable"`` or ``"diverged"`` with its reason,
   ``tracking_error()``, ``summary()``, ``save``/``load`` as ``.npz``).
-  :func:`simulate_batch` runs many on threads; ``pinfivebar.sweep.gain_sweep`` runs a
-  gain sweep on any ``concurrent.futures.Executor`` (a process pool, a Dask cluster).
+  :func:`simulate_batch` runs many on threads; ``pinfivebar.simulation.sweep.gain_sweep``
+  runs a gain sweep on any ``concurrent.futures.Executor`` (a process pool, a Dask
+  cluster).
 - :func:`export_scene`: a self-contained MeshCat HTML page of a robot or of runs;
-  ``pinfivebar.plotting`` and ``pinfivebar.workspace`` draw figures;
+  ``pinfivebar.viz`` draws figures (``plot_joint_angles``, ``plot_workspace``, ...);
   :func:`compute_workspace`, :func:`singularity_measures` and :func:`check_path` map
   the workspace and its type 1 / type 2 singularities.
-- ``pinfivebar.stability``: the eigenvalues of the linearised sampled loop and the gain
-  at which it turns unstable. :func:`available_backends`: which engines this install has.
+- ``pinfivebar.control.stability``: the eigenvalues of the linearised sampled loop and
+  the gain at which it turns unstable (``pinfivebar.simulation.thresholds`` finds it by
+  simulation). :func:`available_backends`: which engines this install has.
+- ``pinfivebar.tutorial``: the course tutorial -- its reach (``tutorial_reference``),
+  ``run_tutorial`` (Question 2 end to end), the worked solution replayed (``replay``,
+  ``Quirks``, ``onset_table``) and the handwritten alpha/beta/gamma model
+  (``TutorialModel``).
 - Errors are :class:`PinFiveBarError` subclasses (:class:`GeometryError`,
   :class:`RobotFileError`, :class:`WorkspaceError`, :class:`SingularityError`, ...) that
   carry their numbers.
 
-The layers, each a subpackage importing only those below it:
+The layers, each a subpackage importing only those below it; each subpackage's
+``__all__`` lists its public names, and every name has one home (its module, re-exported
+by its subpackage and, for the names above, here):
 
 - ``model``: geometry and URDF text, motors, modes, the planar legs, settings,
   kinematics, singularities, workspace;
@@ -67,8 +75,10 @@ The layers, each a subpackage importing only those below it:
 - ``simulation``: the simulation loop, its result, batches, sweeps, thresholds;
 - ``identification``: the robot's dynamic parameters estimated from measured runs;
 - ``viz``: figures and the MeshCat scene;
-- ``apps``: the tutorial reproduced end to end and the ``pinfivebar`` command line;
-- ``oracles``: the tutorial's handwritten model and its sympy derivation (test oracles).
+- ``tutorial``: everything specific to the course tutorial -- its reach, the app that
+  reproduces it, the worked solution's replay and onset table, and the tutorial's
+  handwritten model with its sympy derivation (the tests' oracles);
+- ``apps``: the ``pinfivebar`` command line.
 
 Documentation: the README (install, a short example, what is inside), the notebook
 ``notebooks/walkthrough.ipynb`` (the course tutorial worked through), and the site built
@@ -77,7 +87,7 @@ getting started, the walkthrough, how-to guides, explanations and the API refere
 On the command line: ``pinfivebar --help``.
 """
 
-from . import identification
+from . import identification as identification
 from .backends import available_backends
 from .control.controllers import (
     ComputedTorqueController,

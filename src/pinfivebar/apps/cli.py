@@ -23,8 +23,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.tutorial_reach import SAMPLED_PERIOD, TUTORIAL_DURATION, TUTORIAL_k
 from ..exceptions import PinFiveBarError
+from ..io.provenance import (
+    LOOP_DEFAULTS,
+    LoadedRobot,
+    check_robot_files,
+    robot_description,
+    versions,
+)
+from ..tutorial.app import SWEEP_GAINS, run_tutorial, tutorial_outputs
+from ..tutorial.reach import SAMPLED_PERIOD, TUTORIAL_DURATION, TUTORIAL_k
 from .cli_options import (
     PD_FAMILY,
     add_controller_options,
@@ -34,25 +42,19 @@ from .cli_options import (
     add_robot_options,
 )
 from .inputs import (
-    LOOP_DEFAULTS,
     SIMULATE_FORMAT,
     prepare_output_folder,
     read_simulate_inputs,
     resolve_gains,
     simulate_kwargs,
     split_loop,
-    versions,
 )
 from .robots import (
     FAMILIES,
-    LoadedRobot,
-    check_robot_files,
     default_reach,
     family_files,
     resolve_robot,
-    robot_description,
 )
-from .tutorial import SWEEP_GAINS, run_tutorial, tutorial_outputs
 
 __all__ = ["main"]
 

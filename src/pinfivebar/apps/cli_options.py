@@ -13,9 +13,10 @@ from pathlib import Path
 
 from ..backends.protocol import INTEGRATORS
 from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES
-from ..control.tutorial_reach import TUTORIAL_K, TUTORIAL_k
+from ..io.provenance import LOOP_DEFAULTS
 from ..model.modes import ASSEMBLY_MODES, WORKING_MODES
-from .inputs import CT_NATURAL_FREQUENCY, LOOP_DEFAULTS
+from ..tutorial.reach import TUTORIAL_K, TUTORIAL_k
+from .inputs import CT_NATURAL_FREQUENCY
 from .robots import FAMILIES
 
 __all__ = ["PD_FAMILY", "add_controller_options", "add_loop_options", "add_output_options",

@@ -1,4 +1,4 @@
-"""The inputs of a command-line run: gains, loop options, versions, output folder, ``--from``.
+"""The inputs of a command-line run: gains, loop options, output folder, ``--from``.
 
 Everything a run takes is resolved here into plain values and recorded in its
 ``summary.json`` (``"inputs"``), so that the run can be repeated from that file
@@ -11,43 +11,28 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import stat
 from collections.abc import Iterable
-from importlib import metadata
 from pathlib import Path
 
 from .._io import check_destination
 from ..control.controllers import ComputedTorqueController
-from ..control.tutorial_reach import TUTORIAL_K, TUTORIAL_k
 from ..exceptions import InvalidInputError, OutputPathError
+from ..io.provenance import LOOP_DEFAULTS
+from ..tutorial.reach import TUTORIAL_K, TUTORIAL_k
 
-__all__ = ["CT_NATURAL_FREQUENCY", "LOOP_DEFAULTS", "SIMULATE_FORMAT", "prepare_output_folder",
-           "read_simulate_inputs", "resolve_gains", "simulate_kwargs", "split_loop", "versions"]
+__all__ = ["CT_NATURAL_FREQUENCY", "SIMULATE_FORMAT", "prepare_output_folder",
+           "read_simulate_inputs", "resolve_gains", "simulate_kwargs", "split_loop"]
 
 #: Natural frequency omega_n [rad/s] of the computed-torque controller's default error
 #: dynamics, critically damped: kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]. An error
 #: settles in about 4 / omega_n = 0.2 s, ten times faster than the 2 s reach.
 CT_NATURAL_FREQUENCY = 20.0
-#: Default of each loop option of :func:`~pinfivebar.simulate` (None: see its help).
-LOOP_DEFAULTS = {"dt": 1e-3, "control_period": None, "control_delay": 0, "saturate": True,
-                 "torque_limit": None, "integrator": "rk4", "velocity_estimate": "measured",
-                 "encoder_counts": None, "encoder_noise": 0.0, "encoder_seed": 0,
-                 "velocity_cutoff": None}
 #: The loop options that describe what the controller reads (see :func:`split_loop`).
 SENSOR_OPTIONS = ("velocity_estimate", "encoder_counts", "encoder_noise", "encoder_seed",
                   "velocity_cutoff")
 #: Format tag of the inputs a ``simulate`` run records (what ``--from`` reads).
 SIMULATE_FORMAT = "pinfivebar.simulate/1"
-
-
-def versions() -> dict[str, str]:
-    """Versions of pinfivebar, Pinocchio, NumPy and Python of this run."""
-    import numpy
-    import pinocchio
-
-    return {"pinfivebar": metadata.version("pinfivebar"), "pinocchio": pinocchio.__version__,
-            "numpy": numpy.__version__, "python": platform.python_version()}
 
 
 def resolve_gains(controller: str, *, K: float | None = None, k: float | None = None,
@@ -99,9 +84,10 @@ def simulate_kwargs(args, dt: float) -> dict:
     arguments (``sweep`` hands the same ones to ``gain_sweep``, the control period
     aside): an option added to ``simulate`` (a velocity estimate, say) gets its argument
     in :func:`~pinfivebar.apps.cli_options.add_loop_options` (default None), its default
-    in :data:`LOOP_DEFAULTS` and its line here; ``simulate`` then records it in
-    ``summary.json`` and ``--from`` reads it back (:data:`~pinfivebar.apps.cli.RECORDED`
-    lists every key of :data:`LOOP_DEFAULTS`), with nothing else to change.
+    in :data:`~pinfivebar.io.provenance.LOOP_DEFAULTS` and its line here; ``simulate``
+    then records it in ``summary.json`` and ``--from`` reads it back
+    (:data:`~pinfivebar.apps.cli.RECORDED` lists every key of ``LOOP_DEFAULTS``), with
+    nothing else to change.
 
     Args:
         args: The parsed options (None where not given).

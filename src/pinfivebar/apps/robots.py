@@ -4,9 +4,9 @@
 :class:`~pinfivebar.FiveBarGeometry` (:data:`FAMILIES`): ``tutorial`` is the embedded
 default robot (the tutorial's parallelogram), the others are written from their
 geometry into a folder (the run's output folder) and loaded from there. A run records
-its robot with :func:`robot_description` (name, files and their SHA-256, geometry,
-gravity and modes), so that the same robot can be loaded again and checked
-(:func:`check_robot_files`).
+its robot with :func:`~pinfivebar.io.provenance.robot_description` (name, files and
+their SHA-256, geometry, gravity and modes), so that the same robot can be loaded again
+and checked (:func:`~pinfivebar.io.provenance.check_robot_files`).
 
 Without ``--start``/``--goal`` a reach is chosen by :func:`default_reach`: the
 tutorial's on the tutorial robot, and on any other five-bar a straight reach through the
@@ -15,25 +15,21 @@ well-conditioned part of its workspace (see there).
 
 from __future__ import annotations
 
-import hashlib
 import os
 from collections.abc import Callable
-from dataclasses import asdict
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-from ..control.tutorial_reach import TUTORIAL_DISPLACEMENT, TUTORIAL_DURATION, TUTORIAL_START
 from ..exceptions import InvalidInputError, RobotFileError
 from ..io.loading import load_robot
+from ..io.provenance import LoadedRobot
 from ..model.geometry import FiveBarGeometry
 from ..model.modes import check_assembly_mode
 from ..model.workspace import compute_workspace, five_bar_solution
-from ..robot import Robot
+from ..tutorial.reach import TUTORIAL_DISPLACEMENT, TUTORIAL_DURATION, TUTORIAL_START
 
-__all__ = ["FAMILIES", "LoadedRobot", "check_robot_files", "default_reach", "family_files",
-           "resolve_robot", "robot_description", "robot_files"]
+__all__ = ["FAMILIES", "default_reach", "family_files", "resolve_robot"]
 
 #: The named robot families, by name: the geometry each is written from (None: the
 #: embedded default robot, the tutorial's parallelogram).
@@ -53,22 +49,6 @@ REACH_MARGIN = 0.5
 REACH_LENGTH = 0.5
 #: Grid points along the longer side of the workspace searched for a default reach.
 REACH_RESOLUTION = 81
-
-
-class LoadedRobot(NamedTuple):
-    """A robot of the command line and how it was named.
-
-    Attributes:
-        robot: The loaded robot.
-        name: The family's name, or the file's path as given.
-        family: The family's name, or None for a file.
-        geometry: The family's geometry (None for a file).
-    """
-
-    robot: Robot
-    name: str
-    family: str | None
-    geometry: FiveBarGeometry | None
 
 
 def family_files(family: str) -> tuple[str, ...]:
@@ -111,57 +91,6 @@ def resolve_robot(spec: str | os.PathLike | None, folder: str | os.PathLike | No
             f"--robot {name!r}: no such robot family or file; families: {list(FAMILIES)}, "
             "or the path of a URDF (its sidecar beside it) or MJCF .xml file")
     return LoadedRobot(load_robot(name, gravity=gravity, **modes), name, None, None)
-
-
-def robot_files(robot: Robot) -> dict[str, str]:
-    """SHA-256 of each file the robot was loaded from (the URDF and its sidecar), by name."""
-    if robot.source is None:
-        return {}
-    source = Path(robot.source)
-    paths = [source]
-    if source.suffix.lower() != ".xml" and source.with_suffix(".yaml").is_file():
-        paths.append(source.with_suffix(".yaml"))
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in paths}
-
-
-def robot_description(loaded: LoadedRobot) -> dict:
-    """The robot as a run records it: name, files, SHA-256, geometry, gravity, modes.
-
-    ``geometry`` is the family's :class:`~pinfivebar.FiveBarGeometry` (links with their
-    masses and inertias) and None for a file; ``legs`` is the planar geometry read off
-    the model (motor positions, link lengths [m]) of any five-bar.
-    """
-    robot = loaded.robot
-    legs = robot.legs
-    return {
-        "name": loaded.name,
-        "family": loaded.family,
-        "path": None if robot.source is None else str(Path(robot.source).resolve()),
-        "files_sha256": robot_files(robot),
-        "geometry": None if loaded.geometry is None else asdict(loaded.geometry),
-        "legs": None if legs is None else {side: leg._asdict() for side, leg in
-                                           zip(("left", "right"), legs, strict=True)},
-        "gravity_m_s2": [float(g) for g in robot.model.gravity.linear],
-        "working_mode": robot.working_mode,
-        "assembly_mode": robot.assembly_mode,
-        "n_motors": robot.n_motors,
-        "backend": robot.backend,
-    }
-
-
-def check_robot_files(robot: Robot, recorded: dict, where: str) -> None:
-    """Raise unless the robot's files are those ``recorded`` (their SHA-256).
-
-    Raises:
-        RobotFileError: Naming the first file whose content differs (or is missing).
-    """
-    now = robot_files(robot)
-    for name, digest in recorded.items():
-        if now.get(name) != digest:
-            found = now.get(name, "no such file")
-            raise RobotFileError(
-                f"the robot's file {name} is not the one of {where}: sha256 {found} != "
-                f"{digest} recorded (give --robot to run another robot)")
 
 
 def default_reach(loaded: LoadedRobot) -> tuple[np.ndarray, np.ndarray, float]:

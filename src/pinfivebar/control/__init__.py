@@ -3,8 +3,28 @@
 A controller is a small object with one method, ``torque(t, q, v)``, fed by a planned
 reference; :mod:`~pinfivebar.control.stability` predicts from the linearised sampled
 loop where a PD controller goes unstable (the same threshold found by simulation is in
-:mod:`pinfivebar.simulation.thresholds`). Control may import the layers below it --
-model, backends, robot, io -- but never simulation, viz or apps, which use it (layers
-import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
--> apps).
+:mod:`pinfivebar.simulation.thresholds`; it imports SciPy, so it is not imported here).
+Control may import the layers below it -- model, backends, robot, io -- but never
+simulation, viz, tutorial or apps, which use it (layers import downward only: model ->
+backends -> robot -> io -> control -> simulation -> viz -> tutorial -> apps).
 """
+
+from .controllers import (
+    ComputedTorqueController,
+    Controller,
+    FeedforwardPDController,
+    GravityCompensatedPDController,
+    PDController,
+)
+from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
+
+__all__ = [
+    "ComputedTorqueController",
+    "Controller",
+    "FeedforwardPDController",
+    "GravityCompensatedPDController",
+    "MinimumJerkPath",
+    "PDController",
+    "minimum_jerk",
+    "minimum_jerk_path",
+]

@@ -3,7 +3,14 @@
 :func:`~pinfivebar.load_robot` reads a URDF of the tree and its sidecar into a
 :class:`~pinfivebar.Robot`; :mod:`~pinfivebar.io.mjcf` writes and reads the MuJoCo XML
 of a five-bar; :mod:`~pinfivebar.io.validation` checks a file's text (in linear time) and
-its links' inertias before and after Pinocchio reads it. I/O may import model, backends and robot, and nothing above them (layers
+its links' inertias before and after Pinocchio reads it; :mod:`~pinfivebar.io.record`
+keeps a robot with its results and :mod:`~pinfivebar.io.provenance` what a run records of
+its inputs. I/O may import model, backends and robot, and nothing above them (layers
 import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
--> apps).
+-> tutorial -> apps).
 """
+
+from .loading import default_robot_path, load_robot
+from .mjcf import load_mjcf, mjcf_string, write_mjcf
+
+__all__ = ["default_robot_path", "load_mjcf", "load_robot", "mjcf_string", "write_mjcf"]

@@ -136,7 +136,7 @@ def load_robot(
 ) -> Robot:
     """Load a robot from a URDF and its loop-closure sidecar, or from an MJCF file.
 
-    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.mjcf.load_mjcf` (its
+    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.io.mjcf.load_mjcf` (its
     loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
     (Extended-URDF YAML: ``closed_loop``, ``type`` (``3d`` or ``6d``), ``name_mot``;
     pinfivebar also reads ``gravity``, ``effector`` (the endpoint frame of a general loop)
@@ -148,8 +148,8 @@ def load_robot(
         path: URDF (or ``.xml`` MJCF) file; None loads the embedded default robot (the
             tutorial's).
         sidecar: Sidecar file; None looks for ``<stem>.yaml`` beside the URDF.
-        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
-        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
+        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.model.modes`.
+        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.model.modes`.
         gravity: Gravity vector [m/s^2] overriding the sidecar's (default (0, 0, -9.81)).
         backend: ``"auto"`` (the compiled engine if it can run the robot, else Python
             with a ``RuntimeWarning``), ``"compiled"`` or ``"python"``; see

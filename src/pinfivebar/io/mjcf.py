@@ -153,7 +153,8 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
                 f'  <keyframe>\n    <key name="home" qpos="{_vec(home)}"/>\n  </keyframe>\n')
     actuators = "\n".join(
         f'    <motor name="{m}" joint="{m}" gear="1" ctrllimited="true" '
-        f'ctrlrange="-{effort} {effort}"/>' for m, effort in zip(MOTOR_JOINTS, efforts, strict=True))
+        f'ctrlrange="-{effort} {effort}"/>'
+        for m, effort in zip(MOTOR_JOINTS, efforts, strict=True))
     base_rgba = _vec(COLOURS["base"])
     return (
         f'<mujoco model="{geometry.name}">\n'
@@ -270,8 +271,8 @@ def load_mjcf(
 
     Args:
         path: MJCF file.
-        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
-        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
+        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.model.modes`.
+        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.model.modes`.
         gravity: Gravity vector [m/s^2] overriding the file's ``<option gravity>``.
         backend: ``"auto"``, ``"compiled"`` or ``"python"`` (see :mod:`pinfivebar.backends`).
         settings: Tolerances and iteration counts (default ``Settings()``).

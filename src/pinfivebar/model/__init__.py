@@ -6,5 +6,31 @@ generate, working and assembly modes, the closed-form planar legs, the numerical
 This is the bottom layer: its modules import only each other and the package's private
 helpers (``exceptions``, ``_validation``, ``_io``); the :class:`~pinfivebar.Robot` they
 take as an argument is imported for type checking only. Layers import downward only:
-model -> backends -> robot -> io -> control -> simulation -> viz -> apps.
+model -> backends -> robot -> io -> control -> simulation -> viz -> tutorial -> apps.
 """
+
+from .geometry import FiveBarGeometry, Link
+from .legs import Legs, PlanarLeg
+from .modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
+from .motors import MotorModel
+from .settings import Settings
+from .singularities import SingularityMeasures, check_path, singularity_measures
+from .workspace import Workspace, compute_workspace
+
+__all__ = [
+    "ASSEMBLY_MODES",
+    "FiveBarGeometry",
+    "Legs",
+    "Link",
+    "MotorModel",
+    "PlanarLeg",
+    "Settings",
+    "SingularityMeasures",
+    "WORKING_MODES",
+    "Workspace",
+    "check_assembly_mode",
+    "check_path",
+    "check_working_mode",
+    "compute_workspace",
+    "singularity_measures",
+]

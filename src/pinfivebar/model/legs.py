@@ -186,7 +186,7 @@ class Legs(NamedTuple):
         Args:
             q_left: Left motor angle [rad].
             q_right: Right motor angle [rad].
-            sigma: Assembly sign, +1 or -1 [-] (see :mod:`pinfivebar.modes`).
+            sigma: Assembly sign, +1 or -1 [-] (see :mod:`pinfivebar.model.modes`).
             coincidence: Distance [m] below which two elbows coincide and two circles
                 touch.
 
@@ -241,7 +241,7 @@ class Legs(NamedTuple):
         Args:
             point: Endpoint (x, y) [m]; with ``ARRAYS`` two arrays of any shape.
             signs: Elbow signs of the working mode, each +1 or -1 [-] (see
-                :mod:`pinfivebar.modes`).
+                :mod:`pinfivebar.model.modes`).
             xp: ``FLOATS`` or ``ARRAYS``.
             time: Times of the points [s] (arrays only), named in errors.
             margin: Distance [m] from the edge of a leg's annulus within which a point is

@@ -45,7 +45,7 @@ from .oscillation import first_oscillation
 from .result import SimulationResult, TrackingError
 from .sensors import EncoderModel
 
-__all__ = ["SimulationResult", "TrackingError", "simulate"]
+__all__ = ["simulate"]
 
 
 def _schedule(controller: Controller, duration: float | None, dt: float,

@@ -1,9 +1,42 @@
-"""Oracles: independent reference models that the tests compare the package with.
+"""The course tutorial: its reach, the app that reproduces it, the worked solution replayed.
 
-The tutorial's handwritten alpha/beta/gamma model (:mod:`~pinfivebar.oracles.analytic`)
-and its symbolic Lagrange derivation (:mod:`~pinfivebar.oracles.symbolic`). They are
-written apart from Pinocchio on purpose, so they sit on top of the model only: an oracle
-may import the model layer (and the private helpers) but nothing else, and model,
-backends and robot must never import an oracle, or the check would compare the code with
-itself. The apps may use them to print the tutorial's numbers beside the package's.
+Everything specific to the tutorial, in one place:
+
+- :mod:`.reach`: the tutorial's reach, gains and sampling period
+  (:func:`tutorial_reference`, ``TUTORIAL_K``, ``TUTORIAL_k``, ``SAMPLED_PERIOD``, ...);
+- :mod:`.app`: :func:`run_tutorial`, Question 2 reproduced end to end (the reach under
+  both controllers, the gain sweep, the sampled loop's threshold, figures, summary and
+  scene), with :mod:`.replay_outputs` for the worked solution's part of its outputs;
+- :mod:`.worked_solution`: :func:`replay`, the worked solution's own numerical scheme on
+  the Pinocchio model, with :class:`Quirks` switching each of its ingredients off;
+- :mod:`.onset`: where the replayed reach turns unstable (:func:`instability_onset`,
+  :func:`onset_table`) and the feedforward errors against K (:func:`feedforward_errors`);
+- :mod:`.replay_plots`: figures of the replay beside the accurate runs;
+- :mod:`.analytic` and :mod:`.symbolic`: the tutorial's handwritten alpha/beta/gamma
+  model (:class:`TutorialModel`) and its sympy derivation, independent references that
+  the tests compare the package with. They are written apart from Pinocchio on purpose
+  and import nothing of the package but the model layer and its private helpers (sympy
+  is imported by :mod:`.symbolic` only, which is not imported here).
+
+The layer sits above ``viz`` and below ``apps``: it may use every layer below it, and
+only the command line imports it.
 """
+
+from .analytic import TutorialModel
+from .app import TutorialResult, run_tutorial
+from .onset import feedforward_errors, instability_onset, onset_table
+from .reach import tutorial_reference
+from .worked_solution import FAITHFUL, Quirks, replay
+
+__all__ = [
+    "FAITHFUL",
+    "Quirks",
+    "TutorialModel",
+    "TutorialResult",
+    "feedforward_errors",
+    "instability_onset",
+    "onset_table",
+    "replay",
+    "run_tutorial",
+    "tutorial_reference",
+]

@@ -68,7 +68,11 @@ class TutorialModel:
                                        [np.cos(q[0]), np.cos(q[1])]])
 
     def jacobian_derivative(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``J_dot = l [[-cos q_L v_L, -cos q_R v_R], [-sin q_L v_L, -sin q_R v_R]]`` [m/(rad s)]."""
+        """``J_dot = l [[-cos q_L v_L, -cos q_R v_R], [-sin q_L v_L, -sin q_R v_R]]``.
+
+        Returns:
+            The Jacobian's time derivative, shape (2, 2) [m/(rad s)].
+        """
         return self.length * np.array([[-np.cos(q[0]) * v[0], -np.cos(q[1]) * v[1]],
                                        [-np.sin(q[0]) * v[0], -np.sin(q[1]) * v[1]]])
 

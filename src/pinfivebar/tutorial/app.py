@@ -5,7 +5,7 @@
 tutorial's gains (K = 0.02, k = 100), sweeps K, finds where the 100 Hz sampled loop
 goes unstable (by simulation and from the eigenvalues of the linearised sampled loop at
 the start pose) and writes the figures, ``summary.json``, the results and the scene;
-beside them the worked solution's replay (:mod:`pinfivebar.apps.tutorial_replay`): its
+beside them the worked solution's replay (:mod:`pinfivebar.tutorial.replay_outputs`): its
 three figures, its overlay with the accurate runs, the onset table and the feedforward
 errors against K.
 """
@@ -22,28 +22,25 @@ import numpy as np
 from .._io import atomic_write, atomic_write_json, check_destination
 from ..control.controllers import FeedforwardPDController, PDController
 from ..control.stability import critical_gain, sampled_loop_stability
-from ..control.tutorial_reach import (
+from ..io.loading import load_robot
+from ..io.provenance import LOOP_DEFAULTS, LoadedRobot, robot_description, versions
+from ..robot import Robot
+from ..simulation.loop import simulate
+from ..simulation.result import SimulationResult
+from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
+from ..simulation.thresholds import simulated_critical_gain
+from .analytic import TutorialModel
+from .reach import (
     SAMPLED_PERIOD,
-    TUTORIAL_DISPLACEMENT,
-    TUTORIAL_DURATION,
     TUTORIAL_K,
     TUTORIAL_START,
     TUTORIAL_k,
     tutorial_reference,
 )
-from ..io.loading import load_robot
-from ..oracles.analytic import TutorialModel
-from ..robot import Robot
-from ..simulation.loop import SimulationResult, simulate
-from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
-from ..simulation.thresholds import simulated_critical_gain
-from .inputs import LOOP_DEFAULTS, versions
-from .robots import LoadedRobot, robot_description
-from .tutorial_replay import write_replay_outputs
+from .replay_outputs import write_replay_outputs
 
-__all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_FORMAT",
-           "TUTORIAL_K", "TUTORIAL_START", "TUTORIAL_k", "TutorialResult", "run_tutorial",
-           "tutorial_outputs", "tutorial_reference"]
+__all__ = ["SWEEP_GAINS", "TUTORIAL_FORMAT", "TutorialResult", "run_tutorial",
+           "tutorial_outputs"]
 
 #: Format tag of the inputs the tutorial records in its ``summary.json``.
 TUTORIAL_FORMAT = "pinfivebar.tutorial/1"
@@ -122,7 +119,7 @@ def run_tutorial(
         scene: Also export the MeshCat scene of both reaches (feedback animated, the
             feedforward run as a faint second robot).
         robot_info: The robot as ``summary.json`` records it under ``inputs``; default
-            :func:`~pinfivebar.apps.robots.robot_description` of the robot, named by its
+            :func:`~pinfivebar.io.provenance.robot_description` of the robot, named by its
             file.
 
     Returns:

@@ -1,7 +1,7 @@
 """Where the tutorial's reach turns unstable, and which ingredient of the solution moves it.
 
 :func:`instability_onset` bisects on K for the worked solution's replay
-(:func:`~pinfivebar.simulation.replay.replay`), :func:`simulated_onset` for
+(:func:`~pinfivebar.tutorial.worked_solution.replay`), :func:`simulated_onset` for
 :func:`~pinfivebar.simulate` of the same reach at a sampled period; both judge a run by
 the same criterion (:func:`instability`, :data:`CRITERIA`): ``"oscillation"``, the torque
 command oscillates at the sampling rate without decaying at some moment of the run (the
@@ -28,16 +28,16 @@ import numpy as np
 from .._validation import as_positive_float
 from ..control.controllers import controller_class
 from ..control.stability import critical_gain
-from ..control.tutorial_reach import tutorial_reference
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
-from .loop import simulate
-from .oscillation import FIRST_JUDGED_TICKS, first_oscillation
-from .replay import CONTROLLERS, FAITHFUL, Quirks, replay
-from .result import SimulationResult
+from ..simulation.loop import simulate
+from ..simulation.oscillation import FIRST_JUDGED_TICKS, first_oscillation
+from ..simulation.result import SimulationResult
+from .reach import tutorial_reference
+from .worked_solution import CONTROLLERS, FAITHFUL, Quirks, replay
 
-__all__ = ["CRITERIA", "CRITERION", "FEEDBACK_QUIRKS", "FIRST_JUDGED_TICKS",
+__all__ = ["CRITERIA", "CRITERION", "FEEDBACK_QUIRKS",
            "INGREDIENTS", "FeedforwardErrors", "Onset", "OnsetRow", "bisect_onset",
            "feedforward_errors", "instability", "instability_onset", "onset_table",
            "simulated_onset"]
@@ -192,7 +192,7 @@ def instability_onset(controller: str = "feedback", *, k: float = 100.0,
         robot: The robot, its URDF, or None for the embedded tutorial robot.
         duration: Length of each run [s].
         ts: Step of the replay [s].
-        quirks: The ingredients kept (:class:`~pinfivebar.simulation.replay.Quirks`).
+        quirks: The ingredients kept (:class:`~pinfivebar.tutorial.worked_solution.Quirks`).
         dt: Step of the RK4 plant [s] (``quirks.integrator == "rk4"``).
         low: A stable gain [N m/rad].
         high: An unstable gain [N m/rad].

@@ -4,15 +4,15 @@ The reach is a minimum-jerk motion of the endpoint from (0.273, 0.273) m by
 (-0.2, -0.1) m in 2 s; the gains are the tutorial's ``tau = K (e + k e_dot)`` with
 K = 0.02 and k = 100 (Kp = K [N m/rad], Kd = k K [N m s/rad]); the worked solution ran
 its controller and its plant every 0.01 s. The tutorial application
-(:mod:`pinfivebar.apps.tutorial`) and the replay of the worked solution
-(:mod:`pinfivebar.simulation.replay`) both start from here.
+(:mod:`pinfivebar.tutorial.app`) and the replay of the worked solution
+(:mod:`pinfivebar.tutorial.worked_solution`) both start from here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .planner import MinimumJerkPath, minimum_jerk
+from ..control.planner import MinimumJerkPath, minimum_jerk
 
 __all__ = ["SAMPLED_PERIOD", "TUTORIAL_DISPLACEMENT", "TUTORIAL_DURATION", "TUTORIAL_K",
            "TUTORIAL_START", "TUTORIAL_k", "tutorial_reference"]

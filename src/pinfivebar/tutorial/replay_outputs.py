@@ -1,7 +1,7 @@
 """The tutorial's worked solution, replayed beside the accurate runs: figures, table, summary.
 
 :func:`write_replay_outputs` is the part of ``pinfivebar tutorial``
-(:func:`pinfivebar.apps.tutorial.run_tutorial`) that replays the worked solution at the
+(:func:`pinfivebar.tutorial.app.run_tutorial`) that replays the worked solution at the
 tutorial's gains, draws its three figures and its overlay with the accurate runs, and
 writes the onset table (JSON and Markdown) and the feedforward errors against K, with
 the explanations that the numbers support.
@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._io import atomic_write, atomic_write_json, atomic_write_text
-from ..control.tutorial_reach import SAMPLED_PERIOD, TUTORIAL_K, TUTORIAL_k
 from ..robot import Robot
-from ..simulation.onset import (
+from ..simulation.result import SimulationResult
+from .onset import (
     CRITERIA,
     FEEDBACK_QUIRKS,
     INGREDIENTS,
@@ -28,8 +28,8 @@ from ..simulation.onset import (
     feedforward_errors,
     onset_table,
 )
-from ..simulation.replay import CONTROLLERS, FAITHFUL, replay
-from ..simulation.result import SimulationResult
+from .reach import SAMPLED_PERIOD, TUTORIAL_K, TUTORIAL_k
+from .worked_solution import CONTROLLERS, FAITHFUL, replay
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -52,7 +52,7 @@ def onset_explanation(rows: tuple[OnsetRow, ...]) -> str:
     """Which ingredient moves the feedback loop's onset, in words, from the table's numbers.
 
     Args:
-        rows: The rows of :func:`~pinfivebar.simulation.onset.onset_table`.
+        rows: The rows of :func:`~pinfivebar.tutorial.onset.onset_table`.
     """
     base = _row(rows, "replay")
     moved = {name: _row(rows, f"replay_without_{name}").oscillation for name in FEEDBACK_QUIRKS}
@@ -98,7 +98,7 @@ def feedforward_explanation(errors: FeedforwardErrors, ts: float,
     """Why the replay's feedforward error hardly changes with K, from its numbers.
 
     Args:
-        errors: The errors of :func:`~pinfivebar.simulation.onset.feedforward_errors`.
+        errors: The errors of :func:`~pinfivebar.tutorial.onset.feedforward_errors`.
         ts: The replay's step [s].
         inertias: Smallest and largest eigenvalue of H on the reach [kg m^2].
     """
@@ -173,7 +173,7 @@ def replay_figures(replays: dict[str, SimulationResult],
     from matplotlib.figure import Figure
 
     from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_joint_angles
-    from ..viz.replay_plots import plot_replay_against_accurate
+    from .replay_plots import plot_replay_against_accurate
 
     labelled = {f"{name}, worked-solution replay": res for name, res in replays.items()}
     figures = {}
@@ -192,7 +192,7 @@ def feedforward_errors_figure(errors: FeedforwardErrors) -> Figure:
     """The feedforward errors against K, replayed and accurate, as a Matplotlib figure."""
     from matplotlib.figure import Figure
 
-    from ..viz.replay_plots import plot_feedforward_errors
+    from .replay_plots import plot_feedforward_errors
 
     fig = Figure(figsize=(8, 4.8), layout="constrained")
     plot_feedforward_errors(fig.add_subplot(), errors)

@@ -18,8 +18,8 @@ from ..exceptions import InvalidInputError
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from ..simulation.onset import FeedforwardErrors
     from ..simulation.result import SimulationResult
+    from .onset import FeedforwardErrors
 
 __all__ = ["plot_feedforward_errors", "plot_replay_against_accurate"]
 
@@ -51,7 +51,7 @@ def plot_replay_against_accurate(path_ax: Axes, error_ax: Axes,
         raise InvalidInputError(
             f"replays and accurate runs must name the same controllers, got {list(replays)} "
             f"and {list(accurate)}")
-    from .plotting import plot_endpoint_path
+    from ..viz.plotting import plot_endpoint_path
 
     labels = {name: {kind: f"{name}, {kind} (max {_endpoint_error_mm(run).max():.3g} mm)"
                      for kind, run in ((replay_name, replays[name]),
@@ -87,7 +87,7 @@ def plot_feedforward_errors(ax: Axes, errors: FeedforwardErrors) -> Axes:
 
     Args:
         ax: Axes to draw on (log-log).
-        errors: The errors (:func:`pinfivebar.simulation.onset.feedforward_errors`).
+        errors: The errors (:func:`pinfivebar.tutorial.onset.feedforward_errors`).
     """
     gains = np.asarray(errors.gains)
     series = (

@@ -201,7 +201,7 @@ def _parameters(link: Link | TutorialModel | None) -> tuple[float, float, float,
     if missing:
         raise InvalidInputError(
             f"link must have attributes {list(_PARAMETER_FIELDS)} (a pinfivebar.Link or "
-            f"pinfivebar.analytic.TutorialModel); {type(link).__name__} lacks {missing}")
+            f"pinfivebar.tutorial.TutorialModel); {type(link).__name__} lacks {missing}")
     return tuple(float(getattr(link, name)) for name in _PARAMETER_FIELDS)  # type: ignore[return-value]
 
 
@@ -212,7 +212,7 @@ def mass_matrix(q: np.ndarray, link: Link | TutorialModel | None = None) -> np.n
         q: Motor angles (q_L, q_R) [rad].
         link: Parameters of the four identical links (``mass``, ``length``,
             ``com_distance``, ``inertia``): a :class:`~pinfivebar.Link` or a
-            :class:`~pinfivebar.analytic.TutorialModel`; None uses the tutorial's.
+            :class:`~pinfivebar.tutorial.TutorialModel`; None uses the tutorial's.
 
     Raises:
         InvalidInputError: If q is not 2 finite numbers or ``link`` lacks a parameter.

@@ -51,13 +51,13 @@ from .._validation import as_finite_float, as_positive_float
 from ..backends import Status
 from ..control.controllers import reference_samples
 from ..control.planner import MinimumJerkPath
-from ..control.tutorial_reach import tutorial_reference
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
 from ..robot import Robot
-from .oscillation import first_oscillation
-from .result import SimulationResult
+from ..simulation.oscillation import first_oscillation
+from ..simulation.result import SimulationResult
+from .reach import tutorial_reference
 
 __all__ = ["CONTROLLERS", "FAITHFUL", "PLANT_INTEGRATORS", "QUIRK_NAMES", "Quirks", "replay"]
 
@@ -218,7 +218,7 @@ class _Replay:
                 f"unknown controller {controller!r}; valid: {list(CONTROLLERS)}")
         if not isinstance(quirks, Quirks):
             raise InvalidInputError(
-                f"quirks must be a pinfivebar.worked_solution.Quirks, got "
+                f"quirks must be a pinfivebar.tutorial.Quirks, got "
                 f"{type(quirks).__name__}")
         self.controller, self.quirks = controller, quirks
         self.ts = as_positive_float(ts, "ts [s]")

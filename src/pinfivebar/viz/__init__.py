@@ -1,8 +1,22 @@
 """Visualisation: Matplotlib figures and the static MeshCat scene.
 
 Figures of simulation results, gain sweeps and workspaces, and the self-contained HTML
-scene of a robot or a run. Matplotlib and MeshCat are imported only in the modules that
+scene of a robot or a run. Matplotlib and MeshCat are imported only in the functions that
 draw, so ``import pinfivebar`` stays headless. Viz may import every layer below it --
-model, backends, robot, io, control, simulation -- but not apps (layers import downward
-only: model -> backends -> robot -> io -> control -> simulation -> viz -> apps).
+model, backends, robot, io, control, simulation -- but not tutorial or apps (layers
+import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
+-> tutorial -> apps).
 """
+
+from .plotting import plot_endpoint_path, plot_endpoint_xy, plot_gain_sweep, plot_joint_angles
+from .scene import export_scene
+from .workspace_plot import plot_workspace
+
+__all__ = [
+    "export_scene",
+    "plot_endpoint_path",
+    "plot_endpoint_xy",
+    "plot_gain_sweep",
+    "plot_joint_angles",
+    "plot_workspace",
+]
