@@ -5,7 +5,7 @@ The references here are written for the tests, independently of pinfivebar's cod
 - :class:`PlanarFiveBar` is the closed-form planar geometry of a five-bar (elbows on
   circles around the motors, endpoint where the two distal circles meet), with the
   link centres of mass, link angles and the potential energy of gravity.
-- The tutorial robot is also compared with :class:`pinfivebar.analytic.TutorialModel`,
+- The tutorial robot is also compared with :class:`pinfivebar.tutorial.TutorialModel`,
   the tutorial's handwritten alpha/beta/gamma formulas.
 """
 
@@ -20,7 +20,7 @@ import pytest
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, Link
-from pinfivebar.oracles.analytic import TutorialModel
+from pinfivebar.tutorial.analytic import TutorialModel
 
 REPO = Path(__file__).resolve().parents[1]
 TUTORIAL_URDF = REPO / "robots" / "fivebar.urdf"

@@ -22,18 +22,23 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "pinfivebar"
 
 #: Layer of each subpackage or top-level module: a module may import from its own layer
-#: or below. Oracles (independent reference models) may use the model, but nothing in the
-#: model, the backends or the Robot may use them (see FORBIDDEN). Any other module
-#: directly under pinfivebar/ (the package ``__init__`` and re-export modules) is 9.
+#: or below. The tutorial (its reach, app, replay and analytic oracle) sits above viz and
+#: below apps: nothing below it may use it. Any other module directly under pinfivebar/
+#: (the package ``__init__``) is 9.
 RANKS = {
     "exceptions": 0, "_validation": 0, "_io": 0, "_memory": 0, "_engine": 0,
-    "model": 1, "oracles": 1.5, "backends": 2, "robot": 3, "robot_motors": 3,
+    "model": 1, "backends": 2, "robot": 3, "robot_motors": 3,
     "robot_closure": 3, "io": 4,
-    "control": 5, "simulation": 6, "identification": 6.5, "viz": 7, "apps": 8,
+    "control": 5, "simulation": 6, "identification": 6.5, "viz": 7, "tutorial": 7.5,
+    "apps": 8,
 }
 TOP_LEVEL_RANK = 9
 #: Layers that must not import another layer, whatever their ranks.
-FORBIDDEN = {("backends", "oracles"), ("robot", "oracles"), ("model", "oracles")}
+FORBIDDEN: set[tuple[str, str]] = set()
+#: The tutorial's analytic oracles, written apart from Pinocchio on purpose so that the
+#: tests compare the package with an independent model: they may import only these.
+ORACLES = {"pinfivebar.tutorial.analytic", "pinfivebar.tutorial.symbolic"}
+ORACLE_IMPORTS = {"pinfivebar.exceptions", "pinfivebar._validation", "pinfivebar.model"}
 #: Private modules that may be imported by name (``from .. import _engine``).
 PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._memory",
                    "pinfivebar._engine"}
@@ -227,6 +232,16 @@ def test_imports_go_down_the_layers():
                     f"{path.relative_to(SRC.parent)}:{line} {module} (rank {_rank(module):g}) "
                     f"imports {target} (rank {_rank(target):g}): {why}")
     assert not violations, "imports against the layers:\n" + "\n".join(violations)
+
+
+def test_oracles_stay_independent():
+    """The analytic oracles import nothing of the package but the model and the helpers."""
+    violations = [f"{module} imports {target} (line {line})"
+                  for module in sorted(ORACLES) for target, line in GRAPH[module]
+                  if target not in ORACLES and not any(
+                      target == allowed or target.startswith(allowed + ".")
+                      for allowed in ORACLE_IMPORTS)]
+    assert not violations, "\n".join(violations)
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))

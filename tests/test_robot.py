@@ -1,6 +1,6 @@
 """The robot on Pinocchio against independent references.
 
-- The tutorial's handwritten alpha/beta/gamma model (``pinfivebar.analytic``).
+- The tutorial's handwritten alpha/beta/gamma model (``pinfivebar.tutorial.analytic``).
 - Pinocchio's own constrained dynamics (``pin.constraintDynamics``) on the same tree,
   with the loop constraint built here from the URDF's tip frames.
 - Finite differences of the endpoint, of the Jacobian and of a potential energy

@@ -1,4 +1,4 @@
-"""The ``pinfivebar`` command line, called in-process through ``pinfivebar.cli.main``."""
+"""The ``pinfivebar`` command line, called in-process through ``pinfivebar.apps.cli.main``."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 
 from pinfivebar import SimulationResult, default_robot_path
 from pinfivebar.apps.cli import main
-from pinfivebar.apps.tutorial import tutorial_outputs
+from pinfivebar.tutorial.app import tutorial_outputs
 
 ROBOT = ("--robot", "--gravity", "--working-mode", "--assembly-mode")
 REACH = ("--start", "--goal", "--duration")
@@ -159,8 +159,8 @@ def test_argparse_errors_exit_2(capsys):
     assert info.value.code == 2
 
 
-@pytest.mark.skipif(not has("pinfivebar.visualization", "export_scene"),
-                    reason="pinfivebar.visualization.export_scene is not available")
+@pytest.mark.skipif(not has("pinfivebar.viz.scene", "export_scene"),
+                    reason="pinfivebar.viz.scene.export_scene is not available")
 def test_export_scene(tmp_path):
     """``export-scene`` writes a non-empty HTML scene of the robot and of a saved result."""
     scene = tmp_path / "robot.html"
@@ -174,8 +174,8 @@ def test_export_scene(tmp_path):
     assert "<html" in animated.read_text(errors="replace").lower()
 
 
-@pytest.mark.skipif(not has("pinfivebar.workspace", "save_workspace_figure"),
-                    reason="pinfivebar.workspace.save_workspace_figure is not available")
+@pytest.mark.skipif(not has("pinfivebar.viz.workspace_plot", "save_workspace_figure"),
+                    reason="pinfivebar.viz.workspace_plot.save_workspace_figure is not available")
 def test_workspace(tmp_path):
     """``workspace`` writes a non-empty PNG."""
     path = tmp_path / "ws.png"

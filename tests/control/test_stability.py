@@ -112,7 +112,7 @@ def test_one_sample_delay_halves_the_threshold(tutorial_robot):
     Kd T / lambda > 1 (Kp's part is O(T) smaller), so K* ~ lambda_min / (k T): half the
     undelayed 2 lambda_min / (k T).
     """
-    from pinfivebar.oracles.analytic import TutorialModel
+    from pinfivebar.tutorial.analytic import TutorialModel
 
     q0 = TutorialModel().inverse_kinematics(np.array([0.273, 0.273]))
     h = TutorialModel().mass_matrix(q0)

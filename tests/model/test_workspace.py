@@ -19,8 +19,8 @@ import pytest
 import pinfivebar
 from pinfivebar import FiveBarGeometry, InvalidInputError, Link, SingularityError, WorkspaceError
 from pinfivebar.model.singularities import singularity_measures
-from pinfivebar.workspace import (
-    compute_workspace,
+from pinfivebar.model.workspace import compute_workspace
+from pinfivebar.viz.workspace_plot import (
     plot_workspace,
     save_example_figures,
     save_workspace_figure,
@@ -164,7 +164,7 @@ def test_saved_figures_are_images(tmp_path):
 
 
 def test_workspace_module_does_not_import_matplotlib():
-    code = ("import sys, pinfivebar.workspace, pinfivebar.singularities, pinfivebar.mjcf; "
+    code = ("import sys, pinfivebar.model.workspace, pinfivebar.viz, pinfivebar.io.mjcf; "
             "print('matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -8,7 +8,7 @@ import pytest
 import pinfivebar
 from pinfivebar import (FeedforwardPDController, InvalidInputError, PDController, simulate,
                         simulate_batch)
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 
 
 def controllers(gains):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pinfivebar import InvalidInputError, PDController, simulate
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 
 
 class Fixed(PDController):

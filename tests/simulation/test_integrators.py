@@ -18,7 +18,7 @@ import pinocchio as pin
 
 import pinfivebar
 from pinfivebar import InvalidInputError, PDController, minimum_jerk, simulate
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 
 PERIOD = 0.01  # [s]
 DURATION = 1.0  # [s]

@@ -41,7 +41,7 @@ from pinfivebar import (
     simulate,
 )
 from pinfivebar.simulation import loop as simulation_module
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 from tutorial_formulas import analytic_ik, analytic_jacobian
 
 #: Computed-torque error dynamics at 20 Hz, critically damped: Kp [1/s^2], Kd [1/s].

@@ -13,7 +13,7 @@ import pytest
 import pinfivebar
 from pinfivebar import (ComputedTorqueController, FeedforwardPDController, FiveBarGeometry,
                         GravityCompensatedPDController, PDController, minimum_jerk, simulate)
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 
 
 def per_tick(cls):

@@ -11,7 +11,7 @@ import pytest
 import pinfivebar
 from pinfivebar import FeedforwardPDController, InvalidInputError, PDController, simulate
 from pinfivebar.simulation.sweep import SerialExecutor, SweepRow, gain_sweep
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 
 GAINS = (0.02, 0.05, 0.3)
 PERIODS = (None, 0.01)

@@ -60,15 +60,3 @@ def test_bracket_without_the_threshold(tutorial_robot, q_start):
                        match=r"^the bracket \[0.15, 0.2\] N m/rad does not contain the "
                              r"stability threshold$"):
         simulated_critical_gain(tutorial_robot, q_start, PERIOD, K_RATIO, low=0.15, high=0.2)
-
-
-def test_old_import_path_keeps_every_name():
-    """``pinfivebar.stability`` still exports the eigenvalue analysis and the thresholds."""
-    import pinfivebar.control.stability as eigen
-    import pinfivebar.simulation.thresholds as thresholds
-    import pinfivebar.stability as old
-
-    assert sorted(old.__all__) == sorted(eigen.__all__ + thresholds.__all__)
-    for name in old.__all__:
-        new = getattr(eigen, name, None) or getattr(thresholds, name)
-        assert getattr(old, name) is new

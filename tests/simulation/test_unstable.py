@@ -13,7 +13,7 @@ import pytest
 import pinfivebar
 from pinfivebar import (FeedforwardPDController, FiveBarGeometry, InvalidInputError,
                         PDController, simulate)
-from pinfivebar.apps.tutorial import tutorial_reference
+from pinfivebar.tutorial import tutorial_reference
 from pinfivebar.simulation.sweep import SerialExecutor, gain_sweep
 
 

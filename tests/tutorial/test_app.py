@@ -10,7 +10,7 @@ import pytest
 
 from pinfivebar import SimulationResult
 from pinfivebar.simulation.sweep import SerialExecutor
-from pinfivebar.apps.tutorial import run_tutorial, tutorial_reference
+from pinfivebar.tutorial import run_tutorial, tutorial_reference
 
 FILES = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
          "summary.json", "feedback.npz", "feedforward.npz", "replay_joint_angles.png",

@@ -1,11 +1,11 @@
 """The symbolic Lagrange derivation against the tutorial's formulas and Pinocchio.
 
-References, none taken from ``pinfivebar.symbolic`` itself:
+References, none taken from ``pinfivebar.tutorial.symbolic`` itself:
 
 - the tutorial's alpha, beta, gamma written out here in the derivation's symbols;
 - the Coriolis terms rebuilt here from the derived H by Christoffel symbols (a second
   route from H to the equations of motion, independent of the Euler-Lagrange one);
-- ``pinfivebar.analytic.TutorialModel`` and the Pinocchio robot (tree + loop closure),
+- ``pinfivebar.tutorial.TutorialModel`` and the Pinocchio robot (tree + loop closure),
   numerically at random configurations;
 - the closed-form link poses of ``conftest.PlanarFiveBar``.
 """
@@ -20,9 +20,9 @@ import sympy as sp
 
 import pinfivebar
 from pinfivebar import FiveBarGeometry, Link
-from pinfivebar.oracles.analytic import TutorialModel
+from pinfivebar.tutorial.analytic import TutorialModel
 from pinfivebar.exceptions import InvalidInputError
-from pinfivebar.oracles.symbolic import coriolis_forces, lagrange_derivation, mass_matrix
+from pinfivebar.tutorial.symbolic import coriolis_forces, lagrange_derivation, mass_matrix
 
 #: Four identical links other than the tutorial's, to check the parameters are not baked in.
 OTHER_LINK = Link(length=0.3, mass=2.5, com_distance=0.12, inertia=0.02)
@@ -149,7 +149,7 @@ def test_default_parameters_are_the_tutorials():
     (lambda: coriolis_forces([1.0, 0.0], [0.0, np.nan]), "v must be finite, got [0.0, nan]"),
     (lambda: mass_matrix([1.0, 0.0], object()),
      "link must have attributes ['mass', 'length', 'com_distance', 'inertia'] (a "
-     "pinfivebar.Link or pinfivebar.analytic.TutorialModel); object lacks ['mass', 'length', "
+     "pinfivebar.Link or pinfivebar.tutorial.TutorialModel); object lacks ['mass', 'length', "
      "'com_distance', 'inertia']"),
 ])
 def test_bad_input_is_rejected(call, message):

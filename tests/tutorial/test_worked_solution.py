@@ -3,7 +3,7 @@
 - A transcription of ``worked-solution.md`` (the tutorial's folder) step by step, with the
   tutorial's handwritten H, V, J, J_dot and inverse kinematics (``TutorialModel``) and
   the minimum-jerk reach in closed form, each quirk switched as documented in
-  :class:`pinfivebar.worked_solution.Quirks`; the replay (Pinocchio) must match it to
+  :class:`pinfivebar.tutorial.Quirks`; the replay (Pinocchio) must match it to
   round-off.
 - :func:`pinfivebar.simulate` with ``control_period = ts``: the replay without quirks on
   its RK4 plant is that zero-order-hold loop (with ``speed_lag`` alone, ``control_delay=1``).
@@ -20,16 +20,9 @@ import numpy as np
 import pytest
 
 from pinfivebar import FeedforwardPDController, InvalidInputError, PDController, simulate
-from pinfivebar.control.tutorial_reach import tutorial_reference
-from pinfivebar.worked_solution import (
-    CRITERIA,
-    FAITHFUL,
-    QUIRK_NAMES,
-    Quirks,
-    instability,
-    instability_onset,
-    replay,
-)
+from pinfivebar.tutorial import FAITHFUL, Quirks, instability_onset, replay, tutorial_reference
+from pinfivebar.tutorial.onset import CRITERIA, instability
+from pinfivebar.tutorial.worked_solution import QUIRK_NAMES
 
 TS, STEPS = 0.01, 200
 START, D, T = np.array([0.273, 0.273]), np.array([-0.2, -0.1]), 2.0
@@ -255,7 +248,7 @@ def test_feedforward_error_is_one_euler_step_of_the_reach(tutorial_robot):
     ({"K": float("nan")}, "K [N m/rad] must be finite, got nan"),
     ({"ts": 0.0}, "ts [s] must be > 0, got 0.0"),
     ({"ts": 3.0}, "ts = 3.0 s is longer than the run (2.0 s)"),
-    ({"quirks": "faithful"}, "quirks must be a pinfivebar.worked_solution.Quirks, got str"),
+    ({"quirks": "faithful"}, "quirks must be a pinfivebar.tutorial.Quirks, got str"),
     ({"quirks": Quirks.none(), "dt": 0.003},
      "ts = 0.01 s must be a whole multiple of dt = 0.003 s for the RK4 plant"),
     ({"quirks": Quirks(speed_lag=False, integrator="rk4")},

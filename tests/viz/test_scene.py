@@ -105,7 +105,7 @@ def line_points(command: dict) -> np.ndarray:
 
 
 def test_import_does_not_load_meshcat():
-    code = "import sys, pinfivebar, pinfivebar.visualization; print('meshcat' in sys.modules)"
+    code = "import sys, pinfivebar, pinfivebar.viz; print('meshcat' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"

@@ -206,7 +206,7 @@ def test_runs_bad_arguments(robot, tmp_path):
 
 def test_tutorial_scene_animates_feedback_with_feedforward_faint(tmp_path):
     """``run_tutorial``'s scene: the feedback robot in full, the feedforward one faint."""
-    from pinfivebar.apps.tutorial import run_tutorial
+    from pinfivebar.tutorial import run_tutorial
     from pinfivebar.simulation.sweep import SerialExecutor
 
     run = run_tutorial(tmp_path, gains=(0.02,), executor=SerialExecutor())
@@ -236,7 +236,7 @@ MIN_STRETCH_PIXELS = 100
 @pytest.fixture(scope="module")
 def tutorial_scene(robot, tmp_path_factory):
     """The tutorial's reach under both controllers, as ``pinfivebar tutorial`` exports it."""
-    from pinfivebar.apps.tutorial import TUTORIAL_K, TUTORIAL_k, tutorial_reference
+    from pinfivebar.tutorial.reach import TUTORIAL_K, TUTORIAL_k, tutorial_reference
     from pinfivebar.control.controllers import FeedforwardPDController, PDController
 
     ref = tutorial_reference()
