@@ -52,8 +52,8 @@ nav:
       - simulation: reference/simulation.md
       - identification: reference/identification.md
       - viz: reference/viz.md
+      - tutorial: reference/tutorial.md
       - apps: reference/apps.md
-      - oracles: reference/oracles.md
       - exceptions: reference/exceptions.md
 
 markdown_extensions:

@@ -12,7 +12,7 @@ gain sweep as the worked solution ran it (motors without torque limits, so that 
 unstable 100 Hz runs diverge instead of being held in a limit cycle by the clipping) with
 the thresholds of the 100 Hz loop, the workspaces of the tutorial parallelogram (with the
 reach) and of the DexTAR-style five-bar, the worked solution's replay over the accurate
-runs and the feedforward errors against K (:mod:`pinfivebar.worked_solution`), and the
+runs and the feedforward errors against K (:mod:`pinfivebar.tutorial.worked_solution`), and the
 MeshCat scene of both runs (a screenshot in headless Chromium, which drawing it needs;
 checking does not).
 
@@ -53,19 +53,20 @@ import numpy as np
 
 import pinfivebar as pf
 from pinfivebar._io import atomic_write
-from pinfivebar.apps.tutorial import SWEEP_GAINS, TUTORIAL_K, TUTORIAL_k, tutorial_reference
-from pinfivebar.apps.tutorial_replay import (
+from pinfivebar.control.stability import critical_gain
+from pinfivebar.simulation.sweep import gain_sweep
+from pinfivebar.simulation.thresholds import simulated_critical_gain
+from pinfivebar.tutorial import feedforward_errors, tutorial_reference
+from pinfivebar.tutorial.app import SWEEP_GAINS
+from pinfivebar.tutorial.reach import TUTORIAL_K, TUTORIAL_k
+from pinfivebar.tutorial.replay_outputs import (
     feedforward_errors_figure,
     replay_figures,
     tutorial_replays,
 )
-from pinfivebar.control.stability import critical_gain
-from pinfivebar.simulation.sweep import gain_sweep
-from pinfivebar.simulation.thresholds import simulated_critical_gain
 from pinfivebar.viz.plotting import plot_endpoint_path, plot_gain_sweep, plot_joint_angles
 from pinfivebar.viz.scene import export_scene
 from pinfivebar.viz.workspace_plot import plot_workspace
-from pinfivebar.worked_solution import feedforward_errors
 
 FIGURES_DIR = Path(__file__).resolve().parent / "figures"
 #: The PNG text chunk holding a figure's description.
