@@ -8,7 +8,7 @@ held over each step (zero-order hold)::
 from a joint reference ``q_d, v_d`` precomputed by the caller (outside any timed region).
 
 - :func:`analytic_rk4_numpy` and :func:`analytic_rk4_floats`: RK4 on the tutorial's
-  alpha/beta/gamma model (:class:`pinfivebar.oracles.analytic.TutorialModel`), the first
+  alpha/beta/gamma model (:class:`pinfivebar.tutorial.analytic.TutorialModel`), the first
   calling ``TutorialModel.forward_dynamics`` (NumPy), the second with the same formulas
   inlined in Python floats (the cheapest a minimal-coordinate model can be from Python).
 - :class:`TreeRK4`: ``pin.constraintDynamics`` on the tree, RK4 written out plainly —
@@ -32,7 +32,7 @@ from scipy.integrate import solve_ivp
 
 from pinfivebar import Controller, Robot
 from pinfivebar.model.description import CLOSURE_FRAMES, MOTOR_JOINTS
-from pinfivebar.oracles.analytic import TutorialModel
+from pinfivebar.tutorial.analytic import TutorialModel
 
 
 def _pd(kp: float, kd: float, qd: np.ndarray, vd: np.ndarray, q: np.ndarray, v: np.ndarray,

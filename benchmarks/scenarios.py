@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import pinfivebar as pf
-from pinfivebar.oracles.analytic import TutorialModel
+from pinfivebar.tutorial.analytic import TutorialModel
 
 #: The backends the pinfivebar rows are run on, in table order ("python" is always run).
 BACKENDS = ("compiled", "python")
