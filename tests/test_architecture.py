@@ -283,5 +283,5 @@ def test_the_rules_catch_what_they_should():
                                             "pinfivebar.model.workspace",
                                             "pinfivebar.viz.scene"]
     assert _rank("pinfivebar.viz.scene") > _rank("pinfivebar.model.fake_for_test")
-    assert _rank("pinfivebar") == _rank("pinfivebar.cli") == TOP_LEVEL_RANK
+    assert _rank("pinfivebar") == _rank("pinfivebar.some_module") == TOP_LEVEL_RANK
     assert _rank("pinfivebar.model") == _rank("pinfivebar.model.legs") == RANKS["model"]

@@ -1,7 +1,8 @@
 """Every public name has a Google-style docstring, and its physical quantities state units.
 
-The public names are those of ``pinfivebar.__all__`` and, for the classes among them,
-their public methods and properties (those the class defines or inherits from another
+The public names are those of ``pinfivebar.__all__``, the classes and functions of each
+subpackage's ``__all__`` (``pinfivebar.tutorial.replay``, ...) and, for the classes among
+them, their public methods and properties (those the class defines or inherits from another
 pinfivebar class; an override without a docstring of its own inherits its base's, as
 ``inspect.getdoc`` and ``help()`` show it). For each docstring:
 
@@ -26,6 +27,7 @@ them, and the test says when one passes so that it leaves the list).
 from __future__ import annotations
 
 import builtins
+import importlib
 import inspect
 import re
 
@@ -56,29 +58,52 @@ EXEMPT: dict[str, str] = {
 #: Failing docstrings in files owned by an engineer who is changing them now
 #: (robot.py, backends/, simulation/loop.py, _engine.cpp): "qualified name": what fails.
 #: They fix them there; the test fails when one passes, so that it leaves the list.
-PENDING: dict[str, str] = {}
+PENDING: dict[str, str] = {
+    f"backends.Backend.{method}": "backends/protocol.py: the protocol's methods have no "
+    "docstring; the laws branch declares the protocol anew (issue 22, item 5)"
+    for method in ("bias_forces", "close", "configuration", "forward_dynamics", "hold",
+                   "inverse_dynamics", "mass_matrix", "motor_dynamics", "null_space",
+                   "run_law", "run_model_law", "set_configuration")
+}
+
+#: The subpackages whose ``__all__`` lists public names too (beside ``pinfivebar``'s).
+SUBPACKAGES = ("apps", "backends", "control", "identification", "io", "model", "simulation",
+               "tutorial", "viz")
 
 
 def public_objects() -> dict[str, object]:
-    """Every public name: ``pinfivebar.X`` and ``pinfivebar.X.member`` for the classes."""
+    """Every public name: ``X`` of pinfivebar, ``sub.X`` of a subpackage, ``X.member``."""
     found: dict[str, object] = {}
-    for name in pinfivebar.__all__:
-        obj = getattr(pinfivebar, name)
-        found[name] = obj
-        if not inspect.isclass(obj):
-            continue
-        for klass in obj.__mro__:
-            if not klass.__module__.startswith("pinfivebar"):
+    seen: set[int] = set()
+    surfaces = [("", pinfivebar)] + [(f"{sub}.", importlib.import_module(f"pinfivebar.{sub}"))
+                                     for sub in SUBPACKAGES]
+    for prefix, module in surfaces:
+        for short in module.__all__:
+            obj = getattr(module, short)
+            if id(obj) in seen or (prefix and not (inspect.isclass(obj)
+                                                   or inspect.isfunction(obj))):
                 continue
-            for member, value in vars(klass).items():
-                if member.startswith("_") or f"{name}.{member}" in found:
-                    continue
-                if isinstance(value, (staticmethod, classmethod)):
-                    value = value.__func__
-                if inspect.isfunction(value) or isinstance(value, property):
-                    found[f"{name}.{member}"] = getattr(obj, member) \
-                        if not isinstance(value, property) else value
+            seen.add(id(obj))
+            _collect(found, prefix + short, obj)
     return found
+
+
+def _collect(found: dict[str, object], name: str, obj: object) -> None:
+    """Add ``obj`` as ``name`` and, for a class, its public methods and properties."""
+    found[name] = obj
+    if not inspect.isclass(obj):
+        return
+    for klass in obj.__mro__:
+        if not klass.__module__.startswith("pinfivebar"):
+            continue
+        for member, value in vars(klass).items():
+            if member.startswith("_") or f"{name}.{member}" in found:
+                continue
+            if isinstance(value, (staticmethod, classmethod)):
+                value = value.__func__
+            if inspect.isfunction(value) or isinstance(value, property):
+                found[f"{name}.{member}"] = getattr(obj, member) \
+                    if not isinstance(value, property) else value
 
 
 def sections(doc: str) -> dict[str, list[tuple[str, str, str]]]:
@@ -235,6 +260,8 @@ def test_public_names_are_collected():
     assert "simulate" in PUBLIC and "Robot.mass_matrix" in PUBLIC
     assert "SimulationResult.tracking_error" in PUBLIC and "Controller.torque" in PUBLIC
     assert "FiveBarGeometry.motor_positions" in PUBLIC
+    assert "tutorial.replay" in PUBLIC and "model.Legs.endpoint" in PUBLIC
+    assert "tutorial.Quirks" in PUBLIC and "tutorial.FAITHFUL" not in PUBLIC
 
 
 @pytest.mark.parametrize("qualname", sorted(PUBLIC))

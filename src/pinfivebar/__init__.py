@@ -112,13 +112,12 @@ from .exceptions import (
 from .io.loading import default_robot_path, load_robot
 from .io.mjcf import load_mjcf, write_mjcf
 from .model.geometry import FiveBarGeometry, Link
-from .model.legs import Legs, PlanarLeg
 from .model.motors import MotorModel
 from .model.settings import Settings
-from .model.singularities import SingularityMeasures, check_path, singularity_measures
-from .model.workspace import Workspace, compute_workspace
-from .robot import MotorDynamics, Robot
-from .simulation import SimulationResult, TrackingError, simulate, simulate_batch
+from .model.singularities import check_path, singularity_measures
+from .model.workspace import compute_workspace
+from .robot import Robot
+from .simulation import SimulationResult, simulate, simulate_batch
 from .simulation.sensors import EncoderModel
 from .viz.scene import export_scene
 
@@ -135,24 +134,18 @@ __all__ = [
     "GeometryError",
     "GravityCompensatedPDController",
     "InvalidInputError",
-    "Legs",
     "Link",
     "MemoryLimitError",
     "MinimumJerkPath",
-    "MotorDynamics",
     "MotorModel",
     "OutputPathError",
     "PDController",
     "PinFiveBarError",
-    "PlanarLeg",
     "Robot",
     "RobotFileError",
     "Settings",
     "SimulationResult",
     "SingularityError",
-    "SingularityMeasures",
-    "TrackingError",
-    "Workspace",
     "WorkspaceError",
     "available_backends",
     "check_path",

@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from pinfivebar import ClosureError, FiveBarGeometry, Legs, Link, SingularityError, WorkspaceError
+from pinfivebar import ClosureError, FiveBarGeometry, Link, SingularityError, WorkspaceError
+from pinfivebar.model import Legs
 from pinfivebar.model.legs import ARRAYS, side
 
 GEOMETRIES = {

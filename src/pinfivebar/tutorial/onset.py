@@ -132,7 +132,7 @@ def bisect_onset(run: Callable[[float], SimulationResult], low: float, high: flo
         run: K [N m/rad] -> the run at that gain.
         low: A gain whose run is stable [N m/rad].
         high: A gain whose run is unstable [N m/rad].
-        rtol: Relative width of the last bracket.
+        rtol: Relative width of the last bracket [-].
         criterion: A key of :data:`CRITERIA` (see :func:`instability`).
 
     Raises:
@@ -196,7 +196,7 @@ def instability_onset(controller: str = "feedback", *, k: float = 100.0,
         dt: Step of the RK4 plant [s] (``quirks.integrator == "rk4"``).
         low: A stable gain [N m/rad].
         high: An unstable gain [N m/rad].
-        rtol: Relative width of the last bracket.
+        rtol: Relative width of the last bracket [-].
         criterion: ``"oscillation"`` or ``"divergence"``.
 
     Returns:
@@ -235,7 +235,7 @@ def simulated_onset(controller: str = "feedback", *, k: float = 100.0,
         dt: Integration step [s].
         low: A stable gain [N m/rad].
         high: An unstable gain [N m/rad].
-        rtol: Relative width of the last bracket.
+        rtol: Relative width of the last bracket [-].
         criterion: ``"oscillation"`` or ``"divergence"``.
 
     Raises:
@@ -303,7 +303,7 @@ def onset_table(robot: Robot | str | os.PathLike | None = None, *, k: float = 10
             0.25 ms steps by 2e-8 rad at the onset).
         low: A gain stable in every row [N m/rad].
         high: A gain unstable in every row [N m/rad].
-        rtol: Relative tolerance of each bisection.
+        rtol: Relative tolerance of each bisection [-].
     """
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
     bracket = {"low": low, "high": high, "rtol": rtol}

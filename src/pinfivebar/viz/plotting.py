@@ -206,7 +206,7 @@ def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float 
         predicted_threshold: K above which the sampled loop is unstable at the start
             pose, from the eigenvalues [N m/rad]; None or non-finite: not drawn.
         simulated_threshold: The same threshold found by simulation [N m/rad].
-        delayed_threshold: The predicted threshold with a one-sample control delay.
+        delayed_threshold: The predicted threshold with a one-sample control delay [N m/rad].
         dt: Integration step of the sweep [s] (``gain_sweep``'s ``dt``): the rate of the
             runs with control period 0.
 
