@@ -260,7 +260,7 @@ def test_public_names_are_collected():
     assert "simulate" in PUBLIC and "Robot.mass_matrix" in PUBLIC
     assert "SimulationResult.tracking_error" in PUBLIC and "Controller.torque" in PUBLIC
     assert "FiveBarGeometry.motor_positions" in PUBLIC
-    assert "tutorial.replay" in PUBLIC and "model.Legs.endpoint" in PUBLIC
+    assert "tutorial.replay" in PUBLIC and "model.Legs.elbows" in PUBLIC
     assert "tutorial.Quirks" in PUBLIC and "tutorial.FAITHFUL" not in PUBLIC
 
 
