@@ -374,7 +374,7 @@ def _sweep(args: argparse.Namespace) -> None:
 
 
 def _export_scene(args: argparse.Namespace) -> None:
-    from ..simulation.loop import SimulationResult
+    from ..simulation.result import SimulationResult
     from ..viz.scene import export_scene
 
     with tempfile.TemporaryDirectory(prefix="pinfivebar-robot-") as folder:

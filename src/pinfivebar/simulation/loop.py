@@ -42,7 +42,7 @@ from ..model.legs import ARRAYS
 from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from .oscillation import first_oscillation
-from .result import SimulationResult, TrackingError
+from .result import SimulationResult
 from .sensors import EncoderModel
 
 __all__ = ["simulate"]

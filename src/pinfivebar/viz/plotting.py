@@ -23,7 +23,7 @@ from ..exceptions import InvalidInputError
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from ..simulation.loop import SimulationResult
+    from ..simulation.result import SimulationResult
     from ..simulation.sweep import SweepResult
 
 __all__ = ["plot_endpoint_path", "plot_endpoint_xy", "plot_gain_sweep", "plot_joint_angles"]
