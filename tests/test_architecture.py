@@ -21,20 +21,20 @@ PACKAGE = SRC / "pinfivebar"
 
 #: Layer of each subpackage or top-level module, lowest first: a module may import from
 #: its own layer or below. The tutorial layer holds everything specific to the course
-#: tutorial, the analytic oracles (independent reference models, ``oracles``) included.
-#: Any other module directly under pinfivebar/ (the package ``__init__``, the command
-#: line and re-export modules) is :data:`TOP_LEVEL_RANK`.
+#: tutorial, its analytic oracles (independent reference models) included.
+#: Any other module directly under pinfivebar/ (the package ``__init__``) is
+#: :data:`TOP_LEVEL_RANK`.
 LAYERS = ("exceptions", "model", "backends", "robot", "io", "control", "simulation",
           "identification", "viz", "tutorial", "apps")
 RANKS = {layer: rank for rank, layer in enumerate(LAYERS)}
-RANKS.update({"_validation": 0, "_io": 0, "_memory": 0, "_engine": 0, "oracles": RANKS["tutorial"]})
+RANKS.update({"_validation": 0, "_io": 0, "_memory": 0, "_engine": 0})
 TOP_LEVEL_RANK = len(LAYERS)
 #: The top-level modules of the bottom layer (every other top-level module is above all).
 BOTTOM_MODULES = {"exceptions", "_validation", "_io", "_memory", "_engine"}
-#: Tutorial modules that still live in another layer's folder (on their way to
-#: ``pinfivebar.tutorial``): they are ranked as the tutorial layer.
-TUTORIAL_MODULES = {"pinfivebar.control.tutorial_reach", "pinfivebar.simulation.replay",
-                    "pinfivebar.simulation.onset", "pinfivebar.viz.replay_plots"}
+#: The tutorial's analytic oracles, written apart from Pinocchio on purpose so that the
+#: tests compare the package with an independent model: they may import only these.
+ORACLES = {"pinfivebar.tutorial.analytic", "pinfivebar.tutorial.symbolic"}
+ORACLE_IMPORTS = {"pinfivebar.exceptions", "pinfivebar._validation", "pinfivebar.model"}
 #: Private modules that may be imported by name (``from .. import _engine``).
 PRIVATE_MODULES = {"pinfivebar._validation", "pinfivebar._io", "pinfivebar._memory",
                    "pinfivebar._engine"}
@@ -171,8 +171,6 @@ def _layer(module: str) -> str:
 
 def _rank(module: str) -> int:
     parts = module.split(".")
-    if module in TUTORIAL_MODULES:
-        return RANKS["tutorial"]
     if len(parts) > 2 or (len(parts) == 2 and (PACKAGE / parts[1]).is_dir()):
         if parts[1] not in RANKS:
             raise AssertionError(f"subpackage pinfivebar.{parts[1]} has no layer in RANKS")
@@ -243,6 +241,16 @@ def test_every_subpackage_has_a_layer():
     assert subpackages <= set(RANKS), sorted(subpackages - set(RANKS))
 
 
+def test_oracles_stay_independent():
+    """The analytic oracles import nothing of the package but the model and the helpers."""
+    violations = [f"{module} imports {target} (line {line})"
+                  for module in sorted(ORACLES) for target, line in GRAPH[module]
+                  if target not in ORACLES and not any(
+                      target == allowed or target.startswith(allowed + ".")
+                      for allowed in ORACLE_IMPORTS)]
+    assert not violations, "\n".join(violations)
+
+
 def test_the_rules_catch_what_they_should():
     """The checks flag a known violation of each kind (so that a pass means something)."""
     code = ("from .workspace import _five_bar_solution\nfrom .. import _engine\n"
@@ -269,7 +277,7 @@ def test_the_rules_catch_what_they_should():
     assert [v.split(" imports ")[1].split(" ")[0] for v in layers] == [
         "pinfivebar.backends", "pinfivebar.robot", "pinfivebar.viz.scene"]
     assert _rank("pinfivebar.viz.scene") > _rank("pinfivebar.model.fake_for_test")
-    assert _rank("pinfivebar") == _rank("pinfivebar.cli") == TOP_LEVEL_RANK
+    assert _rank("pinfivebar") == _rank("pinfivebar.some_module") == TOP_LEVEL_RANK
     assert _rank("pinfivebar.model") == _rank("pinfivebar.model.legs") == RANKS["model"]
 
 

@@ -214,7 +214,7 @@ class Controller:
             times: Times [s] at which :meth:`torque` will be called (increasing).
             tolerance: Singularity tolerance [-] for the reference path: the smallest
                 dimensionless singularity measure it may come to (see
-                :mod:`pinfivebar.singularities`).
+                :mod:`pinfivebar.robot.singularities`).
 
         Raises:
             WorkspaceError: If the reference leaves the workspace.

@@ -272,8 +272,8 @@ def load_mjcf(
 
     Args:
         path: MJCF file.
-        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.modes`.
-        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.modes`.
+        working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.model.modes`.
+        assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.model.modes`.
         gravity: Gravity vector [m/s^2] overriding the file's ``<option gravity>``.
         backend: ``"auto"``, ``"compiled"`` or ``"python"`` (see :mod:`pinfivebar.backends`).
         settings: Tolerances and iteration counts (default ``Settings()``).

@@ -29,7 +29,7 @@ so that ``det B = l_{1L} l_{2L} l_{1R} l_{2R} s_L s_R`` and
 ``det A_x = l_{2L} l_{2R} type2``. ``s_k`` is the sine of leg ``k``'s elbow angle (the
 normalised determinant of the leg's own Jacobian) and its sign is the leg's
 working-mode sign; the sign of ``type2`` is the assembly mode (see
-:mod:`pinfivebar.modes`). For the tutorial's parallelogram
+:mod:`pinfivebar.model.modes`). For the tutorial's parallelogram
 ``det J = l^2 sin(q_R - q_L) = l^2 s_L s_R / type2``. The values come from Pinocchio's
 frame Jacobians at the closed tree configuration, and use the same definitions as the
 batch checks of :func:`pinfivebar.model.kinematics.five_bar_path` and the workspace

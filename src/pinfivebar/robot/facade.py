@@ -65,7 +65,7 @@ class Robot:
         motor_joints: Names of the actuated joints, in motor-coordinate order.
         closure_frames: Names of the two frames that coincide, or None for a tree.
         source: File the robot was loaded from, if any.
-        working_mode: Elbow signs for :meth:`inverse_kinematics` (:mod:`pinfivebar.modes`).
+        working_mode: Elbow signs for :meth:`inverse_kinematics` (:mod:`pinfivebar.model.modes`).
         assembly_mode: Side on which the distal links meet, for :meth:`full_configuration`.
         backend: ``"auto"``, ``"compiled"`` or ``"python"`` (:mod:`pinfivebar.backends`).
         settings: Tolerances and iteration counts; default :class:`Settings()`.
@@ -88,7 +88,7 @@ class Robot:
         source: File the robot was loaded from, if any.
         motor_joints: Names of the actuated joints.
         closure_frames: Names of the two closure frames, or None.
-        working_mode: Working mode (see :mod:`pinfivebar.modes`).
+        working_mode: Working mode (see :mod:`pinfivebar.model.modes`).
         assembly_mode: Assembly mode.
     """
 

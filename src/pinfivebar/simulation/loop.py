@@ -43,10 +43,10 @@ from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from ..robot.closure import endpoints
 from .oscillation import first_oscillation
-from .result import SimulationResult, TrackingError
+from .result import SimulationResult
 from .sensors import EncoderModel
 
-__all__ = ["SimulationResult", "TrackingError", "simulate"]
+__all__ = ["simulate"]
 
 
 def _schedule(controller: Controller, duration: float | None, dt: float,
