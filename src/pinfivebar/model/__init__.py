@@ -14,7 +14,7 @@ from .legs import Legs, PlanarLeg
 from .modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
 from .motors import MotorModel
 from .settings import Settings
-from .singularities import SingularityMeasures, check_path, singularity_measures
+from .singularities import SingularityMeasures
 from .workspace import Workspace, compute_workspace
 
 __all__ = [
@@ -29,8 +29,6 @@ __all__ = [
     "WORKING_MODES",
     "Workspace",
     "check_assembly_mode",
-    "check_path",
     "check_working_mode",
     "compute_workspace",
-    "singularity_measures",
 ]
