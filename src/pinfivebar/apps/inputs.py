@@ -158,7 +158,8 @@ def read_simulate_inputs(path: str | os.PathLike) -> dict:
     inputs = content.get("inputs") if isinstance(content, dict) else None
     tag = inputs.get("format") if isinstance(inputs, dict) else None
     robot = inputs.get("robot") if isinstance(inputs, dict) else None
-    if tag != SIMULATE_FORMAT or not isinstance(inputs.get("arguments"), dict) \
+    if tag != SIMULATE_FORMAT or not isinstance(inputs, dict) \
+            or not isinstance(inputs.get("arguments"), dict) \
             or not isinstance(robot, dict) or not isinstance(robot.get("files_sha256"), dict):
         what = (f"the summary of a pinfivebar {tag.split('.')[1].split('/')[0]} run"
                 if isinstance(tag, str) and tag.startswith("pinfivebar.") and "/" in tag

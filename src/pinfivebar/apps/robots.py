@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -51,6 +52,13 @@ REACH_LENGTH = 0.5
 REACH_RESOLUTION = 81
 
 
+class _Modes(TypedDict):
+    """The working and assembly modes given to :func:`~pinfivebar.load_robot`."""
+
+    working_mode: str
+    assembly_mode: str
+
+
 def family_files(family: str) -> tuple[str, ...]:
     """Names of the files a family's robot is written to (none for ``tutorial``)."""
     return () if FAMILIES.get(family) is None else (f"{family}.urdf", f"{family}.yaml")
@@ -76,7 +84,7 @@ def resolve_robot(spec: str | os.PathLike | None, folder: str | os.PathLike | No
         InvalidInputError: On a bad gravity or mode.
     """
     name = "tutorial" if spec is None else os.fspath(spec)
-    modes = {"working_mode": working_mode or "+-", "assembly_mode": assembly_mode or "+"}
+    modes = _Modes(working_mode=working_mode or "+-", assembly_mode=assembly_mode or "+")
     if name in FAMILIES:
         make = FAMILIES[name]
         if make is None:

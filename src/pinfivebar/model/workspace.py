@@ -13,7 +13,7 @@ elbow line given by the assembly mode. The measures are those of
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -143,7 +143,7 @@ def _legs_of(source: CarriesLegs | Legs | FiveBarGeometry) -> Legs:
 
 
 def _leg_solution(leg: PlanarLeg, sign: float, px: np.ndarray, py: np.ndarray
-                  ) -> dict[str, np.ndarray]:
+                  ) -> dict[str, Any]:
     """One leg at endpoints (px, py): reach, motor angle, elbow, elbow sine and margin."""
     l1, l2 = leg.proximal, leg.distal
     lo, hi = leg.reach

@@ -389,6 +389,5 @@ def feedforward_errors(gains: Sequence[float] = (0.01, 0.02, 0.04, 0.08), *,
             columns[name].append(res.tracking_error().max)
     t = np.linspace(ref.start_time, ref.end_time, 2001)
     peak = float(np.max(np.linalg.norm(ref.sample(t).velocity, axis=1)))
-    return FeedforwardErrors(tuple(float(g) for g in gains),
-                             *(tuple(columns[name]) for name in FeedforwardErrors._fields[1:6]),
-                             euler_lag=ts * peak)
+    values = {name: tuple(columns[name]) for name in FeedforwardErrors._fields[1:6]}
+    return FeedforwardErrors(tuple(float(g) for g in gains), **values, euler_lag=ts * peak)

@@ -182,7 +182,8 @@ def replay_figures(replays: dict[str, SimulationResult],
         figures[f"replay_{name}"] = fig = Figure(figsize=(7, 4.5), layout="constrained")
         plot(fig.add_subplot(), labelled)
     figures["replay_vs_accurate"] = fig = Figure(figsize=(12, 5), layout="constrained")
-    plot_replay_against_accurate(*fig.subplots(1, 2), replays, accurate,
+    path_ax, error_ax = fig.subplots(1, 2)
+    plot_replay_against_accurate(path_ax, error_ax, replays, accurate,
                                  replay_name="worked-solution replay",
                                  accurate_name="accurate (simulate, 1 kHz)")
     return figures

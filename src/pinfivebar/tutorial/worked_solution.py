@@ -130,7 +130,9 @@ class Quirks:
         """
         if name not in QUIRK_NAMES:
             raise InvalidInputError(f"unknown quirk {name!r}; valid: {list(QUIRK_NAMES)}")
-        return replace(self, **{name: "rk4" if name == "integrator" else False})
+        if name == "integrator":
+            return replace(self, integrator="rk4")
+        return replace(self, **{name: False})  # type: ignore[arg-type]  # a bool field
 
     def active(self) -> tuple[str, ...]:
         """Names of the ingredients present (the Euler plant as ``"integrator"``)."""
@@ -342,8 +344,8 @@ class _Replay:
                     commands[i] = self._law(i, q[i], w[i], q_next)
                     previous = commands[i]
                 else:
-                    q_next = q[i] + ts * w[i] if self.forward_difference else None
-                    commands[i] = applied[i] = self._law(i, q[i], w[i], q_next)
+                    ahead = q[i] + ts * w[i] if self.forward_difference else None
+                    commands[i] = applied[i] = self._law(i, q[i], w[i], ahead)
                     held = i + 1
                     q_next, w_next = self._advance(q[i], w[i], applied[i])
                 if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(w_next))):
