@@ -27,8 +27,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SingularityError
-from ..model.loop import closure_terms, solve_loop
+from ..exceptions import BackendError, SingularityError
+from ..model.loop import LoopModel, closure_terms, solve_loop
 from ..model.settings import Settings
 from .protocol import Topology, closure_failure
 from .python import PythonBackend, motor_speed_map
@@ -62,16 +62,25 @@ class GeneralBackend(PythonBackend):
         model: Pinocchio model of the tree (read, never changed).
         topology: Motors, passive joints and the loop (``topology.loop`` set).
         settings: Tolerances and iteration counts.
+
+    Raises:
+        BackendError: If the topology has no general loop (a serial tree or a planar
+            five-bar: :class:`~.python.PythonBackend` runs those).
     """
 
     name = "python"
 
     def __init__(self, model: pin.Model, topology: Topology, settings: Settings) -> None:
-        super().__init__(model, topology, settings)
         loop = topology.loop
-        self._loop = loop
+        if loop is None or topology.frame_ids is None:
+            kind = "planar five-bar" if topology.closed else "serial tree"
+            raise BackendError(
+                f"GeneralBackend runs a general single loop (topology.loop set); this "
+                f"topology is a {kind}: use PythonBackend")
+        super().__init__(model, topology, settings)
+        self._loop: LoopModel = loop
         if loop.contact == "6d":  # the weld, in the first frame (its own convention)
-            fa, fb = (model.frames[i] for i in topology.frame_ids)
+            fa, fb = (model.frames[i] for i in self._frame_ids)
             cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, fa.parentJoint,
                                           fa.placement, fb.parentJoint, fb.placement,
                                           pin.ReferenceFrame.LOCAL)
@@ -85,18 +94,19 @@ class GeneralBackend(PythonBackend):
                                               max(settings.prox_mu, WELD_MU),
                                               settings.prox_max_iterations)
         self._anchor = np.array(loop.assembly)
+        self._q = self._anchor.copy()  # before any solve: the assembly found at load
         self._plane = loop.plane
         self._iterations = 5 * settings.closure_max_iterations
 
     # ----------------------------------------------------------------- closure
     def _closure_terms(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual (3 or 6,) and constraint Jacobian (3 or 6, nv) at q_full."""
-        return closure_terms(self._model, self._data, q_full, self._topology.frame_ids,
+        return closure_terms(self._model, self._data, q_full, self._frame_ids,
                              self._loop.contact)
 
     def _solve(self, q: np.ndarray, tolerance: float, iterations: int
                ) -> tuple[np.ndarray, float, np.ndarray]:
-        return solve_loop(self._model, self._data, q, self._topology.frame_ids,
+        return solve_loop(self._model, self._data, q, self._frame_ids,
                           self._loop.contact, self._p, tolerance, iterations)
 
     def close(self, guess: np.ndarray) -> None:
@@ -147,7 +157,7 @@ class GeneralBackend(PythonBackend):
 
     def configuration(self) -> np.ndarray:
         """The current tree configuration [rad] (before any solve: the assembly at load)."""
-        return (self._anchor if self._q is None else self._q).copy()
+        return self._q.copy()
 
     def _passive_inverse(self, jc: np.ndarray, q: np.ndarray, check: bool) -> np.ndarray:
         """Pseudo-inverse of J_p from its SVD; a type 2 singularity raises if ``check``."""
@@ -178,7 +188,7 @@ class GeneralBackend(PythonBackend):
     def _drift(self, q: np.ndarray, v_tree: np.ndarray, a_tree: np.ndarray) -> np.ndarray:
         """``J_c a + J_c_dot v`` from the closure frames' classical accelerations."""
         model, data = self._model, self._data
-        fa, fb = self._topology.frame_ids
+        fa, fb = self._frame_ids
         pin.forwardKinematics(model, data, q, v_tree, a_tree)
         acc_a = pin.getFrameClassicalAcceleration(model, data, fa, _LWA)
         acc_b = pin.getFrameClassicalAcceleration(model, data, fb, _LWA)
@@ -187,22 +197,21 @@ class GeneralBackend(PythonBackend):
             return linear
         return np.concatenate([linear, acc_a.angular - acc_b.angular])
 
-    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bias torques (n,) [N m] and the tree velocity S v."""
+    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bias torques (n,) [N m], the tree velocity S v and S (nv, n)."""
         s = self.null_space()
         v_tree = s @ v
         a_0 = np.zeros(self._model.nv)
         a_0[self._p] = -self._jp_inv @ self._drift(self._q, v_tree, a_0)
-        return s.T @ pin.rnea(self._model, self._data, self._q, v_tree, a_0), v_tree
+        return s.T @ pin.rnea(self._model, self._data, self._q, v_tree, a_0), v_tree, s
 
     def motor_dynamics(self, v: np.ndarray) -> tuple:
         """(H, bias, J, J_dot): J, J_dot of the effector in the mechanism's plane."""
         h = self.mass_matrix()
-        bias, v_tree = self._bias(v)
+        bias, v_tree, s = self._bias(v)
         model, data = self._model, self._data
-        fa, fb = self._topology.frame_ids
+        fa, fb = self._frame_ids
         rows = 3 if self._loop.contact == "3d" else 6
-        s = self._s
         pin.computeJointJacobiansTimeVariation(model, data, self._q, v_tree)
         eff = self._loop.effector_id
         je = pin.getFrameJacobian(model, data, eff, _LWA)[:3]

@@ -89,8 +89,12 @@ class PythonBackend:
         self._n = len(self._m)
         self._cms = pin.StdVec_RigidConstraintModel()
         self._cds = pin.StdVec_RigidConstraintData()
-        if topology.closed:
-            fa, fb = (model.frames[i] for i in topology.frame_ids)
+        frame_ids = topology.frame_ids
+        if frame_ids is not None:
+            # The closure frames, set on a loop only: a serial tree has none, and the
+            # closure methods that read them run only on a loop.
+            self._frame_ids: tuple[int, int] = frame_ids
+            fa, fb = (model.frames[i] for i in frame_ids)
             cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, fa.parentJoint,
                                           fa.placement, fb.parentJoint, fb.placement, _LWA)
             self._cms.append(cm)
@@ -104,18 +108,25 @@ class PythonBackend:
         self._coulomb_idx = np.flatnonzero(coulomb != 0.0)
         self._coulomb = coulomb[self._coulomb_idx]
         self.key: tuple[float, ...] | None = None
-        self._q: np.ndarray | None = None
-        self._forget()
+        # The current tree configuration: empty until close() or set_configuration().
+        self._q: np.ndarray = np.empty(0)
+        # Terms at the current configuration, each computed when first asked (None: not yet).
+        self._jc: np.ndarray | None = None
+        self._s: np.ndarray | None = None
+        self._mass: np.ndarray | None = None
+        self._h: np.ndarray | None = None
+        # J_p^-1 of a loop, set by null_space() with ``_s`` and read only after it.
+        self._jp_inv: np.ndarray = np.empty((0, 0))
 
     def _forget(self) -> None:
         """Drop the terms computed at the current configuration."""
-        self._jc = self._s = self._jp_inv = self._mass = self._h = None
+        self._jc = self._s = self._mass = self._h = None
 
     # ----------------------------------------------------------------- closure
     def _closure_terms(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual p_a - p_b (3,) [m] and planar closure Jacobian (2, nv) at q_full."""
         model, data = self._model, self._data
-        fa, fb = self._topology.frame_ids
+        fa, fb = self._frame_ids
         pin.computeJointJacobians(model, data, q_full)
         pa = pin.updateFramePlacement(model, data, fa).translation
         pb = pin.updateFramePlacement(model, data, fb).translation
@@ -159,7 +170,14 @@ class PythonBackend:
         self.key = tuple(self._q[self._m].tolist())
 
     def configuration(self) -> np.ndarray:
-        """The current tree configuration [rad], shape (nq,)."""
+        """The current tree configuration [rad], shape (nq,).
+
+        Raises:
+            RuntimeError: Before the first :meth:`close` or :meth:`set_configuration`
+                (as the compiled engine does).
+        """
+        if not self._q.size:
+            raise RuntimeError("no current configuration: call close() or set_configuration()")
         return self._q.copy()
 
     def null_space(self) -> np.ndarray:
@@ -179,7 +197,7 @@ class PythonBackend:
                     raise type2_singularity(self._q[self._m], det)
                 self._jp_inv = np.array([[jp[1, 1], -jp[0, 1]], [-jp[1, 0], jp[0, 0]]]) / det
             self._s = motor_speed_map(self._model.nv, self._m, self._p,
-                                  self._jc if closed else None, self._jp_inv)
+                                      self._jc if closed else None, self._jp_inv)
         return self._s
 
     def _tree_mass(self) -> np.ndarray:
@@ -194,19 +212,19 @@ class PythonBackend:
             self._h = s.T @ self._tree_mass() @ s
         return self._h.copy()
 
-    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bias torques (n,) [N m] and the tree velocity S v."""
+    def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bias torques (n,) [N m], the tree velocity S v and S (nv, n)."""
         model, data = self._model, self._data
         s = self.null_space()
         v_tree = s @ v
         a_0 = np.zeros(model.nv)
         if self._topology.closed:
-            fa, fb = self._topology.frame_ids
+            fa, fb = self._frame_ids
             pin.forwardKinematics(model, data, self._q, v_tree, a_0)
             d = (pin.getFrameClassicalAcceleration(model, data, fa, _LWA).linear
                  - pin.getFrameClassicalAcceleration(model, data, fb, _LWA).linear)
             a_0[self._p] = -self._jp_inv @ d[:2]
-        return s.T @ pin.rnea(model, data, self._q, v_tree, a_0), v_tree
+        return s.T @ pin.rnea(model, data, self._q, v_tree, a_0), v_tree, s
 
     def bias_forces(self, v: np.ndarray) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques [N m] at motor speeds v [rad/s]."""
@@ -226,12 +244,11 @@ class PythonBackend:
     def motor_dynamics(self, v: np.ndarray) -> tuple:
         """(H, bias, J, J_dot) with J and J_dot of the endpoint (None for a serial tree)."""
         h = self.mass_matrix()
-        bias, v_tree = self._bias(v)
+        bias, v_tree, s = self._bias(v)
         if not self._topology.closed:
             return h, bias, None, None
         model, data = self._model, self._data
-        fa, fb = self._topology.frame_ids
-        s = self._s
+        fa, fb = self._frame_ids
         pin.computeJointJacobiansTimeVariation(model, data, self._q, v_tree)
         ja = pin.getFrameJacobian(model, data, fa, _LWA)[:2]
         dja = pin.getFrameJacobianTimeVariation(model, data, fa, _LWA)[:2]
@@ -413,7 +430,7 @@ class PythonBackend:
             if not vv < max_speed2:  # also catches NaN
                 return (Status.SPEED if math.isfinite(vv) else Status.NON_FINITE), i + 1
         if closed and stop == len(states) - 1:
-            _place_closure_frames(model, cdata, self._topology.frame_ids, states, tips, stop)
+            _place_closure_frames(model, cdata, self._frame_ids, states, tips, stop)
         return Status.OK, stop
 
 

@@ -119,11 +119,11 @@ def _five_bar_legs(model: pin.Model, motor_joints: tuple[str, ...], ids: list[in
             f"the closure leaves {model.nv - rank} free motions ({model.nv} joints minus "
             f"{rank} independent closure equations) but {len(motor_joints)} motors are "
             f"declared ({list(motor_joints)}); they must be equal")
-    if effector is not None:
+    if effector is not None or len(motor_joints) != 2:  # a five-bar has two motors
         return None
+    left, right = motor_joints
     try:
-        return read_legs(model, (ids[0], ids[1]), tuple(motor_joints),
-                         settings.planarity_tolerance)
+        return read_legs(model, (ids[0], ids[1]), (left, right), settings.planarity_tolerance)
     except RobotFileError:
         return None
 

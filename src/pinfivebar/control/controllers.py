@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import threading
 import weakref
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -36,6 +36,7 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
+    "MotorModel",
     "PDController",
     "ReferenceSamples",
     "VELOCITY_ESTIMATES",
@@ -44,6 +45,14 @@ __all__ = [
 
 #: The speed estimates a controller may use (see :class:`Controller`).
 VELOCITY_ESTIMATES = ("measured", "backward_difference")
+
+
+class MotorModel(Protocol):
+    """A model a :class:`ComputedTorqueController` inverts (an ``IdentifiedModel``, a ``Robot``)."""
+
+    def motor_torque(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Motor torques [N m] at angles q [rad], speeds v [rad/s], accelerations a [rad/s^2]."""
+        ...
 
 
 class ReferenceSamples(NamedTuple):
@@ -270,11 +279,12 @@ class Controller:
         try:
             times = self._times
         except AttributeError:  # set by bind
-            raise InvalidInputError(
-                f"controller {self.name!r} is not bound to a robot: call "
-                "bind(robot, times) before torque() (simulate binds it)") from None
+            raise self._not_bound() from None
         if times is None:
-            times = self._times = self.samples.t.tolist()
+            samples = self.samples
+            if samples is None:  # bind sets both; reset by hand since
+                raise self._not_bound()
+            times = self._times = samples.t.tolist()
         c = self._cursor
         n = len(times)
         while c < n and times[c] < t:
@@ -284,13 +294,21 @@ class Controller:
             return c
         return -1
 
+    def _not_bound(self) -> InvalidInputError:
+        """The error of a controller used before :meth:`bind`."""
+        return InvalidInputError(
+            f"controller {self.name!r} is not bound to a robot: call "
+            "bind(robot, times) before torque() (simulate binds it)")
+
     def desired(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired motor angles [rad], speeds [rad/s] and accelerations [rad/s^2] at t [s]."""
-        c = self._grid_index(t)
+        c = self._grid_index(t)  # raises if unbound
+        samples, robot = self.samples, self.robot
+        if samples is None or robot is None:
+            raise self._not_bound()
         if c >= 0:
-            s = self.samples
-            return s.q[c], s.v[c], s.a[c]
-        one = reference_samples(self.robot, self.reference, np.array([t]))
+            return samples.q[c], samples.v[c], samples.a[c]
+        one = reference_samples(robot, self.reference, np.array([t]))
         return one.q[0], one.v[0], one.a[0]
 
     def _speed(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -321,12 +339,13 @@ class Controller:
         state alone (measured speeds) and :meth:`torque` is theirs (a subclass that
         overrides it is called at each tick instead).
         """
-        owner = next(k for k in type(self).__mro__ if "torque" in vars(k))  # torque's class
+        owner = next(k for k in type(self).__mro__  # torque's class
+                     if issubclass(k, Controller) and "torque" in vars(k))
         if owner not in CONTROLLERS.values() or not self._law_is_own(owner):
             return None
         return self._law
 
-    def _law_is_own(self, cls: type) -> bool:
+    def _law_is_own(self, cls: type[Controller]) -> bool:
         """Measured speeds, bound, and ``torque`` not overridden below ``cls``."""
         return (self.velocity_estimate == "measured" and self.samples is not None
                 and type(self).torque is cls.torque)
@@ -419,7 +438,7 @@ class ComputedTorqueController(Controller):
     law_kind = "computed-torque"
 
     def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
-                 kd: float | np.ndarray, *, model: object | None = None, **kwargs) -> None:
+                 kd: float | np.ndarray, *, model: MotorModel | None = None, **kwargs) -> None:
         super().__init__(reference, kp, kd, **kwargs)
         if model is not None and not callable(getattr(model, "motor_torque", None)):
             raise InvalidInputError(

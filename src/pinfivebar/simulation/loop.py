@@ -34,7 +34,7 @@ from .._memory import check_simulation_memory
 from .._validation import as_positive_float, as_vector
 from ..backends import Backend, Status
 from ..backends.protocol import INTEGRATORS, LawRun
-from ..control.controllers import Controller
+from ..control.controllers import Controller, ReferenceSamples
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
@@ -161,6 +161,10 @@ def simulate(
     controller.bind(robot, times)
     controller.reset()
     ref = controller.samples
+    if ref is None:
+        raise InvalidInputError(
+            f"controller {controller.name!r} has no reference samples after bind(robot, "
+            f"times); a Controller subclass that overrides bind must call super().bind")
     n = robot.n_motors
     q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
     v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
@@ -169,7 +173,7 @@ def simulate(
         max_speed = 10.0 * max(vlim) if min(vlim) > 0.0 else 1000.0
     max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
     lim = _torque_limit(robot, saturate, torque_limit)
-    run = _Run(robot, controller, times, every, delay, lim, max_speed, integrator, sensor)
+    run = _Run(robot, controller, ref, times, every, delay, lim, max_speed, integrator, sensor)
     nq = robot.model.nq
     run.states[0, :nq] = robot.full_configuration(q0)
     run.states[0, nq:] = robot.full_velocity(q0, v0)
@@ -204,10 +208,11 @@ def _torque_limit(robot: Robot, saturate: bool, torque_limit) -> np.ndarray | No
 class _Run:
     """The arrays of one run and the control schedule that fills them."""
 
-    def __init__(self, robot: Robot, controller: Controller, times: np.ndarray, every: int,
-                 delay: int, lim: np.ndarray | None, max_speed: float, integrator: str,
-                 sensor: EncoderModel | None = None) -> None:
+    def __init__(self, robot: Robot, controller: Controller, reference: ReferenceSamples,
+                 times: np.ndarray, every: int, delay: int, lim: np.ndarray | None,
+                 max_speed: float, integrator: str, sensor: EncoderModel | None = None) -> None:
         self.robot, self.controller, self.times = robot, controller, times
+        self.reference = reference  # the controller's samples on the grid (read-only)
         self.every, self.delay, self.lim, self.max_speed = every, delay, lim, max_speed
         # Whether any motor's torque is bounded (a finite limit): the result clips then.
         self.bounded = lim is not None and any(math.isfinite(x) for x in lim.tolist())
@@ -356,7 +361,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
             run.tips[i] = robot.closure_frame_positions(run.states[i, :robot.model.nq]).ravel()
     nq, midx = robot.model.nq, robot.motor_v_idx
     every, delay = run.every, run.delay
-    ref = controller.samples
+    ref = run.reference
     q_full = run.states[:stop, :nq]
     n = robot.n_motors
     q, v = _columns(run.states[:stop], midx), _columns(run.states[:stop], nq + midx)
@@ -370,9 +375,10 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         tau_c[held < 0] = 0.0
     if stop == len(times) and stop > 1:
         tau_c[-1] = tau_c[-2]
-    if run.bounded:
-        tau = np.minimum(tau_c, run.lim)
-        np.maximum(tau, -run.lim, out=tau)
+    lim = run.lim
+    if run.bounded and lim is not None:  # bounded: a finite limit somewhere
+        tau = np.minimum(tau_c, lim)
+        np.maximum(tau, -lim, out=tau)
     else:
         tau = tau_c.copy()
     if run.measured is None:
