@@ -24,7 +24,7 @@ from .general import GeneralBackend
 from .protocol import Backend, Status, Topology
 from .python import PythonBackend
 
-__all__ = ["BACKENDS", "REGISTRY", "Backend", "Status", "Topology", "available_backends",
+__all__ = ["BACKENDS", "Backend", "REGISTRY", "Status", "Topology", "available_backends",
            "make_backend"]
 
 #: Every backend by name, the reference first: the one registry that
