@@ -90,9 +90,15 @@ constexpr Code LAW_CODES[] = {{"gravity-pd", GRAVITY_PD}, {"feedforward-task", F
 enum Method : int { RK4 = 0, EULER = 1, SEMI_IMPLICIT_EULER = 2 };
 constexpr Code METHOD_CODES[] = {{"rk4", RK4}, {"euler", EULER}, {"semi-implicit-euler", SEMI_IMPLICIT_EULER}};
 
-// Relative size of a singular value of the stuck joints' rows counted as zero (Coulomb friction;
-// pinfivebar.backends.coulomb.RANK_TOLERANCE).
+// Coulomb friction (coulomb_step; the constants of pinfivebar.backends.coulomb): relative size of a
+// singular value of the stuck joints' rows, and of a QR pivot of the free multipliers' columns,
+// counted as zero (RANK_TOLERANCE); relative round-off of a joint speed below which its sign does
+// not count as a violation (KKT_TOLERANCE); relative distance of a score to the largest that
+// is a tie (TIE_TOLERANCE); outer iterations BASE + PER_JOINT k (MAX_ITERATIONS_*).
 constexpr double COULOMB_RANK_TOLERANCE = 1e-12;
+constexpr double COULOMB_KKT_TOLERANCE = 1e-12;
+constexpr double COULOMB_TIE_TOLERANCE = 1e-9;
+constexpr int COULOMB_MAX_ITERATIONS_BASE = 20, COULOMB_MAX_ITERATIONS_PER_JOINT = 10;
 
 // Failures carrying one number, raised in Python as <Type>(message, value).
 struct ValuedFailure : std::runtime_error {
@@ -158,6 +164,18 @@ struct MotorDynamics {
   Eigen::MatrixXd jac, jac_dot;
   bool closed;
 };
+
+// The speeds after a step with Coulomb friction (part 2; bound in part 1 as coulomb_step):
+// speeds v+ minimising 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |r_j v| (motor
+// coordinates), the friction impulses mu [N m s] (H (v+ - v_free) + R^T mu = 0, |mu_j| <= h c_j),
+// the stuck joints and the least-squares solves made. See coulomb_step in part 2.
+struct CoulombStep {
+  Eigen::VectorXd speeds, multipliers;
+  std::vector<bool> stuck;
+  int solves = 0;
+};
+CoulombStep coulomb_step(const Eigen::MatrixXd & mass, const Eigen::VectorXd & vfree, const Eigen::MatrixXd & rows,
+                         const Eigen::VectorXd & friction, double h);
 
 struct State;  // Pinocchio model, datas and caches (engine parts only)
 
@@ -489,10 +507,143 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
 
 // (Part 2 holds it: Eigen's JacobiSVD in part 3 put that part over 1.5 GB of compiler memory;
 // once per step, and only with Coulomb friction.)
-// H (v_free - v+) / h on the motors, v_free = v + h a from stage 0 and v+ the minimiser of
-// 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |s_j^T v| over the 3^k faces (each joint with
-// Coulomb friction sliding forward, backward or stuck), in the order and with the rank rule of
-// pinfivebar.backends.coulomb (the Python backend's copy); H and S from stage 0's tm and pjc.
+//
+// coulomb_step: the algorithm of pinfivebar.backends.coulomb (the Python backend's copy; its
+// module docstring has the derivation), in the same order and with the same tolerances. The
+// minimiser of F is found from the dual, a bounded-variable least squares: with H = L L^T,
+// E = L^-1 R^T (n x k) and d = L^T v_free, min 1/2 |E mu - d|^2 over |mu_j| <= h c_j, whose
+// gradient is -R v (L^T v = d - E mu). A multiplier at +h c_j means joint j slides forward, at
+// -h c_j backward, strictly inside its box that it sticks. Active set (Lawson-Hanson NNLS,
+// two-sided as in Stark-Parker BVLS): start with every joint sliding with the sign of r_j v_free
+// (the face the free motion predicts); free the bound multiplier whose joint speed most violates
+// its sign (largest violation / |E_j|, the first within TIE_TOLERANCE of it) beyond KKT_TOLERANCE; solve the least
+// squares over the free multipliers (Householder QR); step back to the first bound a free value
+// crosses and solve again; a freed column dependent on the free ones (QR pivot), a free set
+// already n wide, or a solve pushing it further out puts it back, blocked until mu next changes.
+// Stop when no bound multiplier violates its sign. The free columns stay independent (at most n
+// free: dependent rows, e.g. k > n joints stuck at rest, are the ordinary case). The speeds are
+// then the candidate of the face found (the stuck rows' null space from their SVD, exactly 0
+// when they have rank n). Cost: each outer iteration lowers the dual objective strictly (finite,
+// no active set twice; worst case the active sets with independent free columns,
+// sum_{i <= n} C(k, i) 2^(k - i), e.g. 33 024 for n = 3, k = 10 against 3^10 = 59 049 face
+// solves before); in practice about one solve per joint that changes state. The iteration cap
+// only guards against a round-off cycle (then the last face's candidate).
+CoulombStep coulomb_step(const Eigen::MatrixXd & mass, const Eigen::VectorXd & vfree, const Eigen::MatrixXd & rows,
+                         const Eigen::VectorXd & friction, double h) {
+  const int k = static_cast<int>(rows.rows()), n = static_cast<int>(rows.cols());
+  const Eigen::VectorXd hc = h * friction;
+  const Eigen::LLT<Eigen::MatrixXd> llt(mass);
+  const Eigen::MatrixXd e = llt.matrixL().solve(rows.transpose());
+  const Eigen::VectorXd d = llt.matrixU() * vfree;
+  const Eigen::VectorXd norms = e.colwise().norm().transpose();
+  const Eigen::VectorXd tol = COULOMB_KKT_TOLERANCE * (d.norm() + norms.dot(hc)) * norms;
+  // state: +1 at the upper bound (sliding forward), -1 at the lower, 0 free (stuck).
+  const Eigen::VectorXd speeds_free = rows * vfree;
+  Eigen::VectorXd state(k), mu(k);
+  for (int j = 0; j < k; ++j) state[j] = speeds_free[j] >= 0.0 ? 1.0 : -1.0, mu[j] = state[j] * hc[j];
+  std::vector<bool> blocked(static_cast<std::size_t>(k), false);
+  CoulombStep out;
+  const int iterations = COULOMB_MAX_ITERATIONS_BASE + COULOMB_MAX_ITERATIONS_PER_JOINT * k;
+  std::vector<int> free, bound;
+  for (int it = 0; it < iterations; ++it) {
+    const Eigen::VectorXd w = e.transpose() * (d - e * mu);
+    int t = -1, n_free = 0;
+    const double none = -std::numeric_limits<double>::infinity();
+    Eigen::VectorXd score = Eigen::VectorXd::Constant(k, none);
+    for (int j = 0; j < k; ++j) {
+      n_free += state[j] == 0.0;
+      const double violation = -state[j] * w[j];
+      if (state[j] != 0.0 && !blocked[static_cast<std::size_t>(j)] && violation > tol[j] && hc[j] > 0.0)
+        score[j] = violation / (norms[j] > 0.0 ? norms[j] : 1.0);
+    }
+    const double best = score.maxCoeff();
+    if (best == none || n_free >= n) break;
+    while (!(score[++t] >= (1.0 - COULOMB_TIE_TOLERANCE) * best)) {}  // the first of the tie
+    const double side = state[t];
+    state[t] = 0.0;
+    bool first = true;
+    while (true) {
+      free.clear(), bound.clear();
+      for (int j = 0; j < k; ++j) (state[j] == 0.0 ? free : bound).push_back(j);
+      const int m = static_cast<int>(free.size());
+      Eigen::MatrixXd ef(n, m);
+      Eigen::VectorXd target = d;
+      for (int i = 0; i < m; ++i) ef.col(i) = e.col(free[static_cast<std::size_t>(i)]);
+      for (const int j : bound) target -= e.col(j) * mu[j];
+      const Eigen::HouseholderQR<Eigen::MatrixXd> qr(ef);
+      ++out.solves;
+      const Eigen::VectorXd pivots = qr.matrixQR().diagonal().cwiseAbs();
+      if (first && pivots.minCoeff() <= COULOMB_RANK_TOLERANCE * pivots.maxCoeff()) {
+        state[t] = side, blocked[static_cast<std::size_t>(t)] = true;  // dependent on the free columns
+        break;
+      }
+      const Eigen::VectorXd z = qr.solve(target);
+      if (first) {
+        const int at = static_cast<int>(std::lower_bound(free.begin(), free.end(), t) - free.begin());
+        if (side * (z[at] - mu[t]) >= 0.0) {
+          state[t] = side, blocked[static_cast<std::size_t>(t)] = true;  // pushed further out: round-off
+          break;
+        }
+      }
+      first = false;
+      double alpha = std::numeric_limits<double>::infinity();
+      Eigen::VectorXd alphas = Eigen::VectorXd::Constant(m, alpha);
+      bool any_outside = false;
+      for (int i = 0; i < m; ++i) {
+        const int j = free[static_cast<std::size_t>(i)];
+        const double lo = -hc[j], hi = hc[j];
+        if (z[i] <= lo || z[i] >= hi) {
+          any_outside = true;
+          alphas[i] = ((z[i] >= hi ? hi : lo) - mu[j]) / (z[i] - mu[j]);
+          alpha = std::min(alpha, alphas[i]);
+        }
+      }
+      std::fill(blocked.begin(), blocked.end(), false);
+      if (!any_outside) {
+        for (int i = 0; i < m; ++i) mu[free[static_cast<std::size_t>(i)]] = z[i];
+        break;
+      }
+      for (int i = 0; i < m; ++i) {
+        const int j = free[static_cast<std::size_t>(i)];
+        const double lo = -hc[j], hi = hc[j];
+        const bool outside = z[i] <= lo || z[i] >= hi;
+        const double mf = mu[j] + alpha * (z[i] - mu[j]);
+        const bool hit_hi = (outside && alphas[i] == alpha && z[i] >= hi) || mf >= hi;
+        const bool hit_lo = !hit_hi && ((outside && alphas[i] == alpha && z[i] <= lo) || mf <= lo);
+        mu[j] = hit_hi ? hi : (hit_lo ? lo : mf);
+        if (hit_hi) state[j] = 1.0;
+        if (hit_lo) state[j] = -1.0;
+      }
+    }
+  }
+  // The candidate of the face found: v = B (B^T H B)^-1 B^T (H v_free - g), B the stuck rows' null space.
+  int n_stuck = 0;
+  out.stuck.assign(static_cast<std::size_t>(k), false);
+  for (int j = 0; j < k; ++j) n_stuck += (out.stuck[static_cast<std::size_t>(j)] = state[j] == 0.0);
+  const Eigen::VectorXd g = rows.transpose() * hc.cwiseProduct(state);
+  Eigen::MatrixXd basis = Eigen::MatrixXd::Identity(n, n);
+  if (n_stuck > 0) {
+    Eigen::MatrixXd a(n_stuck, n);
+    for (int j = 0, r = 0; j < k; ++j)
+      if (state[j] == 0.0) a.row(r++) = rows.row(j);
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+    const Eigen::VectorXd & sv = svd.singularValues();
+    int rank = 0;
+    for (int i = 0; i < sv.size(); ++i) rank += sv[i] > COULOMB_RANK_TOLERANCE * std::max(1.0, sv[0]);
+    basis = svd.matrixV().rightCols(n - rank);
+  }
+  if (basis.cols() == 0) {
+    out.speeds = Eigen::VectorXd::Zero(n);
+  } else {
+    const Eigen::MatrixXd reduced = basis.transpose() * mass * basis;
+    out.speeds = basis * reduced.partialPivLu().solve(basis.transpose() * (mass * vfree - g));
+  }
+  out.multipliers = mu;
+  return out;
+}
+
+// H (v_free - v+) / h on the motors, v_free = v + h a from stage 0 and v+ from coulomb_step; H and
+// S from stage 0's tm and pjc.
 void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
   const int n = n_motors(), k = static_cast<int>(coulomb_idx.size());
   Eigen::MatrixXd sm;
@@ -506,46 +657,9 @@ void State::coulomb_torque(const Eigen::VectorXd & st, double h) {
     vfree[c] = st[nv + j] + h * st[2 * nv + j];
   }
   Eigen::MatrixXd rows(k, n);
-  Eigen::VectorXd hc(k), signs(k);
-  for (int i = 0; i < k; ++i) rows.row(i) = sm.row(coulomb_idx[static_cast<std::size_t>(i)]), hc[i] = h * coulomb[static_cast<std::size_t>(i)];
-  const Eigen::VectorXd rhs = hm * vfree;
-  Eigen::VectorXd best = Eigen::VectorXd::Zero(n), v(n);
-  double best_value = std::numeric_limits<double>::infinity();
-  int faces = 1;
-  for (int i = 0; i < k; ++i) faces *= 3;
-  for (int face = 0; face < faces; ++face) {
-    int code = face, n_stuck = 0;
-    for (int i = 0; i < k; ++i, code /= 3) {
-      signs[i] = code % 3 == 0 ? 0.0 : (code % 3 == 1 ? 1.0 : -1.0);
-      n_stuck += signs[i] == 0.0;
-    }
-    const Eigen::VectorXd g = rows.transpose() * hc.cwiseProduct(signs);
-    Eigen::MatrixXd basis = Eigen::MatrixXd::Identity(n, n);
-    if (n_stuck > 0) {
-      Eigen::MatrixXd a(n_stuck, n);
-      for (int i = 0, r = 0; i < k; ++i)
-        if (signs[i] == 0.0) a.row(r++) = rows.row(i);
-      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
-      const Eigen::VectorXd & sv = svd.singularValues();
-      int rank = 0;
-      for (int i = 0; i < sv.size(); ++i) rank += sv[i] > COULOMB_RANK_TOLERANCE * std::max(1.0, sv[0]);
-      basis = svd.matrixV().rightCols(n - rank);
-    }
-    if (basis.cols() == 0) {
-      v.setZero();
-    } else {
-      const Eigen::MatrixXd reduced = basis.transpose() * hm * basis;
-      v = basis * reduced.partialPivLu().solve(basis.transpose() * (rhs - g));
-    }
-    const Eigen::VectorXd speeds = rows * v;
-    bool on_face = true;
-    for (int i = 0; i < k; ++i) on_face = on_face && (signs[i] == 0.0 || signs[i] * speeds[i] > 0.0);
-    if (!on_face) continue;
-    const Eigen::VectorXd dv = v - vfree;
-    const double value = 0.5 * dv.dot(hm * dv) + hc.dot(speeds.cwiseAbs());
-    if (value < best_value) best = v, best_value = value;
-  }
-  const Eigen::VectorXd f = hm * (vfree - best) / h;
+  Eigen::VectorXd friction(k);
+  for (int i = 0; i < k; ++i) rows.row(i) = sm.row(coulomb_idx[static_cast<std::size_t>(i)]), friction[i] = coulomb[static_cast<std::size_t>(i)];
+  const Eigen::VectorXd f = hm * (vfree - coulomb_step(hm, vfree, rows, friction, h).speeds) / h;
   fric.setZero(nv);
   for (int c = 0; c < n; ++c) fric[motor_idx[static_cast<std::size_t>(c)]] = f[c];
 }
@@ -1102,6 +1216,7 @@ std::pair<int, int> Engine::run(const Run & r) {
 // ============================================================================ part 1: the module
 #if IN_PART(1)
 
+  #include <Eigen/Cholesky>
   #include <pybind11/eigen.h>
   #include <pybind11/numpy.h>
   #include <pybind11/pybind11.h>
@@ -1170,6 +1285,24 @@ PYBIND11_MODULE(_engine, m) {
     } catch (const ClosureFailure & e) { raise(closure_type.get_stored(), e); }
     catch (const SingularFailure & e) { raise(singular_type.get_stored(), e); }
   });
+
+  // coulomb_step(mass, v_free, rows, friction, h) -> (speeds, multipliers, stuck, solves): the
+  // engine's Coulomb step on its own (pinfivebar.backends.coulomb.coulomb_step's twin).
+  m.def(
+    "coulomb_step",
+    [](const Eigen::MatrixXd & mass, const Eigen::VectorXd & v_free, const Eigen::MatrixXd & rows,
+       const Eigen::VectorXd & friction, double h) {
+      const long long n = rows.cols();
+      require(mass.rows() == n && mass.cols() == n && v_free.size() == n && friction.size() == rows.rows(),
+              "mass (n, n), v_free (n,), rows (k, n) and friction (k,) must agree");
+      require(n >= 1 && mass.allFinite() && v_free.allFinite() && rows.allFinite() && friction.allFinite() &&
+                (friction.array() >= 0.0).all() && h > 0.0 && std::isfinite(h),
+              "the arguments must be finite, friction >= 0 and h > 0");
+      require(Eigen::LLT<Eigen::MatrixXd>(mass).info() == Eigen::Success, "mass must be positive definite");
+      const CoulombStep r = coulomb_step(mass, v_free, rows, friction, h);
+      return py::make_tuple(r.speeds, r.multipliers, r.stuck, r.solves);
+    },
+    py::arg("mass"), py::arg("v_free"), py::arg("rows"), py::arg("friction"), py::arg("h"));
 
   py::class_<Settings>(m, "Settings", "Tolerances and iteration counts of the engine.")
     .def(py::init([](double closure_tolerance, int closure_max_iterations, double projection_threshold,

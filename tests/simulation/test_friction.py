@@ -192,3 +192,97 @@ def test_coulomb_friction_matches_mujoco_frictionloss(tmp_path, backend):
     difference = np.abs(result.q - q_mj).max()
     assert effect > 5e-3
     assert difference <= 1e-5, (difference, effect)
+
+
+def test_backends_agree_with_friction_on_every_joint(tmp_path):
+    """Coulomb friction on all four joints: both backends agree and the robot stays at rest.
+
+    k = 4 rows > n = 2 motors: the robot slides, stops with dependent stuck rows and stays
+    at rest exactly; the two backends agree to round-off.
+    """
+    motors = (pf.MotorModel(coulomb_friction=0.02), pf.MotorModel(coulomb_friction=0.03))
+    geometry = dataclasses.replace(pf.FiveBarGeometry.tutorial(), motors=motors)
+    urdf = geometry.write_urdf(tmp_path / "k4.urdf")
+    text = urdf.read_text()
+    for joint, friction in (("passive_left", 0.01), ("passive_right", 0.015)):
+        tag = f'<joint name="{joint}" type="revolute">'
+        assert tag in text
+        text = text.replace(tag, f'{tag}<dynamics friction="{friction}"/>')
+    urdf.write_text(text)
+    runs = []
+    for backend in ("python", "compiled"):
+        robot = pf.load_robot(urdf, backend=backend)
+        assert np.count_nonzero(np.array(robot.model.friction)) == 4
+        runs.append(free_run(robot, [0.4, -0.25], duration=1.0))
+    assert all(r.status == "ok" for r in runs), [r.reason for r in runs]
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(runs[0].v, runs[1].v, rtol=0, atol=1e-8)
+    for result in runs:
+        moving = np.flatnonzero(np.abs(result.v).max(axis=1) > 1e-30)  # round-off of zero
+        stop = moving[-1] + 1
+        assert 50 < stop < len(result.t) - 100, "the robot must stop within the run"
+        np.testing.assert_allclose(result.q[stop:], np.tile(result.q[stop],
+                                                            (len(result.t) - stop, 1)),
+                                   rtol=0, atol=1e-15)
+
+
+def _cad_robots():
+    """The general-loop tests' CAD-style robots (tests/general/cad_robots.py)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if "cad_robots" not in sys.modules:
+        path = Path(__file__).resolve().parents[1] / "general" / "cad_robots.py"
+        spec = importlib.util.spec_from_file_location("cad_robots", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["cad_robots"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["cad_robots"]
+
+
+def test_coulomb_friction_on_every_joint_of_a_general_loop(tmp_path):
+    """A general loop (five joints, k = 5 > n = 2) slides, stops and stays stopped.
+
+    No gravity, no torque: the kinetic energy (Pinocchio's, from the tree speeds S v)
+    falls by the integral of the friction's power ``sum_j c_j |v_j|`` over the tree joints
+    until the loop stops, then stays at zero.
+    """
+    import pinocchio as pin
+
+    cad = _cad_robots()
+    urdf = cad.write(cad.twist_robot(gravity=(0.0, 0.0, 0.0)), tmp_path / "twist")
+    friction = {"motor_left": 0.04, "elbow_left": 0.02, "twist_left": 0.03,
+                "motor_right": 0.05, "elbow_right": 0.03}
+    text = urdf.read_text()
+    for joint, c in friction.items():
+        tag = f'<joint name="{joint}" type="revolute">'
+        assert tag in text
+        text = text.replace(tag, f'{tag}<dynamics friction="{c}"/>')
+    urdf.write_text(text)
+    robot = pf.load_robot(urdf, backend="python")
+    model = robot.model
+    assert np.count_nonzero(np.array(model.friction)) == 5
+    hold = pf.minimum_jerk(np.zeros(2), np.zeros(2), 1.5, space="joint")
+    result = pf.simulate(robot, pf.PDController(hold, kp=0.0, kd=0.0), dt=1e-3,
+                         v0=np.array([0.6, -0.3]), max_error=10.0)
+    assert result.status == "ok", result.reason
+    assert result.closure_residual.max() <= 1e-9
+    data = model.createData()
+    v_tree = []
+    for q_full, q, v in zip(result.q_full, result.q, result.v, strict=True):
+        robot.use_configuration(q_full)
+        v_tree.append(robot.null_space(q) @ v)
+    v_tree = np.array(v_tree)
+    energy = np.array([pin.computeKineticEnergy(model, data, q, v)
+                       for q, v in zip(result.q_full, v_tree, strict=True)])
+    moving = np.flatnonzero(np.abs(result.v).max(axis=1) > 1e-30)  # round-off of zero
+    stop = moving[-1] + 1
+    assert 50 < stop < len(result.t) - 100, "the loop must stop within the run"
+    np.testing.assert_allclose(result.q[stop:], np.tile(result.q[stop],
+                                                        (len(result.t) - stop, 1)),
+                               rtol=0, atol=1e-15)
+    power = np.abs(v_tree) @ np.array(model.friction)
+    dissipated = simpson(power[:stop + 1], x=result.t[:stop + 1])
+    assert energy[0] - energy[stop] == pytest.approx(dissipated, rel=1e-2)
+    assert energy[stop] < 1e-40
