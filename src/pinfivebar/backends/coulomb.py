@@ -29,13 +29,13 @@ Hanson's NNLS, for two bounds as in Stark and Parker's BVLS:
 1. start at the *face the free motion predicts*: every joint sliding with the sign of
    ``r_j v_free`` (``mu_j = +-h c_j``), which is optimal as it is when no joint stops;
 2. free the bound multiplier whose joint speed most violates its sign (largest violation
-   over ``|E_j|``, the first of those within :data:`TIE_TOLERANCE` of it), beyond :data:`KKT_TOLERANCE` of the speeds'
-   round-off; solve the least squares over the free multipliers (Householder QR); if a
-   free value leaves its box, step towards it up to the first bound, put the multipliers
-   there back on their bounds and solve again. A freed column dependent on the free ones
-   (QR pivot below :data:`RANK_TOLERANCE`), a free set already ``n`` wide, or a solve
-   that would push the freed multiplier further out (round-off), puts it back, blocked
-   until the multipliers next change;
+   over ``|E_j|``, the first of those within :data:`TIE_TOLERANCE` of it), beyond
+   :data:`KKT_TOLERANCE` of the speeds' round-off; solve the least squares over the free
+   multipliers (Householder QR); if a free value leaves its box, step towards it up to
+   the first bound, put the multipliers there back on their bounds and solve again. A
+   freed column dependent on the free ones (QR pivot below :data:`RANK_TOLERANCE`), a
+   free set already ``n`` wide, or a solve that would push the freed multiplier further
+   out (round-off), puts it back, blocked until the multipliers next change;
 3. stop when no bound multiplier violates its sign: the conditions hold to round-off.
 
 The free columns stay independent (a violating column is never in the span of the free
