@@ -516,10 +516,11 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
 // -h c_j backward, strictly inside its box that it sticks. Active set (Lawson-Hanson NNLS,
 // two-sided as in Stark-Parker BVLS): start with every joint sliding with the sign of r_j v_free
 // (the face the free motion predicts); free the bound multiplier whose joint speed most violates
-// its sign (largest violation / |E_j|, the first within TIE_TOLERANCE of it) beyond KKT_TOLERANCE; solve the least
-// squares over the free multipliers (Householder QR); step back to the first bound a free value
-// crosses and solve again; a freed column dependent on the free ones (QR pivot), a free set
-// already n wide, or a solve pushing it further out puts it back, blocked until mu next changes.
+// its sign (largest violation / |E_j|, the first within TIE_TOLERANCE of it) beyond
+// KKT_TOLERANCE; solve the least squares over the free multipliers (modified Gram-Schmidt QR);
+// step back to the first bound a free value crosses and solve again; a freed column dependent
+// on the free ones (QR pivot), a free set already n wide, or a solve pushing it further out
+// puts it back, blocked until mu next changes.
 // Stop when no bound multiplier violates its sign. The free columns stay independent (at most n
 // free: dependent rows, e.g. k > n joints stuck at rest, are the ordinary case). The speeds are
 // then the candidate of the face found (the stuck rows' null space from their SVD, exactly 0
@@ -528,13 +529,68 @@ void Engine::set_closure(int joint_a, const Eigen::Matrix4d & placement_a, int j
 // sum_{i <= n} C(k, i) 2^(k - i), e.g. 33 024 for n = 3, k = 10 against 3^10 = 59 049 face
 // solves before); in practice about one solve per joint that changes state. The iteration cap
 // only guards against a round-off cycle (then the last face's candidate).
+namespace {
+  // The small factorisations of coulomb_step, written out (pinfivebar.backends.coulomb's
+  // _cholesky and _least_squares): Eigen's LLT and HouseholderQR cost part 2 ~0.2 GB more of
+  // compiler memory. Lower Cholesky factor of a symmetric positive definite matrix.
+  Eigen::MatrixXd cholesky_lower(const Eigen::MatrixXd & a) {
+    const Eigen::Index n = a.rows();
+    Eigen::MatrixXd l = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double diagonal = a(j, j);
+      for (Eigen::Index p = 0; p < j; ++p) diagonal -= l(j, p) * l(j, p);
+      l(j, j) = std::sqrt(diagonal);
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        double x = a(i, j);
+        for (Eigen::Index p = 0; p < j; ++p) x -= l(i, p) * l(j, p);
+        l(i, j) = x / l(j, j);
+      }
+    }
+    return l;
+  }
+
+  // L^-1 b, column by column (forward substitution).
+  Eigen::MatrixXd forward_solve(const Eigen::MatrixXd & l, const Eigen::MatrixXd & b) {
+    Eigen::MatrixXd x = b;
+    for (Eigen::Index c = 0; c < b.cols(); ++c)
+      for (Eigen::Index i = 0; i < l.rows(); ++i) {
+        for (Eigen::Index p = 0; p < i; ++p) x(i, c) -= l(i, p) * x(p, c);
+        x(i, c) /= l(i, i);
+      }
+    return x;
+  }
+
+  // z minimising |a z - b| by modified Gram-Schmidt (a = Q R, R z = Q^T b); false, z unset, if a
+  // pivot |R_jj| is at most RANK_TOLERANCE times the largest column norm of a (dependent columns).
+  bool least_squares(const Eigen::MatrixXd & a, const Eigen::VectorXd & b, Eigen::VectorXd & z) {
+    const Eigen::Index m = a.cols();
+    Eigen::MatrixXd q = a, r = Eigen::MatrixXd::Zero(m, m);
+    const double largest = m > 0 ? a.colwise().norm().maxCoeff() : 0.0;
+    for (Eigen::Index j = 0; j < m; ++j) {
+      for (Eigen::Index i = 0; i < j; ++i) {
+        r(i, j) = q.col(i).dot(q.col(j));
+        q.col(j) -= r(i, j) * q.col(i);
+      }
+      r(j, j) = q.col(j).norm();
+      if (!(r(j, j) > COULOMB_RANK_TOLERANCE * largest)) return false;
+      q.col(j) /= r(j, j);
+    }
+    z = q.transpose() * b;
+    for (Eigen::Index i = m - 1; i >= 0; --i) {
+      for (Eigen::Index p = i + 1; p < m; ++p) z[i] -= r(i, p) * z[p];
+      z[i] /= r(i, i);
+    }
+    return true;
+  }
+}  // namespace
+
 CoulombStep coulomb_step(const Eigen::MatrixXd & mass, const Eigen::VectorXd & vfree, const Eigen::MatrixXd & rows,
                          const Eigen::VectorXd & friction, double h) {
   const int k = static_cast<int>(rows.rows()), n = static_cast<int>(rows.cols());
   const Eigen::VectorXd hc = h * friction;
-  const Eigen::LLT<Eigen::MatrixXd> llt(mass);
-  const Eigen::MatrixXd e = llt.matrixL().solve(rows.transpose());
-  const Eigen::VectorXd d = llt.matrixU() * vfree;
+  const Eigen::MatrixXd lower = cholesky_lower(mass);
+  const Eigen::MatrixXd e = forward_solve(lower, rows.transpose());
+  const Eigen::VectorXd d = lower.transpose() * vfree;
   const Eigen::VectorXd norms = e.colwise().norm().transpose();
   const Eigen::VectorXd tol = COULOMB_KKT_TOLERANCE * (d.norm() + norms.dot(hc)) * norms;
   // state: +1 at the upper bound (sliding forward), -1 at the lower, 0 free (stuck).
@@ -570,14 +626,12 @@ CoulombStep coulomb_step(const Eigen::MatrixXd & mass, const Eigen::VectorXd & v
       Eigen::VectorXd target = d;
       for (int i = 0; i < m; ++i) ef.col(i) = e.col(free[static_cast<std::size_t>(i)]);
       for (const int j : bound) target -= e.col(j) * mu[j];
-      const Eigen::HouseholderQR<Eigen::MatrixXd> qr(ef);
+      Eigen::VectorXd z;
       ++out.solves;
-      const Eigen::VectorXd pivots = qr.matrixQR().diagonal().cwiseAbs();
-      if (first && pivots.minCoeff() <= COULOMB_RANK_TOLERANCE * pivots.maxCoeff()) {
-        state[t] = side, blocked[static_cast<std::size_t>(t)] = true;  // dependent on the free columns
+      if (!least_squares(ef, target, z)) {  // dependent on the free columns (only t can be)
+        if (first) state[t] = side, blocked[static_cast<std::size_t>(t)] = true;
         break;
       }
-      const Eigen::VectorXd z = qr.solve(target);
       if (first) {
         const int at = static_cast<int>(std::lower_bound(free.begin(), free.end(), t) - free.begin());
         if (side * (z[at] - mu[t]) >= 0.0) {

@@ -31,11 +31,12 @@ Hanson's NNLS, for two bounds as in Stark and Parker's BVLS:
 2. free the bound multiplier whose joint speed most violates its sign (largest violation
    over ``|E_j|``, the first of those within :data:`TIE_TOLERANCE` of it), beyond
    :data:`KKT_TOLERANCE` of the speeds' round-off; solve the least squares over the free
-   multipliers (Householder QR); if a free value leaves its box, step towards it up to
-   the first bound, put the multipliers there back on their bounds and solve again. A
-   freed column dependent on the free ones (QR pivot below :data:`RANK_TOLERANCE`), a
-   free set already ``n`` wide, or a solve that would push the freed multiplier further
-   out (round-off), puts it back, blocked until the multipliers next change;
+   multipliers (modified Gram-Schmidt QR); if a free value leaves its box, step towards
+   it up to the first bound, put the multipliers there back on their bounds and solve
+   again. A freed column dependent on the free ones (QR pivot below
+   :data:`RANK_TOLERANCE`), a free set already ``n`` wide, or a solve that would push
+   the freed multiplier further out (round-off), puts it back, blocked until the
+   multipliers next change;
 3. stop when no bound multiplier violates its sign: the conditions hold to round-off.
 
 The free columns stay independent (a violating column is never in the span of the free
@@ -50,10 +51,13 @@ there (exactly ``0`` when the stuck rows have rank ``n``: a robot at rest stays 
 repeats and the method is finite, like the simplex method: the worst case is bounded by
 the number of active sets with independent free columns, ``sum_{i <= n} C(k, i)
 2^(k - i)`` (for ``n = 3, k = 10``: 33 024, against ``3^10 = 59 049`` face solves before),
-but in practice it takes about one outer iteration per joint that changes state: one
-solve when no joint stops, ``n`` to ``2 n`` at rest; see the tests for the counts at
-``k = 10``. :data:`MAX_ITERATIONS` outer iterations bound a pathological round-off cycle
-(never reached in the tests); the result is then the last face's candidate.
+but in practice it takes about one outer iteration per joint that changes state: no
+least-squares solve at all when no joint stops (then only the face's solve), a few at
+rest, at most 15 in the tests' random problems with ``k = 10`` (5.4 on average).
+:data:`MAX_ITERATIONS_BASE` ``+`` :data:`MAX_ITERATIONS_PER_JOINT` ``k`` outer iterations
+bound a pathological round-off cycle (never reached in the tests); the result is then the
+last face's candidate. The small Cholesky factorisation and Gram-Schmidt QR are written
+out, the same loops as the engine's.
 
 ``_engine.cpp``'s ``coulomb_step`` is the same algorithm, in the same order, with the same
 tolerances: the two backends agree to round-off.
@@ -136,8 +140,8 @@ def coulomb_step(mass: np.ndarray, v_free: np.ndarray, rows: np.ndarray,
     mass, v_free, rows = (np.asarray(x, dtype=float) for x in (mass, v_free, rows))
     k, n = rows.shape
     hc = h * np.asarray(friction, dtype=float)
-    lower = np.linalg.cholesky(mass)
-    e = np.linalg.solve(lower, rows.T)
+    lower = _cholesky(mass)
+    e = _forward_solve(lower, rows.T)
     d = lower.T @ v_free
     norms = np.sqrt(np.sum(e * e, axis=0))
     tol = KKT_TOLERANCE * (np.linalg.norm(d) + norms @ hc) * norms
@@ -160,13 +164,12 @@ def coulomb_step(mass: np.ndarray, v_free: np.ndarray, rows: np.ndarray,
         while True:
             free = np.flatnonzero(state == 0.0)
             bound = np.flatnonzero(state != 0.0)
-            q, r = np.linalg.qr(e[:, free])
             solves += 1
-            pivots = np.abs(np.diag(r))
-            if first and pivots.min() <= RANK_TOLERANCE * pivots.max():
-                state[t], blocked[t] = side, True  # dependent on the free columns
+            z = _least_squares(e[:, free], d - e[:, bound] @ mu[bound])
+            if z is None:  # dependent on the free columns (only t can be)
+                if first:
+                    state[t], blocked[t] = side, True
                 break
-            z = np.linalg.solve(r, q.T @ (d - e[:, bound] @ mu[bound]))
             zt = z[int(np.searchsorted(free, t))] if first else 0.0
             if first and side * (zt - mu[t]) >= 0.0:
                 state[t], blocked[t] = side, True  # pushed further out: round-off
@@ -215,3 +218,49 @@ def _face_speeds(mass: np.ndarray, v_free: np.ndarray, rows: np.ndarray, hc: np.
         return np.zeros(n)
     z = np.linalg.solve(basis.T @ mass @ basis, basis.T @ (mass @ v_free - g))
     return basis @ z
+
+
+def _cholesky(a: np.ndarray) -> np.ndarray:
+    """The lower Cholesky factor of a symmetric positive definite matrix, written out.
+
+    The engine's ``cholesky_lower``, the same loops (small ``n``).
+    """
+    n = a.shape[0]
+    lower = np.zeros((n, n))
+    for j in range(n):
+        lower[j, j] = np.sqrt(a[j, j] - lower[j, :j] @ lower[j, :j])
+        for i in range(j + 1, n):
+            lower[i, j] = (a[i, j] - lower[i, :j] @ lower[j, :j]) / lower[j, j]
+    return lower
+
+
+def _forward_solve(lower: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``L^-1 b`` by forward substitution (the engine's ``forward_solve``)."""
+    x = np.array(b, dtype=float)
+    for i in range(lower.shape[0]):
+        x[i] = (x[i] - lower[i, :i] @ x[:i]) / lower[i, i]
+    return x
+
+
+def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """``z`` minimising ``|a z - b|`` by modified Gram-Schmidt (the engine's ``least_squares``).
+
+    Returns None if a pivot ``|R_jj|`` is at most :data:`RANK_TOLERANCE` times the largest
+    column norm of ``a`` (dependent columns).
+    """
+    m = a.shape[1]
+    q = np.array(a, dtype=float)
+    r = np.zeros((m, m))
+    largest = float(np.sqrt(np.sum(a * a, axis=0)).max()) if m else 0.0
+    for j in range(m):
+        for i in range(j):
+            r[i, j] = q[:, i] @ q[:, j]
+            q[:, j] -= r[i, j] * q[:, i]
+        r[j, j] = np.linalg.norm(q[:, j])
+        if not r[j, j] > RANK_TOLERANCE * largest:
+            return None
+        q[:, j] /= r[j, j]
+    z = q.T @ b
+    for i in range(m - 1, -1, -1):
+        z[i] = (z[i] - r[i, i + 1:] @ z[i + 1:]) / r[i, i]
+    return z
