@@ -249,7 +249,7 @@ class Backend(MotorTerms, Protocol):
 
     Attributes:
         name: The registry's name of the backend (``"python"``, ``"compiled"``).
-        key: The motor angles of the current configuration (None: none, or stale).
+        key: The motor angles [rad] of the current configuration (None: none, or stale).
     """
 
     name: str
