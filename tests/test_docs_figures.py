@@ -35,6 +35,7 @@ def run_check(folder: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=600, cwd=REPO)
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("backend")
 def test_committed_figures_are_up_to_date():
     done = run_check(FIGURES)
@@ -49,6 +50,7 @@ def test_readme_shows_the_figures():
         assert (REPO / target).is_file(), target
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("backend")
 def test_check_names_stale_figures(tmp_path):
     from PIL import Image, PngImagePlugin

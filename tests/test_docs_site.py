@@ -77,6 +77,7 @@ def site(backend, tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_every_page_is_built(site):
     """Each page of the nav is in the site, and each Markdown file of docs/ is in the nav."""
     import yaml
@@ -90,6 +91,7 @@ def test_every_page_is_built(site):
     assert not (site / "make_figures").exists() and not (site / "make_figures.py").exists()
 
 
+@pytest.mark.slow
 def test_walkthrough_is_rendered_with_its_outputs(site):
     """The notebook page shows the executed notebook: its text, outputs and figures."""
     html = built_page(site, "walkthrough.ipynb").read_text(encoding="utf-8")
@@ -100,6 +102,7 @@ def test_walkthrough_is_rendered_with_its_outputs(site):
     assert "Traceback" not in html
 
 
+@pytest.mark.slow
 def test_api_reference_documents_the_public_names(site):
     """The API page has an entry for every name in ``pinfivebar.__all__``."""
     html = built_page(site, "reference/index.md").read_text(encoding="utf-8")
@@ -110,6 +113,7 @@ def test_api_reference_documents_the_public_names(site):
     assert 'id="pinfivebar.control.stability.critical_gain"' in control
 
 
+@pytest.mark.slow
 def test_figures_are_on_the_site(site):
     """The committed figures the pages show are copied to the site."""
     html = built_page(site, "index.md").read_text(encoding="utf-8")

@@ -185,6 +185,7 @@ def test_workspace(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_tutorial(tmp_path, capsys):
     """``tutorial --serial --no-scene``: the README's main job, figures and summary (~30 s)."""
     out = tmp_path / "tutorial"

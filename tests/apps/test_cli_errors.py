@@ -29,10 +29,16 @@ def refuse_json(constant: str):
     raise ValueError(f"bare {constant} is not JSON")
 
 
-@pytest.fixture
-def files(tmp_path, general_geometry):
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, general_geometry, backend):
     """Bad inputs: a damaged result, a .npy, a regular file, a FIFO, a directory, JSON files
-    that are not a simulate summary and a five-bar's URDF without its sidecar."""
+    that are not a simulate summary and a five-bar's URDF without its sidecar.
+
+    Made once per backend and shared by the cases: each is refused before it writes
+    anything, and each checks that the FIFO, the folder and the file in its way are left
+    as they were.
+    """
+    tmp_path = tmp_path_factory.mktemp("cli-errors")
     good = tmp_path / "run"
     assert main(["simulate", "--out", str(good), "--duration", "0.1"]) == 0
     data = (good / "result.npz").read_bytes()

@@ -54,6 +54,7 @@ def test_notebook_only_calls_the_package():
     assert defining == []
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("backend")
 def test_notebook_executes(tmp_path, kernel_name):
     """Every cell runs without error in a fresh kernel."""

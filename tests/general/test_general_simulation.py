@@ -15,6 +15,17 @@ CLOSURE_TOLERANCE = 1e-9
 GOAL = np.array([0.3, -0.2])
 
 
+def load_python(urdf, **kwargs):
+    """The general loop on the Python backend, asked for by name.
+
+    A general loop runs on the Python backend only (the compiled one refuses it and
+    "auto" falls back to Python, which test_same_numbers_on_both_backends and
+    tests/general/test_general_loading check under each backend), so the physics here
+    runs once.
+    """
+    return load(urdf, "python", backend="python", **kwargs)
+
+
 def joint_reference():
     return minimum_jerk(np.zeros(2), GOAL, 2.0, space="joint")
 
@@ -24,10 +35,10 @@ def joint_reference():
     lambda ref: FeedforwardPDController(ref, kp=20.0, kd=1.0),
     lambda ref: ComputedTorqueController(ref, kp=400.0, kd=40.0),
 ], ids=["pd", "feedforward", "computed-torque"])
-def test_joint_space_controllers_track_and_keep_the_loop_closed(cad, backend, make):
+def test_joint_space_controllers_track_and_keep_the_loop_closed(cad, make):
     """A 2 s run: ok, closure residual <= 1e-9 m at every sample, the goal reached."""
     description, urdf = cad
-    robot = load(urdf, backend)
+    robot = load_python(urdf)
     result = simulate(robot, make(joint_reference()), dt=1e-3)
     assert result.status == "ok", result.reason
     assert len(result.t) == 2001
@@ -37,9 +48,9 @@ def test_joint_space_controllers_track_and_keep_the_loop_closed(cad, backend, ma
     np.testing.assert_allclose(result.x[-1], robot.endpoint(result.q[-1]), atol=1e-12)
 
 
-def test_tracking_improves_with_the_gains(cad, backend):
+def test_tracking_improves_with_the_gains(cad):
     description, urdf = cad
-    robot = load(urdf, backend)
+    robot = load_python(urdf)
     start = np.array([0.05, -0.05])  # off the reference: the error decays at the gains' rate
     errors = [np.abs(simulate(robot, ComputedTorqueController(joint_reference(), kp=kp,
                                                               kd=2.0 * np.sqrt(kp)),
@@ -52,10 +63,10 @@ def test_tracking_improves_with_the_gains(cad, backend):
 @pytest.mark.parametrize(("controller", "kp", "kd"), [
     (FeedforwardPDController, 20.0, 1.0),  # PD gains on H ~ 0.01 kg m^2: stable at 1 kHz
     (ComputedTorqueController, 400.0, 40.0)], ids=["feedforward", "computed-torque"])
-def test_task_space_reference(cad, backend, controller, kp, kd):
+def test_task_space_reference(cad, controller, kp, kd):
     """A task-space minimum-jerk line in the mechanism's plane, through numeric IK."""
     description, urdf = cad
-    robot = load(urdf, backend)
+    robot = load_python(urdf)
     start = robot.endpoint(np.zeros(2))
     goal = start + np.array([0.03, -0.02])
     ref = minimum_jerk(start, goal, 1.0)
@@ -85,10 +96,10 @@ def free_motion(robot, v0, duration=2.0, dt=1e-3):
     return result, energy(robot, result.q_full, np.array(v_full))
 
 
-def test_energy_is_conserved_in_free_motion(cad, backend):
+def test_energy_is_conserved_in_free_motion(cad):
     """No torque, no friction, no gravity: the kinetic energy stays (RK4, 2 s at 1 ms)."""
     description, urdf = cad
-    robot = load(urdf, backend, gravity=(0.0, 0.0, 0.0))
+    robot = load_python(urdf, gravity=(0.0, 0.0, 0.0))
     result, e = free_motion(robot, np.array([1.0, -0.5]))
     assert result.status == "ok", result.reason
     assert result.closure_residual.max() <= CLOSURE_TOLERANCE
@@ -96,10 +107,10 @@ def test_energy_is_conserved_in_free_motion(cad, backend):
     assert np.abs(e - e[0]).max() <= 1e-8 * e[0]
 
 
-def test_energy_is_conserved_in_a_swing_under_gravity(weld, backend):
+def test_energy_is_conserved_in_a_swing_under_gravity(weld):
     """Gravity on: potential and kinetic energy trade, their sum stays up to the RK4
     truncation error, which shrinks at least 16-fold when dt halves (fourth order)."""
-    robot = load(weld[1], backend)
+    robot = load_python(weld[1])
     drifts = []
     for dt in (1e-3, 5e-4):
         result, e = free_motion(robot, np.array([0.3, -0.2]), dt=dt)

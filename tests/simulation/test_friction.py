@@ -271,7 +271,7 @@ def test_coulomb_friction_on_every_joint_of_a_general_loop(tmp_path):
     data = model.createData()
     v_tree = []
     for q_full, q, v in zip(result.q_full, result.q, result.v, strict=True):
-        robot.use_configuration(q_full)
+        robot.state.q_tree = q_full
         v_tree.append(robot.null_space(q) @ v)
     v_tree = np.array(v_tree)
     energy = np.array([pin.computeKineticEnergy(model, data, q, v)

@@ -12,6 +12,9 @@ from pinfivebar import SimulationResult
 from pinfivebar.simulation.sweep import SerialExecutor
 from pinfivebar.tutorial import run_tutorial, tutorial_reference
 
+#: Every test here reads one whole tutorial run (tens of seconds per backend).
+pytestmark = pytest.mark.slow
+
 FILES = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep.png",
          "summary.json", "feedback.npz", "feedforward.npz", "replay_joint_angles.png",
          "replay_endpoint_xy.png", "replay_endpoint_path.png", "replay_vs_accurate.png",

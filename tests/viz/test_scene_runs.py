@@ -205,6 +205,7 @@ def test_runs_bad_arguments(robot, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("backend")
 def test_tutorial_scene_animates_feedback_with_feedforward_faint(tmp_path):
     """``run_tutorial``'s scene: the feedback robot in full, the feedforward one faint."""
