@@ -58,13 +58,7 @@ EXEMPT: dict[str, str] = {
 #: Failing docstrings in files owned by an engineer who is changing them now
 #: (robot.py, backends/, simulation/loop.py, _engine.cpp): "qualified name": what fails.
 #: They fix them there; the test fails when one passes, so that it leaves the list.
-PENDING: dict[str, str] = {
-    f"backends.Backend.{method}": "backends/protocol.py: the protocol's methods have no "
-    "docstring; the laws branch declares the protocol anew (issue 22, item 5)"
-    for method in ("bias_forces", "close", "configuration", "forward_dynamics", "hold",
-                   "inverse_dynamics", "mass_matrix", "motor_dynamics", "null_space",
-                   "run_law", "run_model_law", "set_configuration")
-}
+PENDING: dict[str, str] = {}
 
 #: The subpackages whose ``__all__`` lists public names too (beside ``pinfivebar``'s).
 SUBPACKAGES = ("apps", "backends", "control", "identification", "io", "model", "simulation",

@@ -239,9 +239,36 @@ class LawRun:
 class MotorTerms(Protocol):
     """The motor terms at one state: a backend at its current configuration."""
 
-    def mass_matrix(self) -> np.ndarray: ...  # noqa: D102
-    def bias_forces(self, v: np.ndarray) -> np.ndarray: ...  # noqa: D102
-    def motor_dynamics(self, v: np.ndarray) -> tuple: ...  # noqa: D102
+    def mass_matrix(self) -> np.ndarray:
+        """The mass matrix in motor coordinates H = S^T M S.
+
+        Returns:
+            H at the current configuration, shape (n, n) [kg m^2].
+        """
+        ...
+
+    def bias_forces(self, v: np.ndarray) -> np.ndarray:
+        """Coriolis, centrifugal and gravity torques in motor coordinates.
+
+        Args:
+            v: Motor speeds [rad/s], shape (n,).
+
+        Returns:
+            The bias b(q, v) with tau = H a + b, shape (n,) [N m].
+        """
+        ...
+
+    def motor_dynamics(self, v: np.ndarray) -> tuple:
+        """Every motor term at once: (H, bias, J, J_dot).
+
+        Args:
+            v: Motor speeds [rad/s], shape (n,).
+
+        Returns:
+            H [kg m^2], the bias [N m], the endpoint Jacobian J [m/rad] and its time
+            derivative J_dot [m/(rad s)] (both None for a serial tree).
+        """
+        ...
 
 
 class Backend(MotorTerms, Protocol):
@@ -255,24 +282,126 @@ class Backend(MotorTerms, Protocol):
     name: str
     key: tuple[float, ...] | None
 
-    def close(self, guess: np.ndarray) -> None: ...  # noqa: D102
-    def set_configuration(self, q_full: np.ndarray) -> None: ...  # noqa: D102
-    def configuration(self) -> np.ndarray: ...  # noqa: D102
-    def null_space(self) -> np.ndarray: ...  # noqa: D102
-    def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray: ...  # noqa: D102
-    def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray: ...  # noqa: D102
+    def close(self, guess: np.ndarray) -> None:
+        """Close the loop by Newton on the passive angles and make it current.
 
-    def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,  # noqa: D102
+        Args:
+            guess: A tree configuration [rad], shape (nq,); its motor angles are kept.
+
+        Raises:
+            SingularityError: If the passive block J_p is singular on the way (type 2).
+            ClosureError: If the iterations do not converge.
+        """
+        ...
+
+    def set_configuration(self, q_full: np.ndarray) -> None:
+        """Make a closed tree configuration current, as it is.
+
+        Args:
+            q_full: Tree configuration [rad], shape (nq,).
+        """
+        ...
+
+    def configuration(self) -> np.ndarray:
+        """The current tree configuration.
+
+        Returns:
+            A copy of it [rad], shape (nq,).
+        """
+        ...
+
+    def null_space(self) -> np.ndarray:
+        """The map S = d q_tree / d q_motor of the closure's null space.
+
+        Returns:
+            S at the current configuration, shape (nv, n) [-].
+        """
+        ...
+
+    def forward_dynamics(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The motor accelerations under motor torques.
+
+        Args:
+            v: Motor speeds [rad/s], shape (n,).
+            tau: Motor torques [N m], shape (n,).
+
+        Returns:
+            a = H^-1 (tau - b), shape (n,) [rad/s^2].
+        """
+        ...
+
+    def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The motor torques that give motor accelerations.
+
+        Args:
+            v: Motor speeds [rad/s], shape (n,).
+            a: Motor accelerations [rad/s^2], shape (n,).
+
+        Returns:
+            tau = H a + b, shape (n,) [N m].
+        """
+        ...
+
+    def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
              tau: np.ndarray, h: float, max_speed2: float, method: int = 0
-             ) -> tuple[Status, int]: ...
+             ) -> tuple[Status, int]:
+        """Integrate ``n_steps`` steps from ``states[start]`` with tree torques held.
 
-    def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,  # noqa: D102
+        Args:
+            states: Tree states (q, v, a) per sample, written in place [rad, rad/s, rad/s^2].
+            tips: Closure-frame positions per sample, written in place [m].
+            start: Index of the first sample.
+            n_steps: Number of steps.
+            tau: Tree torques held over the steps [N m], shape (nv,).
+            h: Step [s].
+            max_speed2: Largest |v|^2 allowed [rad^2/s^2].
+            method: Integrator code (:data:`INTEGRATORS`).
+
+        Returns:
+            The outcome and the number of valid samples from ``start``.
+        """
+        ...
+
+    def run_law(self, states: np.ndarray, tips: np.ndarray, start: int, stop: int,
                 offsets: np.ndarray, gain: np.ndarray, lim: np.ndarray, every: int, h: float,
-                max_speed2: float, method: int = 0) -> tuple[Status, int]: ...
+                max_speed2: float, method: int = 0) -> tuple[Status, int]:
+        """Integrate steps start..stop-1 under an affine law of the tree state.
 
-    def run_model_law(self, states: np.ndarray, tips: np.ndarray,  # noqa: D102
+        Args:
+            states: Tree states per sample, written in place [rad, rad/s, rad/s^2].
+            tips: Closure-frame positions per sample, written in place [m].
+            start: First sample.
+            stop: Last sample, excluded.
+            offsets: Tree-torque offsets per sample [N m], shape (N, nv).
+            gain: State-feedback gain on y = (q, v) [N m/rad, N m s/rad].
+            lim: Torque limits of the tree joints [N m], shape (nv,).
+            every: Steps per control tick (the law is sampled and held).
+            h: Step [s].
+            max_speed2: Largest |v|^2 allowed [rad^2/s^2].
+            method: Integrator code (:data:`INTEGRATORS`).
+
+        Returns:
+            The outcome and the number of valid samples.
+        """
+        ...
+
+    def run_model_law(self, states: np.ndarray, tips: np.ndarray,
                       commands: np.ndarray, start: int, stop: int, run: LawRun
-                      ) -> tuple[Status, int]: ...
+                      ) -> tuple[Status, int]:
+        """Integrate steps start..stop-1 under a model-based law.
+
+        Args:
+            states: Tree states per sample, written in place [rad, rad/s, rad/s^2].
+            tips: Closure-frame positions per sample, written in place [m].
+            commands: Each tick's commanded motor torques, written in place [N m].
+            start: First sample.
+            stop: Last sample, excluded.
+            run: The law and its run settings (:class:`LawRun`).
+
+        Returns:
+            The outcome and the number of valid samples.
+        """
+        ...
 
 
 def type1_singularity(q: np.ndarray, det: float) -> SingularityError:
