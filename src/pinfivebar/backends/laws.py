@@ -22,9 +22,10 @@ and ``pd = pd_offset[i] - kp q - kd v``:
   the gains are then the error dynamics', kp [1/s^2] and kd [1/s]).
 
 A task-space feedforward at a serial (type 1) singularity, ``|det J| <
-jacobian_tolerance`` (or ``det J = 0``), raises :class:`~pinfivebar.exceptions.SingularityError`
-(:func:`~.protocol.type1_singularity`) on every path: a run then ends at that tick with
-``Status.CONTROLLER``.
+jacobian_tolerance`` (:func:`~pinfivebar.model.kinematics.type1_tolerance`, or ``det J =
+0``), raises :class:`~pinfivebar.exceptions.SingularityError`
+(:func:`~pinfivebar.model.kinematics.type1_singularity`) on every path: a run then ends at
+that tick with ``Status.CONTROLLER``.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from .protocol import LAWS, LawRun, MotorTerms, type1_singularity
+from ..model.kinematics import type1_singularity
+from .protocol import LAWS, LawRun, MotorTerms
 
 __all__ = ["check_law_run", "law_torque"]
 

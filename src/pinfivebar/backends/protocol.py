@@ -32,7 +32,7 @@ from ..model.loop import LoopModel
 
 __all__ = ["ENGINE_STATUSES", "INTEGRATORS", "LAWS", "Backend", "LawRun", "ModelLaw",
            "MotorTerms", "Status", "Topology", "closure_failure", "mass_matrix_error",
-           "type1_singularity", "type2_singularity"]
+           "type2_singularity"]
 
 #: The fixed-step integrators, by name, with the code the backends take. Each steps
 #: y = (q, v) from the constrained acceleration a(q, v) of the step's start (RK4: of its
@@ -402,14 +402,6 @@ class Backend(MotorTerms, Protocol):
             The outcome and the number of valid samples.
         """
         ...
-
-
-def type1_singularity(q: np.ndarray, det: float) -> SingularityError:
-    """The error for a singular endpoint Jacobian (``det`` [m^2]) at motor angles q."""
-    q = np.asarray(q, dtype=float)
-    return SingularityError(
-        f"serial (type 1) singularity at q = {q.tolist()} rad: det J = {det:.3e} m^2 "
-        "(a leg is stretched or folded)", q=q, kind="type 1", measure=float(det))
 
 
 def type2_singularity(q: np.ndarray, det: float) -> SingularityError:

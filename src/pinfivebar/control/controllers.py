@@ -23,7 +23,7 @@ from .._validation import as_gain
 from ..backends.laws import law_torque
 from ..backends.protocol import ModelLaw
 from ..exceptions import InvalidInputError
-from ..model.kinematics import PATH_SINGULARITY_TOLERANCE
+from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, type1_tolerance
 from ..robot.paths import task_to_joint
 from .planner import MinimumJerkPath
 
@@ -244,7 +244,7 @@ class Controller:
         kind = self._law_kind(robot)
         self._law = None if kind is None else ModelLaw(
             kind, self._pd_offset, _law_reference(kind, self.samples.a, self.samples.xdd),
-            self.kp, self.kd, _jacobian_tolerance(robot))
+            self.kp, self.kd, type1_tolerance(robot.legs, robot.settings.singular_tolerance))
 
     def _law_kind(self, robot: Robot) -> str | None:
         """The kind of the built-in law for this robot (None: :meth:`torque` is the law)."""
@@ -468,14 +468,6 @@ def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
     if kind == "gravity-pd":
         return np.zeros_like(a)
     return a
-
-
-def _jacobian_tolerance(robot: Robot) -> float:
-    """|det J| [m^2] of a type 1 singularity, as :meth:`Robot.solve_jacobian` judges it."""
-    legs = robot.legs
-    if legs is None:
-        return 0.0
-    return robot.settings.singular_tolerance * legs.left.proximal * legs.right.proximal
 
 
 class _RobotTerms:

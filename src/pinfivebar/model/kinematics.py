@@ -31,7 +31,7 @@ from .legs import ARRAYS, Legs, side
 from .modes import check_assembly_mode, check_working_mode
 
 __all__ = ["PATH_SINGULARITY_TOLERANCE", "JointPath", "five_bar_ik_start", "five_bar_path",
-           "solve_jacobian"]
+           "solve_jacobian", "type1_singularity", "type1_tolerance"]
 
 #: Default tolerance on the singularity measures (sines of link angles) along a path.
 PATH_SINGULARITY_TOLERANCE = 1e-2
@@ -138,6 +138,25 @@ def five_bar_path(legs: Legs, working_mode: str, assembly_mode: str, x: np.ndarr
     return JointPath(q, v, a, type1, type2)
 
 
+def type1_tolerance(legs: Legs | None, singular_tolerance: float) -> float:
+    """|det J| [m^2] below which a five-bar's endpoint Jacobian is singular (type 1).
+
+    ``det J = l1_L l1_R sin(elbow_L) sin(elbow_R) / sin(distal angle)``: the tolerance is
+    ``singular_tolerance`` [-] times the proximal lengths; 0 without legs (no five-bar).
+    """
+    if legs is None:
+        return 0.0
+    return singular_tolerance * legs.left.proximal * legs.right.proximal
+
+
+def type1_singularity(q: np.ndarray, det: float) -> SingularityError:
+    """The error for a singular endpoint Jacobian (``det`` [m^2]) at motor angles q [rad]."""
+    q = np.asarray(q, dtype=float)
+    return SingularityError(
+        f"serial (type 1) singularity at q = {q.tolist()} rad: det J = {det:.3e} m^2 "
+        "(a leg is stretched or folded)", q=q, kind="type 1", measure=float(det))
+
+
 def solve_jacobian(jacobian: np.ndarray, rhs: np.ndarray, q: np.ndarray,
                    tolerance: float = 0.0) -> np.ndarray:
     """Solve J(q) z = rhs, raising a clear error at a serial (type 1) singularity.
@@ -146,9 +165,7 @@ def solve_jacobian(jacobian: np.ndarray, rhs: np.ndarray, q: np.ndarray,
         jacobian: The endpoint Jacobian J(q), shape (2, 2) [m/rad].
         rhs: Right-hand side [m] (or [m/s], [m/s^2]), shape (2,) or (2, k).
         q: Motor angles [rad] (for the message).
-        tolerance: |det J| [m^2] below which J is singular: ``settings.singular_tolerance``
-            times the proximal lengths for a five-bar (``det J = l1_L l1_R sin(elbow_L)
-            sin(elbow_R) / sin(distal angle)``), 0 otherwise.
+        tolerance: |det J| [m^2] below which J is singular (:func:`type1_tolerance`).
 
     Raises:
         InvalidInputError: If ``rhs`` is not finite with shape (2,) or (2, k).
@@ -160,10 +177,7 @@ def solve_jacobian(jacobian: np.ndarray, rhs: np.ndarray, q: np.ndarray,
             f"rhs must be finite with shape (2,) or (2, k), got {rhs.tolist()}")
     det = float(np.linalg.det(jacobian))
     if abs(det) < tolerance:
-        q = np.asarray(q, dtype=float)
-        raise SingularityError(
-            f"serial (type 1) singularity at q = {q.tolist()} rad: det J = "
-            f"{det:.3e} m^2 (a leg is stretched or folded)", q=q, kind="type 1", measure=det)
+        raise type1_singularity(q, det)
     return np.linalg.solve(jacobian, rhs)
 
 

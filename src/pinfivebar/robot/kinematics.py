@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from ..backends import Backend, Topology
 from ..exceptions import ClosureError, SingularityError, WorkspaceError
-from ..model.kinematics import five_bar_ik_start, solve_jacobian
+from ..model.kinematics import five_bar_ik_start, solve_jacobian, type1_tolerance
 from ..model.legs import Legs
 from ..model.settings import Settings
 from .state import State
@@ -137,9 +137,7 @@ class Kinematics:
 
     def type1_tolerance(self) -> float:
         """|det J| [m^2] below which a five-bar is at a type 1 singularity (0 otherwise)."""
-        legs = self.legs
-        return 0.0 if legs is None else (
-            self.settings.singular_tolerance * legs.left.proximal * legs.right.proximal)
+        return type1_tolerance(self.legs, self.settings.singular_tolerance)
 
     # ----------------------------------------------------------------- inverse kinematics
     def inverse_kinematics(self, x: np.ndarray) -> np.ndarray:
