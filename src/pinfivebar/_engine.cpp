@@ -165,6 +165,13 @@ struct MotorDynamics {
   bool closed;
 };
 
+// The terms of the motor-space inverse dynamics along a path q(s) (path_terms): per row,
+// the closed tree configuration, a = H q', b = H q'' + C(q, q') q', c = g(q) [N m] and S
+// (nv x n, row-major in nv * n columns).
+struct PathTerms {
+  RowMatrix trees, a, b, c, s;
+};
+
 // The speeds after a step with Coulomb friction (part 2; bound in part 1 as coulomb_step):
 // speeds v+ minimising 1/2 (v - v_free)^T H (v - v_free) + h sum_j c_j |r_j v| (motor
 // coordinates), the friction impulses mu [N m s] (H (v+ - v_free) + R^T mu = 0, |mu_j| <= h c_j),
@@ -208,6 +215,9 @@ public:
   Eigen::VectorXd forward_dynamics(const Eigen::VectorXd & v, const Eigen::VectorXd & tau);
   Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd & v, const Eigen::VectorXd & a);
   MotorDynamics motor_dynamics(const Eigen::VectorXd & v);
+  // tau = a(s) s_ddot + b(s) s_dot^2 + c(s) along a path (toppra's form), row by row.
+  PathTerms path_terms(const Eigen::VectorXd & guess, const RowMatrix & q, const RowMatrix & dq,
+                       const RowMatrix & ddq);
   Eigen::VectorXd tree_rnea(const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & a);
   // Part 4: stepping.
   Eigen::VectorXd constraint_dynamics(const Eigen::VectorXd & q, const Eigen::VectorXd & v,
@@ -1067,6 +1077,40 @@ MotorDynamics Engine::motor_dynamics(const Eigen::VectorXd & v) {
   return out;
 }
 
+// Along a path q(s) in motor coordinates with derivatives dq = q'(s), ddq = q''(s): row i's loop
+// closed from row i-1's configuration (row 0's from guess), then tau = H q'' s_dot^2 + H q' s_ddot
+// + bias(q' s_dot) = a s_ddot + b s_dot^2 + c, the bias being quadratic in the speed plus gravity.
+PathTerms Engine::path_terms(const Eigen::VectorXd & guess, const RowMatrix & q, const RowMatrix & dq,
+                             const RowMatrix & ddq) {
+  State & s = *s_;
+  const int n = s.n_motors();
+  const Eigen::Index rows = q.rows();
+  require(q.cols() == n && dq.rows() == rows && dq.cols() == n && ddq.rows() == rows && ddq.cols() == n,
+          "q, dq and ddq must have shape (N, n_motors)");
+  require_finite(q, "q"), require_finite(dq, "dq"), require_finite(ddq, "ddq");
+  PathTerms out;
+  out.trees.resize(rows, s.nv), out.a.resize(rows, n), out.b.resize(rows, n), out.c.resize(rows, n);
+  out.s.resize(rows, static_cast<Eigen::Index>(s.nv) * n);
+  Eigen::VectorXd g = guess;
+  const Eigen::VectorXd still = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    if (g.size() == s.nv)
+      for (int k = 0; k < n; ++k) g[s.motor_idx[static_cast<std::size_t>(k)]] = q(i, k);
+    close(g);
+    g = s.q;
+    s.compute_h();
+    const Eigen::VectorXd c = s.bias(still);
+    const Eigen::VectorXd d = dq.row(i).transpose(), dd = ddq.row(i).transpose();
+    out.c.row(i) = c.transpose();
+    out.a.row(i) = (s.h * d).transpose();
+    out.b.row(i) = (s.h * dd + s.bias(d) - c).transpose();
+    out.trees.row(i) = s.q.transpose();
+    for (int r = 0; r < s.nv; ++r)
+      for (int k = 0; k < n; ++k) out.s(i, static_cast<Eigen::Index>(r) * n + k) = s.s(r, k);
+  }
+  return out;
+}
+
 Eigen::VectorXd Engine::tree_rnea(const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & a) {
   const int nv = s_->nv;
   require(q.size() == nv && v.size() == nv && a.size() == nv, "q, v, a must have shape (nv,)");
@@ -1399,6 +1443,13 @@ PYBIND11_MODULE(_engine, m) {
            return py::make_tuple(d.h, d.bias, d.jac, d.jac_dot);
          },
          py::arg("v"))
+    .def("path_terms",
+         [](Engine & e, const Eigen::VectorXd & guess, const RowMatrix & q, const RowMatrix & dq,
+            const RowMatrix & ddq) -> py::tuple {
+           const PathTerms t = e.path_terms(guess, q, dq, ddq);
+           return py::make_tuple(t.trees, t.a, t.b, t.c, t.s);
+         },
+         py::arg("guess"), py::arg("q"), py::arg("dq"), py::arg("ddq"))
     .def("tree_mass_matrix", &Engine::tree_mass_matrix, py::arg("q"))
     .def("tree_rnea", &Engine::tree_rnea, py::arg("q"), py::arg("v"), py::arg("a"))
     .def("constraint_dynamics", &Engine::constraint_dynamics, py::arg("q"), py::arg("v"), py::arg("tau"))

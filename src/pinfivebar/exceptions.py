@@ -11,6 +11,7 @@ __all__ = [
     "BackendError",
     "ClosureError",
     "GeometryError",
+    "InfeasibleError",
     "InvalidInputError",
     "MemoryLimitError",
     "OutputPathError",
@@ -107,6 +108,14 @@ class SingularityError(PinFiveBarError):
         self.measure = measure
         self.time = time
         self.point = point
+
+
+class InfeasibleError(PinFiveBarError):
+    """No motion fits the limits asked (torque, speed, acceleration) along a path.
+
+    Raised by the planners of :mod:`pinfivebar.planning`, with where and why in the
+    message (e.g. gravity alone needs more torque than a motor gives).
+    """
 
 
 class WorkspaceError(PinFiveBarError):

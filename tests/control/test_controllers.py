@@ -215,7 +215,7 @@ def test_tutorial_gains():
     (lambda ref: PDController(ref, [[1.0, 2.0]], 2.0),
      "kp must be a scalar or a vector, got shape (1, 2)"),
     (lambda ref: PDController([0.273, 0.273], 0.02, 2.0),
-     "reference must be a pinfivebar.MinimumJerkPath (see minimum_jerk), got list"),
+     "reference must implement the reference protocol"),
     (lambda ref: PDController(ref, 0.02, 2.0, velocity_estimate="kalman"),
      "unknown velocity_estimate 'kalman'; valid: ['measured', 'backward_difference']"),
     (lambda ref: PDController(ref, 0.02, 2.0).gains, "the controller is not bound to a robot yet"),

@@ -184,6 +184,12 @@ class CompiledBackend:
         except (_engine.SingularFailure, _engine.ClosureFailure):
             return tuple(self._call(self._engine.motor_dynamics, v))
 
+    def path_terms(self, guess: np.ndarray, q: np.ndarray, dq: np.ndarray,  # noqa: D102
+                   ddq: np.ndarray) -> tuple:
+        self.key = None
+        trees, a, b, c, s = self._call(self._engine.path_terms, guess, q, dq, ddq)
+        return trees, a, b, c, s.reshape(len(q), -1, q.shape[1])
+
     def hold(self, states, tips, start, n_steps, tau, h, max_speed2, method=0):  # noqa: D102
         self.key = None
         status, valid = self._engine.hold(states, tips, start, n_steps, tau, h, max_speed2,

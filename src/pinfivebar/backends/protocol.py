@@ -342,6 +342,32 @@ class Backend(MotorTerms, Protocol):
         """
         ...
 
+    def path_terms(self, guess: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                   ddq: np.ndarray) -> tuple:
+        """The motor-space inverse dynamics along a path q(s), in toppra's form.
+
+        Along the path, tau = a(s) s_ddot + b(s) s_dot^2 + c(s), with a = H q',
+        b = H q'' + C(q, q') q' and c = g(q) (friction left out). Each row's loop is
+        closed from the previous row's configuration (the first from ``guess``); the last
+        row's stays current.
+
+        Args:
+            guess: Tree configuration [rad], shape (nq,), near the path's first row (its
+                assembly mode is kept).
+            q: Motor angles q(s) [rad], shape (N, n).
+            dq: Their derivatives q'(s) [rad per unit of s], shape (N, n).
+            ddq: Second derivatives q''(s) [rad per unit of s squared], shape (N, n).
+
+        Returns:
+            (q_tree (N, nq) [rad], a (N, n), b (N, n), c (N, n) [N m per unit],
+            S (N, nv, n) [-]).
+
+        Raises:
+            SingularityError: If the path meets a type 2 singularity.
+            ClosureError: If a row's loop does not close.
+        """
+        ...
+
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
              tau: np.ndarray, h: float, max_speed2: float, method: int = 0
              ) -> tuple[Status, int]:

@@ -257,6 +257,27 @@ class PythonBackend:
         s_dot[self._p] = -self._jp_inv @ ((dja - djb) @ s)
         return h, bias, ja @ s, dja @ s + ja @ s_dot
 
+    def path_terms(self, guess: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                   ddq: np.ndarray) -> tuple:
+        """The terms of tau = a s_ddot + b s_dot^2 + c along a path (see protocol.Backend)."""
+        rows, n = q.shape
+        nv = self._model.nv
+        trees, s_all = np.empty((rows, nv)), np.empty((rows, nv, n))
+        a, b, c = np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n))
+        g = np.array(guess, dtype=float)
+        still = np.zeros(n)
+        for i in range(rows):
+            g[self._m] = q[i]
+            self.close(g)
+            g = self._q.copy()
+            h = self.mass_matrix()
+            c[i] = self.bias_forces(still)
+            a[i] = h @ dq[i]
+            b[i] = h @ ddq[i] + self.bias_forces(dq[i]) - c[i]
+            trees[i] = g
+            s_all[i] = self.null_space()
+        return trees, a, b, c, s_all
+
     def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
         """S at a tree configuration other than the current one (not cached), (nv, n)."""
         jc = self._closure_terms(q_full)[1] if self._topology.closed else None

@@ -1,4 +1,4 @@
-"""Control: the minimum-jerk planner, the controllers and the sampled loop's eigenvalues.
+"""Control: the reference protocol, the minimum-jerk planner, the controllers, the sampled loop.
 
 A controller is a small object with one method, ``torque(t, q, v)``, fed by a planned
 reference; :mod:`~pinfivebar.control.stability` predicts from the linearised sampled
@@ -6,7 +6,7 @@ loop where a PD controller goes unstable (the same threshold found by simulation
 :mod:`pinfivebar.simulation.thresholds`; it imports SciPy, so it is not imported here).
 Control may import the layers below it -- model, backends, robot, io -- but never
 simulation, viz, tutorial or apps, which use it (layers import downward only: model ->
-backends -> robot -> io -> control -> simulation -> viz -> tutorial -> apps).
+backends -> robot -> io -> control -> planning -> simulation -> viz -> tutorial -> apps).
 """
 
 from .controllers import (
@@ -17,6 +17,7 @@ from .controllers import (
     PDController,
 )
 from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
+from .reference import Reference, TrajectorySample, check_reference
 
 __all__ = [
     "ComputedTorqueController",
@@ -25,6 +26,9 @@ __all__ = [
     "GravityCompensatedPDController",
     "MinimumJerkPath",
     "PDController",
+    "Reference",
+    "TrajectorySample",
+    "check_reference",
     "minimum_jerk",
     "minimum_jerk_path",
 ]

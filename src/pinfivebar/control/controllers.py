@@ -1,9 +1,10 @@
 """Joint-space controllers: small objects with one method, ``torque(t, q, v)``.
 
-Each controller owns its reference (a :class:`~pinfivebar.MinimumJerkPath` in task or
-joint space) and is bound to a robot when a simulation starts. Binding turns a
-task-space reference into motor references through the robot's inverse kinematics and
-Jacobians — ``q_d = IK(x_d)``, ``v_d = J^-1 x_dot_d``,
+Each controller owns its reference (any object of the reference protocol,
+:class:`~pinfivebar.control.Reference`: a :class:`~pinfivebar.MinimumJerkPath`, a timed
+path of :mod:`pinfivebar.planning`, in task or joint space) and is bound to a robot
+when a simulation starts. Binding turns a task-space reference into motor references
+through the robot's inverse kinematics and Jacobians — ``q_d = IK(x_d)``, ``v_d = J^-1 x_dot_d``,
 ``a_d = J^-1 (x_ddot_d - J_dot v_d)`` — precomputed on the simulation's time grid.
 
 Gains are scalars or per-joint vectors: ``kp`` in [N m/rad], ``kd`` in [N m s/rad]. A
@@ -25,7 +26,7 @@ from ..backends.protocol import ModelLaw
 from ..exceptions import InvalidInputError
 from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, type1_tolerance
 from ..robot.paths import task_to_joint
-from .planner import MinimumJerkPath
+from .reference import Reference, check_reference
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -84,7 +85,7 @@ _SAMPLES_LOCK = threading.Lock()
 _SAMPLES_PER_ROBOT = 8
 
 
-def reference_samples(robot: Robot, reference: MinimumJerkPath, times: np.ndarray,
+def reference_samples(robot: Robot, reference: Reference, times: np.ndarray,
                       tolerance: float = PATH_SINGULARITY_TOLERANCE) -> ReferenceSamples:
     """Sample a reference on a time grid, in joint and task space (cached, read-only).
 
@@ -119,25 +120,33 @@ def reference_samples(robot: Robot, reference: MinimumJerkPath, times: np.ndarra
     return samples
 
 
-def _sample(robot: Robot, reference: MinimumJerkPath, times: np.ndarray,
+def _sample(robot: Robot, reference: Reference, times: np.ndarray,
             tolerance: float) -> ReferenceSamples:
     """The samples of :func:`reference_samples`, computed."""
     times = times.copy()
     s = reference.sample(times)
+    dim = np.shape(s.position)[-1] if np.ndim(s.position) == 2 else -1
+    if dim < 1 or any(np.shape(a) != (len(times), dim) for a in s):
+        raise InvalidInputError(
+            f"reference.sample(times) of {len(times)} times must return three arrays of shape "
+            f"({len(times)}, n), got shapes {[np.shape(a) for a in s]}")
+    s = type(s)(*(np.asarray(a, dtype=float) for a in s))
+    if not all(np.all(np.isfinite(a)) for a in s):
+        raise InvalidInputError("reference.sample(times) returned non-finite values")
     if reference.space == "task":
         if not robot.is_closed:
             raise InvalidInputError(
                 "a task-space reference needs a five-bar; use space='joint' for a serial robot")
-        if reference.dim != 2:
-            raise InvalidInputError(f"a task-space reference must be 2-D, got {reference.dim}-D")
+        if dim != 2:
+            raise InvalidInputError(f"a task-space reference must be 2-D, got {dim}-D")
         path = task_to_joint(robot, s.position, s.velocity, s.acceleration, times=times,
                              tolerance=tolerance)
         return ReferenceSamples(times, path.q, path.v, path.a, s.position, s.velocity,
                                 s.acceleration)
-    if reference.dim != robot.n_motors:
+    if dim != robot.n_motors:
         raise InvalidInputError(
             f"a joint-space reference for this robot must have {robot.n_motors} coordinates, "
-            f"got {reference.dim}")
+            f"got {dim}")
     nan = np.full((len(times), 2), np.nan)
     x = nan.copy()
     if robot.is_closed:
@@ -166,12 +175,9 @@ class Controller:
     #: :meth:`torque` evaluates, or None for a controller that writes its own.
     law_kind: str | None = None
 
-    def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
+    def __init__(self, reference: Reference, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, velocity_estimate: str = "measured") -> None:
-        if not isinstance(reference, MinimumJerkPath):
-            raise InvalidInputError(
-                f"reference must be a pinfivebar.MinimumJerkPath (see minimum_jerk), got "
-                f"{type(reference).__name__}")
+        check_reference(reference)
         if velocity_estimate not in VELOCITY_ESTIMATES:
             raise InvalidInputError(
                 f"unknown velocity_estimate {velocity_estimate!r}; valid: "
@@ -195,7 +201,7 @@ class Controller:
         self.samples: ReferenceSamples | None = None
 
     @classmethod
-    def from_tutorial_gains(cls, reference: MinimumJerkPath, K: float = 0.02, k: float = 100.0,
+    def from_tutorial_gains(cls, reference: Reference, K: float = 0.02, k: float = 100.0,
                             **kwargs) -> Controller:
         """Build from the tutorial's gains: tau = K (e + k e_dot), i.e. kp = K, kd = K k.
 
@@ -437,7 +443,7 @@ class ComputedTorqueController(Controller):
     name = "computed-torque"
     law_kind = "computed-torque"
 
-    def __init__(self, reference: MinimumJerkPath, kp: float | np.ndarray,
+    def __init__(self, reference: Reference, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, model: MotorModel | None = None, **kwargs) -> None:
         super().__init__(reference, kp, kd, **kwargs)
         if model is not None and not callable(getattr(model, "motor_torque", None)):

@@ -17,32 +17,16 @@ through the robot's inverse kinematics and Jacobians.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
 from .._validation import as_finite_float, as_positive_float, as_vector
 from ..exceptions import InvalidInputError
+from .reference import REFERENCE_SPACES, TrajectorySample
 
-__all__ = ["MinimumJerkPath", "TrajectorySample", "minimum_jerk", "minimum_jerk_path"]
+__all__ = ["MinimumJerkPath", "minimum_jerk", "minimum_jerk_path"]
 
-_SPACES = ("task", "joint")
-
-
-class TrajectorySample(NamedTuple):
-    """Positions, velocities and accelerations of a trajectory at one or more times.
-
-    For a scalar time each array has shape (n,); for N times, shape (N, n).
-
-    Attributes:
-        position: Position [m] (task space) or [rad] (joint space).
-        velocity: Velocity [m/s] or [rad/s].
-        acceleration: Acceleration [m/s^2] or [rad/s^2].
-    """
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
+_SPACES = REFERENCE_SPACES
 
 
 def _profile(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

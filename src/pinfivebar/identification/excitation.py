@@ -41,7 +41,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._validation import as_positive_float, as_vector
-from ..control.planner import MinimumJerkPath, TrajectorySample
+from ..control.planner import MinimumJerkPath
+from ..control.reference import TrajectorySample
 from ..exceptions import ClosureError, InvalidInputError, SingularityError
 from .base import base_parameters
 from .derivatives import DerivativeFilter

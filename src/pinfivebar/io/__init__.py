@@ -6,7 +6,7 @@ of a five-bar; :mod:`~pinfivebar.io.validation` checks a file's text (in linear 
 its links' inertias before and after Pinocchio reads it; :mod:`~pinfivebar.io.record`
 keeps a robot with its results and :mod:`~pinfivebar.io.provenance` what a run records of
 its inputs. I/O may import model, backends and robot, and nothing above them (layers
-import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
+import downward only: model -> backends -> robot -> io -> control -> planning -> simulation -> viz
 -> tutorial -> apps).
 """
 

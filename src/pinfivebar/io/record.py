@@ -44,6 +44,8 @@ class RobotRecord:
         working_mode: Working mode (see :mod:`pinfivebar.model.modes`).
         assembly_mode: Assembly mode.
         settings: Fields of the robot's :class:`~pinfivebar.Settings`, by name.
+        payload: Point mass at the endpoint [kg] (:meth:`~pinfivebar.Robot.with_payload`;
+            0 in records saved before it existed).
     """
 
     file_name: str
@@ -53,6 +55,7 @@ class RobotRecord:
     working_mode: str
     assembly_mode: str
     settings: dict = field(default_factory=dict)
+    payload: float = 0.0
 
     @classmethod
     def of(cls, robot: Robot) -> RobotRecord | None:
@@ -89,7 +92,7 @@ class RobotRecord:
                 return None
         settings = {f.name: getattr(robot.settings, f.name) for f in fields(Settings)}
         return cls(source.name, text, sidecar, gravity, robot.working_mode,
-                   robot.assembly_mode, settings)
+                   robot.assembly_mode, settings, robot.payload)
 
     def to_json(self) -> str:
         """The record as JSON text (what a saved result stores)."""
@@ -111,7 +114,7 @@ class RobotRecord:
             tag = content.get("format") if isinstance(content, dict) else type(content).__name__
             raise RobotFileError(
                 f"the stored robot record has format {tag!r}; valid: {FORMAT!r}")
-        names = [f.name for f in fields(cls)]
+        names = [f.name for f in fields(cls) if f.name in content or f.name != "payload"]
         missing = [n for n in names if n not in content]
         if missing:
             raise RobotFileError(f"the stored robot record lacks {missing} (needs {names})")
@@ -124,11 +127,15 @@ class RobotRecord:
             bad.append("gravity")
         if not isinstance(record["settings"], dict):
             bad.append("settings")
+        payload = record.get("payload", 0.0)
+        if isinstance(payload, bool) or not isinstance(payload, int | float) \
+                or not (math.isfinite(payload) and payload >= 0.0):
+            bad.append("payload")
         if bad or not Path(record["file_name"]).name:
             raise RobotFileError(
                 f"the stored robot record has invalid {bad or ['file_name']}: text for "
                 f"{list(texts)} (a non-empty file name), 3 finite numbers for gravity, a "
-                "mapping for settings")
+                "mapping for settings, a mass >= 0 [kg] for payload")
         record["gravity"] = tuple(float(g) for g in gravity)
         return cls(**record)
 
@@ -154,10 +161,11 @@ class RobotRecord:
         known = {f.name for f in fields(Settings)}
         try:
             settings = Settings(**{k: v for k, v in self.settings.items() if k in known})
-            return load_robot(path, sidecar=sidecar, gravity=self.gravity,
-                              working_mode=self.working_mode,
-                              assembly_mode=self.assembly_mode, backend=backend,
-                              settings=settings)
+            robot = load_robot(path, sidecar=sidecar, gravity=self.gravity,
+                               working_mode=self.working_mode,
+                               assembly_mode=self.assembly_mode, backend=backend,
+                               settings=settings)
+            return robot.with_payload(self.payload) if self.payload else robot
         except PinFiveBarError as exc:
             raise RobotFileError(
                 f"the stored robot {self.file_name!r} does not load: {exc}") from exc
@@ -191,7 +199,7 @@ def record_json(robot: Robot) -> str:
             key = (str(robot.source), st.st_mtime_ns, st.st_size, st.st_ino,
                    tuple(float(g) for g in robot.model.gravity.linear), robot.working_mode,
                    robot.assembly_mode, robot.closure_frames, robot.motor_joints,
-                   robot.settings, robot.motors)
+                   robot.settings, robot.motors, robot.payload)
             text = _JSON_CACHE.get(key)
             if text is not None:
                 _PER_ROBOT[robot] = (stamp, text)

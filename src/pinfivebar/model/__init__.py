@@ -8,7 +8,7 @@ configurations). This is the bottom layer: its modules import only each other an
 package's private helpers (``exceptions``, ``_validation``, ``_io``), type-only imports
 included; their Robot-level forms live in :mod:`pinfivebar.robot`. Layers import
 downward only:
-model -> backends -> robot -> io -> control -> simulation -> viz -> tutorial -> apps.
+model -> backends -> robot -> io -> control -> planning -> simulation -> viz -> tutorial -> apps.
 """
 
 from .geometry import FiveBarGeometry, Link

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["MotorDynamics", "friction_torque"]
+__all__ = ["MotorDynamics", "PathDynamics", "friction_torque"]
 
 
 class MotorDynamics(NamedTuple):
@@ -31,6 +31,38 @@ class MotorDynamics(NamedTuple):
     bias_forces: np.ndarray
     jacobian: np.ndarray | None
     jacobian_derivative: np.ndarray | None
+
+
+class PathDynamics(NamedTuple):
+    r"""The motor torques along a path q(s), in the form a time-optimal planner needs.
+
+    For a motion along the path at speed ``s_dot`` and acceleration ``s_ddot``:
+
+    .. math::
+
+        \tau = a(s)\,\ddot s + b(s)\,\dot s^2 + c(s) + f(s)\,\dot s
+
+    with ``a = H q'``, ``b = H q'' + C(q, q') q'``, ``c = g(q) + S^T c_f sign(S q')`` (gravity
+    and the joints' Coulomb friction, for a forward motion) and ``f = S^T diag(b_f) S q'``
+    (their viscous friction). For N path points and n motors:
+
+    Attributes:
+        s: Path parameter [m] (task space) or [rad] (joint space), shape (N,).
+        q: Motor angles q(s) [rad], shape (N, n).
+        q_tree: Tree configurations with the loop closed [rad], shape (N, nq).
+        a: Coefficient of s_ddot [N m per unit/s^2], shape (N, n).
+        b: Coefficient of s_dot^2, shape (N, n).
+        c: Gravity plus Coulomb friction [N m], shape (N, n).
+        f: Viscous friction's coefficient of s_dot, shape (N, n).
+    """
+
+    s: np.ndarray
+    q: np.ndarray
+    q_tree: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    f: np.ndarray
 
 
 def friction_torque(model: pin.Model, s: np.ndarray, v: np.ndarray) -> np.ndarray:

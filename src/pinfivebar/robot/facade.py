@@ -46,7 +46,7 @@ from ..model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, ch
 from ..model.motors import MotorModel, apply_motors, check_motors, motors_match
 from ..model.settings import Settings
 from . import closure
-from .dynamics import MotorDynamics, friction_torque
+from .dynamics import MotorDynamics, PathDynamics, friction_torque
 from .kinematics import Kinematics
 from .state import State
 
@@ -75,6 +75,8 @@ class Robot:
         closure_type: ``"3d"`` (the frames' origins coincide) or ``"6d"`` (a weld).
         effector: Frame of the endpoint of a general loop (None: a frame named
             ``effector``, ``end_effector`` or ``tool``, else the first closure frame).
+        payload: Mass [kg] of a point payload at the endpoint, added to a copy of
+            ``model`` (see :meth:`with_payload`).
 
     A loop other than the planar five-bar (:mod:`pinfivebar.backends.topology`) is a
     *general loop* (:attr:`loop`; :attr:`legs` is None): its closure is solved
@@ -98,7 +100,8 @@ class Robot:
                  assembly_mode: str = "+", backend: str = "auto",
                  settings: Settings | None = None,
                  motors: MotorModel | tuple[MotorModel, ...] | list[MotorModel] | None = None,
-                 closure_type: str = "3d", effector: str | None = None) -> None:
+                 closure_type: str = "3d", effector: str | None = None,
+                 payload: float = 0.0) -> None:
         if settings is not None and not isinstance(settings, Settings):
             raise InvalidInputError(
                 f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
@@ -113,6 +116,14 @@ class Robot:
             self.closure_frames = (frames[0], frames[1])
         self.closure_type = str(closure_type).lower()
         self._effector = effector
+        self._payload = 0.0
+        try:
+            mass = float(payload)
+        except (TypeError, ValueError):
+            mass = math.nan
+        if not (math.isfinite(mass) and mass >= 0.0):
+            raise InvalidInputError(
+                f"payload mass [kg] must be a finite number >= 0, got {payload!r}")
         self.working_mode = working_mode
         self.assembly_mode = assembly_mode
         check_working_mode(working_mode)
@@ -125,6 +136,10 @@ class Robot:
             model = apply_motors(model, self.motor_joints, self._motors)
         self.model = model
         self._build()
+        if mass > 0.0:
+            self.model = _with_point_mass(model, self._topology.endpoint_id, mass)
+            self._payload = mass
+            self._build()
 
     def _build(self) -> None:
         """Read the topology, legs and limits off ``self.model``; make the backend and parts."""
@@ -309,14 +324,46 @@ class Robot:
         """
         return self._copy(motors=motors)
 
+    @property
+    def payload(self) -> float:
+        """Mass of the point payload at the endpoint [kg] (0: none; see :meth:`with_payload`)."""
+        return self._payload
+
+    def with_payload(self, mass: float) -> Robot:
+        """A copy of this robot carrying a point mass at its endpoint (same modes, backend).
+
+        The mass sits at the endpoint frame's origin, on the body that frame is attached
+        to; its inertia about its own centre is zero. ``with_payload(0.0)`` removes it.
+        The payload is kept by the robot's copies, pickles and saved results
+        (:class:`~pinfivebar.io.record.RobotRecord`).
+
+        Args:
+            mass: Payload mass [kg] (>= 0): it replaces this robot's payload, if any.
+
+        Returns:
+            The new robot.
+
+        Raises:
+            InvalidInputError: If ``mass`` is not a finite number >= 0.
+        """
+        return self._copy(payload=mass)
+
+    def _unloaded_model(self) -> pin.Model:
+        """A copy of ``self.model`` without the payload (the constructor adds it back)."""
+        self._sync()
+        if self._payload == 0.0:
+            return self.model
+        return _with_point_mass(self.model, self._topology.endpoint_id, -self._payload)
+
     def _copy(self, **changes: object) -> Robot:
         """A new robot of this one's constructor arguments (backend: the one in use)."""
         args: dict[str, object] = dict(
             source=self.source, working_mode=self.working_mode,
             assembly_mode=self.assembly_mode, backend=self.backend, settings=self._settings,
-            motors=self._motors, closure_type=self.closure_type, effector=self._effector)
+            motors=self._motors, closure_type=self.closure_type, effector=self._effector,
+            payload=self._payload)
         args.update(changes)
-        return type(self)(self.model, self.motor_joints, self.closure_frames,
+        return type(self)(self._unloaded_model(), self.motor_joints, self.closure_frames,
                           **args)  # type: ignore[arg-type]
 
     def __reduce__(self) -> tuple:
@@ -326,10 +373,11 @@ class Robot:
         another process computes what this robot computes, or refuses to load there
         (:class:`~pinfivebar.exceptions.BackendError`) when that backend is missing.
         """
-        return (_rebuild_robot, (self.model, self.motor_joints, self.closure_frames,
-                                 self.source, self.working_mode, self.assembly_mode,
-                                 self.backend, self._settings, self._motors,
-                                 self.closure_type, self._effector))
+        return (_rebuild_robot, (self._unloaded_model(), self.motor_joints,
+                                 self.closure_frames, self.source, self.working_mode,
+                                 self.assembly_mode, self.backend, self._settings,
+                                 self._motors, self.closure_type, self._effector,
+                                 self._payload))
 
     def __repr__(self) -> str:
         kind = ("tree" if not self.is_closed else "five-bar" if self._legs is not None
@@ -440,6 +488,56 @@ class Robot:
         """
         return self.inverse_dynamics(q, v, a) + self.friction_torque(q, v)
 
+    def path_dynamics(self, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                      ddq: np.ndarray) -> PathDynamics:
+        """The motor torques along a path, tau = a s_ddot + b s_dot^2 + c + f s_dot.
+
+        One backend call for the whole path (the compiled engine closes the loop and
+        evaluates every row in C++). Friction is the joints' (``model.damping``,
+        ``model.friction``), for a motion with ``s_dot > 0``.
+
+        Args:
+            s: Path parameter values [m] (task) or [rad] (joint), shape (N,), carried
+                into the result.
+            q: Motor angles q(s) [rad], shape (N, n), in small steps (each row's loop is
+                closed from the previous row's, starting from this robot's modes).
+            dq: q'(s) [rad per unit of s], shape (N, n).
+            ddq: q''(s) [rad per unit of s squared], shape (N, n).
+
+        Returns:
+            A :class:`~pinfivebar.robot.dynamics.PathDynamics`.
+
+        Raises:
+            InvalidInputError: On arrays of the wrong shape or not finite.
+            SingularityError: If the path meets a type 2 singularity.
+            ClosureError: If the loop does not close on the way.
+        """
+        rows = np.shape(q)[0] if np.ndim(q) == 2 else -1
+        arrays = []
+        for name, value in (("q", q), ("dq", dq), ("ddq", ddq)):
+            try:
+                array = np.ascontiguousarray(value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+            if array.shape != (rows, self.n_motors) or rows < 1:
+                raise InvalidInputError(
+                    f"{name} must have shape (N, {self.n_motors}) like q, got {array.shape}")
+            if not np.all(np.isfinite(array)):
+                raise InvalidInputError(f"{name} must be finite")
+            arrays.append(array)
+        params = np.asarray(s, dtype=float)
+        if params.shape != (rows,):
+            raise InvalidInputError(f"s must have shape ({rows},) like q, got {params.shape}")
+        self._sync()
+        guess = self.full_configuration(arrays[0][0])
+        trees, a, b, c, maps = self._impl.path_terms(guess, *arrays)
+        self._state.q_tree = trees[-1]
+        v_tree = np.einsum("ijk,ik->ij", maps, arrays[1])
+        damping, coulomb = np.asarray(self.model.damping), np.asarray(self.model.friction)
+        c = c + np.einsum("ijk,ij->ik", maps, coulomb * np.sign(v_tree))
+        f = np.einsum("ijk,ij->ik", maps, damping * v_tree)
+        return PathDynamics(params.copy(), arrays[0], trees, a, b, c, f)
+
     # ----------------------------------------------------------------- kinematics
     def endpoint(self, q: np.ndarray) -> np.ndarray:
         """Endpoint position (x, y) [m] for motor angles q [rad] (the first closure frame)."""
@@ -528,8 +626,21 @@ def _rebuild_robot(model: pin.Model, motor_joints: tuple[str, ...],
                    closure_frames: tuple[str, str] | None, source: Path | None,
                    working_mode: str, assembly_mode: str, backend: str = "auto",
                    settings: Settings | None = None, motors: tuple | None = None,
-                   closure_type: str = "3d", effector: str | None = None) -> Robot:
-    """Unpickle a :class:`Robot` (see :meth:`Robot.__reduce__`)."""
-    return Robot(model, motor_joints, closure_frames, source=source, working_mode=working_mode,
-                 assembly_mode=assembly_mode, backend=backend, settings=settings, motors=motors,
-                 closure_type=closure_type, effector=effector)
+                   closure_type: str = "3d", effector: str | None = None,
+                   payload: float = 0.0) -> Robot:
+    """Unpickle a :class:`Robot` (see :meth:`Robot.__reduce__`; the model is unloaded)."""
+    return Robot(model, motor_joints, closure_frames, source=source,
+                 working_mode=working_mode, assembly_mode=assembly_mode, backend=backend,
+                 settings=settings, motors=motors, closure_type=closure_type,
+                 effector=effector, payload=payload)
+
+
+def _with_point_mass(model: pin.Model, frame_id: int, mass: float) -> pin.Model:
+    """A copy of ``model`` with a point mass [kg] (negative: removed) at a frame's origin."""
+    model = pin.Model(model)
+    frame = model.frames[frame_id]
+    joint = frame.parentJoint
+    # Spatial inertias add linearly (a negative mass takes a point mass back out).
+    model.inertias[joint] = model.inertias[joint] + pin.Inertia(
+        mass, np.array(frame.placement.translation), np.zeros((3, 3)))
+    return model

@@ -27,7 +27,7 @@ import numpy as np
 from .._validation import as_finite_float, as_positive_float
 from ..backends.protocol import INTEGRATORS
 from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES, controller_class
-from ..control.planner import MinimumJerkPath
+from ..control.reference import Reference
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
@@ -97,7 +97,7 @@ class SweepResult(NamedTuple):
 class _Job(NamedTuple):
     robot_key: str  # SHA-256 of robot_blob: the worker's cache key
     robot_blob: bytes  # pickle of the Robot
-    reference: MinimumJerkPath
+    reference: Reference
     controller: str
     gain: float
     k: float
@@ -131,7 +131,7 @@ def _run(job: _Job) -> SweepRow:
 
 def gain_sweep(
     robot: Robot | str | os.PathLike,
-    reference: MinimumJerkPath,
+    reference: Reference,
     gains: Iterable[float],
     *,
     k: float = 100.0,

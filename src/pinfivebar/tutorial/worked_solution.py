@@ -50,7 +50,7 @@ import numpy as np
 from .._validation import as_finite_float, as_positive_float
 from ..backends import Status
 from ..control.controllers import reference_samples
-from ..control.planner import MinimumJerkPath
+from ..control.reference import Reference, check_reference
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
@@ -155,7 +155,7 @@ def replay(
     duration: float = 2.0,
     ts: float = 0.01,
     quirks: Quirks = FAITHFUL,
-    reference: MinimumJerkPath | None = None,
+    reference: Reference | None = None,
     dt: float = 1e-3,
     max_speed: float | None = None,
     max_error: float = 0.5 * math.pi,
@@ -212,7 +212,7 @@ class _Replay:
 
     def __init__(self, K: float, k: float, controller: str,
                  robot: Robot | str | os.PathLike | None, duration: float, ts: float,
-                 quirks: Quirks, reference: MinimumJerkPath | None, dt: float,
+                 quirks: Quirks, reference: Reference | None, dt: float,
                  max_speed: float | None, max_error: float) -> None:
         self.K, self.k = _as_gain(K, "K [N m/rad]"), _as_gain(k, "k [s]")
         if not isinstance(controller, str) or controller not in CONTROLLERS:
@@ -253,10 +253,10 @@ class _Replay:
                 f"{self.robot.model.name!r} is a serial tree")
         if reference is None:
             reference = tutorial_reference()
-        if not isinstance(reference, MinimumJerkPath) or reference.space != "task":
+        if check_reference(reference) != 2 or reference.space != "task":
             raise InvalidInputError(
-                f"reference must be a task-space MinimumJerkPath (endpoint [m]), got "
-                f"{reference!r}")
+                f"reference must be a task-space reference (endpoint [m]), e.g. a "
+                f"MinimumJerkPath, got {reference!r}")
         self.reference = reference
         if max_speed is None:
             vlim = self.robot.velocity_limit

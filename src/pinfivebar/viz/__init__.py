@@ -4,7 +4,7 @@ Figures of simulation results, gain sweeps and workspaces, and the self-containe
 scene of a robot or a run. Matplotlib and MeshCat are imported only in the functions that
 draw, so ``import pinfivebar`` stays headless. Viz may import every layer below it --
 model, backends, robot, io, control, simulation -- but not tutorial or apps (layers
-import downward only: model -> backends -> robot -> io -> control -> simulation -> viz
+import downward only: model -> backends -> robot -> io -> control -> planning -> simulation -> viz
 -> tutorial -> apps).
 """
 

@@ -1,0 +1,15 @@
+"""Planning: geometric paths, time-optimal retiming, pick-and-place cycles, feasibility.
+
+A geometric :class:`Path` is a curve ``x(s)`` in task space (the endpoint [m]) or in
+joint space (motor angles [rad]), with no time attached. :func:`time_optimal` gives it
+the fastest timing within the motors' limits; the result, like a
+:class:`~pinfivebar.MinimumJerkPath`, implements the reference protocol
+(:class:`~pinfivebar.control.Reference`) that controllers follow.
+Planning may import the layers below it -- model, backends, robot, io, control -- but
+never simulation, viz, tutorial or apps.
+"""
+
+from .path import Path, PathSample
+from .time_optimal import TimedPath, TimingReport, time_optimal
+
+__all__ = ["Path", "PathSample", "TimedPath", "TimingReport", "time_optimal"]
