@@ -9,7 +9,17 @@ Planning may import the layers below it -- model, backends, robot, io, control -
 never simulation, viz, tutorial or apps.
 """
 
+from .cycles import ADEPT_CYCLE, Cycle, pick_and_place
 from .path import Path, PathSample
 from .time_optimal import TimedPath, TimingReport, time_optimal
 
-__all__ = ["Path", "PathSample", "TimedPath", "TimingReport", "time_optimal"]
+__all__ = [
+    "ADEPT_CYCLE",
+    "Cycle",
+    "Path",
+    "PathSample",
+    "TimedPath",
+    "TimingReport",
+    "pick_and_place",
+    "time_optimal",
+]
