@@ -8,7 +8,13 @@ import downward only: model -> backends -> robot -> io -> control -> planning ->
 -> tutorial -> apps).
 """
 
-from .plotting import plot_endpoint_path, plot_endpoint_xy, plot_gain_sweep, plot_joint_angles
+from .plotting import (
+    plot_endpoint_path,
+    plot_endpoint_xy,
+    plot_gain_sweep,
+    plot_joint_angles,
+    plot_limits,
+)
 from .scene import export_scene
 from .workspace_plot import plot_workspace
 
@@ -18,5 +24,6 @@ __all__ = [
     "plot_endpoint_xy",
     "plot_gain_sweep",
     "plot_joint_angles",
+    "plot_limits",
     "plot_workspace",
 ]

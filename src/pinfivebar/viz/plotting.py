@@ -1,4 +1,4 @@
-"""Matplotlib figures of simulation results and gain sweeps.
+"""Matplotlib figures of simulation results, gain sweeps and motions against the limits.
 
 Every function takes a matplotlib ``Axes``, draws on it and returns it; none calls
 ``plt.show()``. Angles are shown in degrees (the edge of the package), lengths in metres.
@@ -23,10 +23,17 @@ from ..exceptions import InvalidInputError
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
+    from ..planning.feasibility import Feasibility
     from ..simulation.result import SimulationResult
     from ..simulation.sweep import SweepResult
 
-__all__ = ["plot_endpoint_path", "plot_endpoint_xy", "plot_gain_sweep", "plot_joint_angles"]
+__all__ = [
+    "plot_endpoint_path",
+    "plot_endpoint_xy",
+    "plot_gain_sweep",
+    "plot_joint_angles",
+    "plot_limits",
+]
 
 #: Line styles of the desired motor angles, one per motor (q_L dashed, q_R dotted, ...).
 DESIRED_STYLES = ("--", ":", "-.", (0, (6, 2, 1, 2, 1, 2)))
@@ -264,4 +271,55 @@ def plot_gain_sweep(ax: Axes, sweep: SweepResult, *, predicted_threshold: float 
     ax.set_title("Gain sweep: maximum endpoint error of the reach")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(handles=handles, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return ax
+
+
+def plot_limits(ax: Axes, feasibility: Feasibility, *, title: str | None = None) -> Axes:
+    """Motor torques [N m] and speeds [rad/s] a reference needs, with the limits.
+
+    The area of ``ax`` is split into two panels sharing the time axis: the torque of each
+    motor on top, its speed below, each in the motor's colour (``C0``, ``C1``, ...) with
+    its limits, +/-, dashed in the same colour. The title gives the verdict (within the
+    limits, or where and by how much not).
+
+    Args:
+        ax: Axes on a grid (``plt.subplots()``); it becomes the torque panel.
+        feasibility: The result of :func:`pinfivebar.planning.check_feasible`.
+        title: Title of the top panel; default the verdict.
+
+    Returns:
+        ``ax``.
+
+    Raises:
+        InvalidInputError: If ``feasibility`` is not a Feasibility or ``ax`` is not on
+            a grid.
+    """
+    torque = getattr(feasibility, "torque", None)
+    if torque is None or not hasattr(feasibility, "torque_limit"):
+        raise InvalidInputError(
+            f"plot_limits needs a planning.Feasibility (check_feasible), got "
+            f"{type(feasibility).__name__}")
+    top, bottom = _split(ax, 2, 1, [1.0, 1.0])[:, 0]
+    t = np.asarray(feasibility.times)
+    names = _motor_names(np.asarray(torque).shape[1])
+    panels = ((top, np.asarray(torque), np.asarray(feasibility.torque_limit), "torque [N m]"),
+              (bottom, np.asarray(feasibility.speed), np.asarray(feasibility.speed_limit),
+               "speed [rad/s]"))
+    for panel, values, limits, unit in panels:
+        for j, name in enumerate(names):
+            panel.plot(t, values[:, j], color=_colour(j), lw=1.4, label=f"motor {name}")
+            if np.isfinite(limits[j]):
+                for sign in (1.0, -1.0):
+                    panel.axhline(sign * limits[j], color=_colour(j), ls="--", lw=1.0,
+                                  label=f"limit {name}" if sign > 0 else None)
+        panel.set_ylabel(unit)
+        panel.grid(True, alpha=0.3)
+        panel.legend(fontsize="x-small", loc="best", ncol=2)
+    top.tick_params(labelbottom=False)
+    bottom.set_xlabel("time [s]")
+    verdict = (f"within the limits: {100 * feasibility.torque_ratio:.1f} % of torque, "
+               f"{100 * feasibility.speed_ratio:.1f} % of speed" if feasibility.ok
+               else f"exceeds the limits: {feasibility.worst_quantity} x "
+                    f"{max(feasibility.torque_ratio, feasibility.speed_ratio):.3g}")
+    top.set_title(verdict if title is None else title, fontsize="medium")
     return ax
