@@ -35,6 +35,7 @@ nav:
       - A custom geometry: how-to/custom-geometry.md
       - A custom controller: how-to/custom-controller.md
       - Gravity and working modes: how-to/gravity-and-modes.md
+      - The fastest cycle: how-to/fastest-cycle.md
       - Sweeps on a pool or a cluster: how-to/sweeps.md
       - Reading a result: how-to/results.md
       - Exporting a scene: how-to/scene.md
@@ -49,6 +50,7 @@ nav:
       - robot: reference/robot.md
       - io: reference/io.md
       - control: reference/control.md
+      - planning: reference/planning.md
       - simulation: reference/simulation.md
       - identification: reference/identification.md
       - viz: reference/viz.md

@@ -61,7 +61,7 @@ EXEMPT: dict[str, str] = {
 PENDING: dict[str, str] = {}
 
 #: The subpackages whose ``__all__`` lists public names too (beside ``pinfivebar``'s).
-SUBPACKAGES = ("apps", "backends", "control", "identification", "io", "model", "simulation",
+SUBPACKAGES = ("apps", "backends", "control", "identification", "io", "model", "planning", "simulation",
                "tutorial", "viz")
 
 

@@ -130,7 +130,7 @@ def test_small_requests_are_not_checked(tutorial_robot, monkeypatch):
 
     monkeypatch.setattr(_memory, "available_bytes", unreadable)
     assert compute_workspace(tutorial_robot, resolution=31).reachable.any()
-    ctl = PDController(minimum_jerk(START, GOAL, 0.1), 0.02, 2.0)
+    ctl = PDController(minimum_jerk(START, GOAL, 0.3), 0.02, 2.0)
     assert pinfivebar.simulate(tutorial_robot, ctl).status == "ok"
 
 

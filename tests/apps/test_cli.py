@@ -169,7 +169,7 @@ def test_export_scene(tmp_path):
     assert main(["export-scene", "--out", str(scene)]) == 0
     assert scene.stat().st_size > 0
     run = tmp_path / "run"
-    assert main(["simulate", "--out", str(run), "--duration", "0.2"]) == 0
+    assert main(["simulate", "--out", str(run), "--duration", "0.3"]) == 0
     animated = tmp_path / "reach.html"
     assert main(["export-scene", "--result", str(run / "result.npz"), "--out", str(animated)]) == 0
     assert animated.stat().st_size > 0

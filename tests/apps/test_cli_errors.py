@@ -40,7 +40,7 @@ def files(tmp_path_factory, general_geometry, backend):
     """
     tmp_path = tmp_path_factory.mktemp("cli-errors")
     good = tmp_path / "run"
-    assert main(["simulate", "--out", str(good), "--duration", "0.1"]) == 0
+    assert main(["simulate", "--out", str(good), "--duration", "0.3"]) == 0
     data = (good / "result.npz").read_bytes()
     damaged = tmp_path / "damaged.npz"
     damaged.write_bytes(data[: len(data) // 2])
@@ -238,7 +238,7 @@ def test_sweep_json_is_strict_json_with_null_for_no_divergence(tmp_path):
 
 def test_summary_json_is_strict_json(tmp_path):
     out = tmp_path / "sim"
-    assert main(["simulate", "--out", str(out), "--duration", "0.1"]) == 0
+    assert main(["simulate", "--out", str(out), "--duration", "0.3"]) == 0
     summary = json.loads((out / "summary.json").read_text(), parse_constant=refuse_json)
     assert summary["status"] == "ok" and summary["diverged_at_s"] is None
 
@@ -264,6 +264,9 @@ def test_simulate_prints_status_reason_and_saturation(tmp_path, capsys):
     line = capsys.readouterr().out
     assert line.startswith("unstable (the torque command of motor ")
     assert "; torque saturated at 9" in line  # 90 %+ of the samples at 5 N m
+    # 0.01 N m motors cannot make the reach: "saturated", exit code 1.
     assert main(["simulate", "--torque-limit", "0.01", "--integrator", "euler",
-                 "--out", str(tmp_path / "b")]) == 0
-    assert capsys.readouterr().out.startswith("ok; torque saturated at 99% of the samples")
+                 "--out", str(tmp_path / "b")]) == 1
+    line = capsys.readouterr().out
+    assert line.startswith("saturated (the torque was saturated at 9")
+    assert "; torque saturated at 99% of the samples" in line

@@ -61,11 +61,17 @@ def same_run(a: SimulationResult, b: SimulationResult) -> None:
 
 
 def run(tmp_path, name: str, *argv: str) -> tuple[SimulationResult, dict]:
-    """``simulate ... --out tmp/name``: its result and its summary."""
+    """``simulate ... --out tmp/name``: its result and its summary.
+
+    The exit code is 0, or 1 for a run the motors could not make ("saturated": the
+    tutorial's reach in 0.2 s needs more than its 5 N m).
+    """
     out = tmp_path / name
-    assert main(["simulate", *argv, "--out", str(out)]) == 0
+    code = main(["simulate", *argv, "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text(), parse_constant=refuse)
-    return SimulationResult.load(out / "result.npz"), summary
+    result = SimulationResult.load(out / "result.npz")
+    assert code == (1 if result.status == "saturated" else 0)
+    return result, summary
 
 
 def option_helps(command: str, capsys) -> dict[str, str]:
@@ -150,7 +156,7 @@ def test_default_reach_lies_in_the_family_workspace(tmp_path, family, planar_fiv
     keeps the tutorial's reach. Computed torque holds every family, vertical included.
     """
     res, summary = run(tmp_path, family, "--robot", family, "--controller",
-                       "computed-torque", "--duration", "0.2")
+                       "computed-torque", "--duration", "0.4")
     assert res.status == "ok"
     reference = planar_fivebar(getattr(FiveBarGeometry, family)())
     for q, x in zip(res.q_desired[::10], res.x_desired[::10], strict=True):
@@ -309,7 +315,7 @@ def test_out_folder_with_other_files_is_refused_or_cleared_with_force(tmp_path, 
         f"pinfivebar simulate: error: --out {out} holds 3 entries this run would not write "
         "(dextar.urdf, dextar.yaml, notes.txt); choose a new or empty folder, or give --force "
         "to delete the earlier pinfivebar outputs among them\n")
-    assert main(["simulate", "--duration", "0.2", "--force", "--out", str(out)]) == 0
+    assert main(["simulate", "--duration", "0.3", "--force", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
         "endpoint_path.png", "joint_angles.png", "notes.txt", "result.npz", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())

@@ -264,7 +264,9 @@ def test_simulation_is_the_same_on_both_backends(tutorial_urdf, weak_urdf, case)
         results.append(simulate(robot, make(reach(robot)), **kwargs))
     want, got = results
     assert (got.status, got.reason, len(got.t)) == (want.status, want.reason, len(want.t))
-    assert want.status == ("ok" if expected == Status.OK else "diverged")
+    # The 0.01 N m motors cannot make the reach: clipped nearly throughout, 50 mm off.
+    assert want.status == ("saturated" if case == "saturation" else
+                           "ok" if expected == Status.OK else "diverged")
     if expected != Status.OK:
         assert want.reason.startswith(expected.reason(max_speed=1.0, max_error=1.0,
                                                       error="")[:16])

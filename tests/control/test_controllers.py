@@ -215,7 +215,9 @@ def test_tutorial_gains():
     (lambda ref: PDController(ref, [[1.0, 2.0]], 2.0),
      "kp must be a scalar or a vector, got shape (1, 2)"),
     (lambda ref: PDController([0.273, 0.273], 0.02, 2.0),
-     "reference must implement the reference protocol"),
+     "reference must implement the reference protocol (space, start_time, end_time, "
+     "sample(t)), e.g. a MinimumJerkPath or a planning.TimedPath; list lacks ['space', "
+     "'start_time', 'end_time', 'sample']"),
     (lambda ref: PDController(ref, 0.02, 2.0, velocity_estimate="kalman"),
      "unknown velocity_estimate 'kalman'; valid: ['measured', 'backward_difference']"),
     (lambda ref: PDController(ref, 0.02, 2.0).gains, "the controller is not bound to a robot yet"),

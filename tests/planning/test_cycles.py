@@ -41,13 +41,18 @@ def test_cycle_within_limits_with_stops_at_pick_and_place(lab_robot):
     assert top[:, 1].max() == pytest.approx(PICK[1] + HEIGHT, abs=1e-9)
 
 
+@pytest.mark.slow  # some 30 timings of a cycle: 25 s on the Python backend
 def test_blend_search_beats_given_radii(lab_robot):
-    best = pick_and_place(lab_robot, PICK, PLACE, HEIGHT)
+    best = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, grid=40)
     assert 0.0 < best.blend <= HEIGHT
-    assert best.cycle_time == pytest.approx(best.searched[:, 1].min())
+    i = int(np.argmin(best.searched[:, 1]))
+    assert best.searched[i, 0] == best.blend
+    # The search times each radius on a grid half as fine (20 intervals).
     for radius in (0.005, 0.0125):
-        given = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=radius)
-        assert best.cycle_time <= given.cycle_time * (1 + 1e-9)
+        given = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=radius, grid=20)
+        assert best.searched[i, 1] <= given.cycle_time * (1 + 1e-9)
+    final = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=best.blend, grid=40)
+    assert best.cycle_time == pytest.approx(final.cycle_time, rel=1e-12)
 
 
 def test_payload_on_the_outbound_leg(lab_robot):

@@ -76,10 +76,12 @@ def _lp_duration(model, start, goal, limit, n=1500):
 
 def test_duration_against_a_linear_program_on_the_analytic_model(tutorial_robot,
                                                                   tutorial_model):
-    timed = time_optimal(tutorial_robot, Path.line(START, GOAL), torque_limit=LIMIT)
     reference = _lp_duration(tutorial_model, START, GOAL, LIMIT)
-    # toppra's 100 intervals and the dense check's tightening make it a little slower.
-    assert reference * 0.999 <= timed.duration <= reference * 1.01, (timed.duration, reference)
+    # The interpolation scheme is conservative by O(1 / grid): it converges from above.
+    fine = time_optimal(tutorial_robot, Path.line(START, GOAL), torque_limit=LIMIT, grid=400)
+    assert reference * 0.999 <= fine.duration <= reference * 1.005, (fine.duration, reference)
+    coarse = time_optimal(tutorial_robot, Path.line(START, GOAL), torque_limit=LIMIT)
+    assert fine.duration <= coarse.duration <= reference * 1.02, (coarse.duration, reference)
 
 
 def test_torques_within_limits_at_1khz_and_anywhere(tutorial_robot, rng):

@@ -99,7 +99,7 @@ N = 201  # samples of the saved 0.2 s run at 1 ms
      "control_period must be a finite number > 0 [s], got inf (float64)"),
     ({"status": np.array(3)}, "status must be a string, got 3 (int64)"),
     ({"status": np.array("fine")},
-     "status must be one of ['ok', 'unstable', 'diverged'], got 'fine' (<U4)"),
+     "status must be one of ['ok', 'saturated', 'unstable', 'diverged'], got 'fine' (<U4)"),
     ({"controller": np.array(["a", "b"])}, "controller must be a string, got a <U1 array"),
     ({"robot_record": np.array("{not json")}, "the stored robot record is not valid JSON"),
     ({"robot_record": np.array('{"format": "other"}')},

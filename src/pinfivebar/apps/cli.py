@@ -11,7 +11,10 @@ input; ``simulate --from summary.json`` repeats a run.
 Every error -- a bad argument, an error of the package's family, a request larger than
 the available memory, a file that cannot be read or written -- is printed as one line on
 stderr with exit code 2 (no traceback); outputs are written where asked (folders are
-created).
+created). ``simulate`` exits with code 1 (:data:`SATURATED_EXIT`) when its run ends
+``"saturated"`` (:attr:`~pinfivebar.SimulationResult.status`: the motors were held at
+their limits and missed the reference), after writing its outputs and printing the
+status and its reason.
 """
 
 from __future__ import annotations
@@ -233,6 +236,10 @@ def _tutorial(args: argparse.Namespace) -> None:
     print(f"wrote {len(res.files)} files to {args.out}")
 
 
+#: Exit code of ``simulate`` for a run whose status is ``"saturated"``.
+SATURATED_EXIT = 1
+
+
 def _status_line(res) -> str:
     """Status, reason and the saturated fraction of a run, in words."""
     saturated = float(np.mean(np.any(res.saturated, axis=1))) if len(res.t) else 0.0
@@ -265,7 +272,7 @@ def _versions_text(names: object) -> str:
     return ", ".join(f"{k} {v}" for k, v in names.items())
 
 
-def _simulate(args: argparse.Namespace) -> None:
+def _simulate(args: argparse.Namespace) -> int:
     import matplotlib.figure
 
     from .._io import atomic_write, atomic_write_json
@@ -324,6 +331,7 @@ def _simulate(args: argparse.Namespace) -> None:
         errors = f"RMS joint error {err.rms:.4g} rad, max {err.max:.4g} rad"
     print(f"{_status_line(res)}: {errors}, max closure residual "
           f"{np.max(res.closure_residual):.2e} m -> {out}")
+    return SATURATED_EXIT if res.status == "saturated" else 0
 
 
 def _sweep(args: argparse.Namespace) -> None:
@@ -332,6 +340,7 @@ def _sweep(args: argparse.Namespace) -> None:
     from .._io import atomic_write, atomic_write_json
     from ..control.planner import minimum_jerk
     from ..control.stability import critical_gain
+    from ..simulation.result import STATUSES
     from ..simulation.sweep import SerialExecutor, gain_sweep
     from ..viz.plotting import plot_gain_sweep
 
@@ -360,7 +369,7 @@ def _sweep(args: argparse.Namespace) -> None:
     rows = [r._asdict() for r in sweep.rows]
     atomic_write_json(out / "sweep.json",
                       {"k": k, "predicted_threshold_K": threshold, "rows": rows})
-    counts = {s: sum(r.status == s for r in sweep.rows) for s in ("ok", "unstable", "diverged")}
+    counts = {s: sum(r.status == s for r in sweep.rows) for s in STATUSES}
     inputs = {"format": SWEEP_FORMAT, "robot": robot_description(loaded),
               "reach": {"start_m": start.tolist(), "goal_m": goal.tolist(),
                         "duration_s": float(duration)},
@@ -406,7 +415,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``pinfivebar`` command.
 
     Returns:
-        0 on success; 2 on an error printed as one line on stderr (a pinfivebar error, a
+        0 on success; 1 (:data:`SATURATED_EXIT`) for a ``simulate`` run whose status
+        is ``"saturated"``; 2 on an error printed as one line on stderr (a pinfivebar error, a
         ``MemoryError`` or an ``OSError``); 130 on Ctrl-C. A bad argument is printed the
         same way and exits with ``SystemExit(2)``, as ``--help`` exits with 0.
     """
@@ -415,7 +425,7 @@ def main(argv: list[str] | None = None) -> int:
                 "export-scene": _export_scene, "workspace": _workspace}
     prog = f"pinfivebar {args.command}"
     try:
-        handlers[args.command](args)
+        code = handlers[args.command](args)
     except (PinFiveBarError, MemoryError, OSError) as exc:
         kind = "" if isinstance(exc, PinFiveBarError) else f"{type(exc).__name__}: "
         print(f"{prog}: error: {kind}{_one_line(exc) or type(exc).__name__}", file=sys.stderr)
@@ -423,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    return 0
+    return int(code or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

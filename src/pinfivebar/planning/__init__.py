@@ -10,16 +10,22 @@ never simulation, viz, tutorial or apps.
 """
 
 from .cycles import ADEPT_CYCLE, Cycle, pick_and_place
+from .feasibility import Feasibility, check_feasible
+from .files import load_timed_path, save_timed_path
 from .path import Path, PathSample
 from .time_optimal import TimedPath, TimingReport, time_optimal
 
 __all__ = [
     "ADEPT_CYCLE",
     "Cycle",
+    "Feasibility",
     "Path",
     "PathSample",
     "TimedPath",
     "TimingReport",
+    "check_feasible",
+    "load_timed_path",
     "pick_and_place",
+    "save_timed_path",
     "time_optimal",
 ]

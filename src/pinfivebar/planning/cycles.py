@@ -41,8 +41,8 @@ class Cycle:
         outbound: Start -> up -> across -> down to the goal (with the payload, if any).
         inbound: Goal -> up -> across -> down to the start (without it).
         blend: Blend radius of the corners [m].
-        searched: Blend radii tried by the search and their cycle times [s], shape (k, 2)
-            (empty when the radius was given).
+        searched: Blend radii tried by the search [m] and their cycle times [s] (timed on
+            the search's coarser grid), shape (k, 2); empty when the radius was given.
     """
 
     outbound: TimedPath
@@ -104,7 +104,8 @@ def pick_and_place(robot: Robot, start, goal, height: float, *, blend: float | N
         goal: Place position [m], shape (2,).
         height: Height of the lift [m] (> 0).
         blend: Corner blend radius [m], in (0, min(height, across / 2)]; None searches it
-            for the shortest cycle (bounded golden-section search, to 1 % of the range).
+            for the shortest cycle (bounded golden-section search, to 1 % of the range,
+            each radius timed on a grid half as fine as ``grid``).
         up: Unit direction of "up" in the plane; default against gravity when gravity lies
             in the plane, else +y.
         torque_limit: Per-motor torque limits [N m]; default the robot's.
@@ -137,14 +138,14 @@ def pick_and_place(robot: Robot, start, goal, height: float, *, blend: float | N
         raise InvalidInputError(f"start and goal must differ, got {start.tolist()} twice")
     largest = min(height, 0.5 * across)
     limits = dict(torque_limit=torque_limit, speed_limit=speed_limit,
-                  acceleration_limit=acceleration_limit, grid=grid)
+                  acceleration_limit=acceleration_limit)
 
-    def legs(radius: float) -> tuple[TimedPath, TimedPath]:
+    def legs(radius: float, n_grid: int = grid) -> tuple[TimedPath, TimedPath]:
         out = time_optimal(robot, Path.through(_corners(start, goal, height, up), blend=radius),
-                           payload=payload, start_time=start_time, **limits)
+                           payload=payload, start_time=start_time, grid=n_grid, **limits)
         back = time_optimal(robot, Path.through(_corners(goal, start, height, up),
                                                 blend=radius),
-                            start_time=out.end_time, **limits)
+                            start_time=out.end_time, grid=n_grid, **limits)
         return out, back
 
     if blend is not None:
@@ -158,8 +159,8 @@ def pick_and_place(robot: Robot, start, goal, height: float, *, blend: float | N
 
     def cycle_time(radius: float) -> float:
         if radius not in tried:
-            try:
-                out, back = legs(radius)
+            try:  # the search on a grid half as fine; the radius found is timed on grid
+                out, back = legs(radius, max(10, grid // 2))
                 tried[radius] = out.duration + back.duration
             except InfeasibleError:
                 tried[radius] = math.inf

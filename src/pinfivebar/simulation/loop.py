@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import replace
 
 import numpy as np
 
@@ -43,7 +44,7 @@ from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from ..robot.closure import endpoints
 from .oscillation import first_oscillation
-from .result import SimulationResult
+from .result import SimulationResult, saturation_reason
 from .sensors import EncoderModel
 
 __all__ = ["simulate"]
@@ -136,7 +137,10 @@ def simulate(
         ``"diverged"`` and finite arrays up to that time; a run that ends but whose torque
         command oscillates at the control rate without decaying (a loop above its
         stability bound, held in a limit cycle by the saturation or growing slowly) has
-        status ``"unstable"``; the reason says which, with its numbers.
+        status ``"unstable"``; a run that ends, stable, but with its torque saturated in
+        at least 5 % of the samples and a maximum tracking error above 10 mm (0.05 rad
+        for a serial robot) has status ``"saturated"`` (:attr:`SimulationResult.status`); the
+        reason says which, with its numbers.
 
     Raises:
         InvalidInputError: On bad dt, duration, control period, shapes or values, or a
@@ -420,7 +424,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         reason = unstable.reason()
     # The run's own arrays are handed over as they are (no other reference to them is
     # kept); the reference's are the controller's read-only samples, shared.
-    return SimulationResult(
+    result = SimulationResult(
         t=times[:stop] if stop < len(times) else times, q=q[:stop], v=v[:stop],
         tau=tau[:stop], tau_commanded=tau_c[:stop],
         saturated=(tau[:stop] != tau_c[:stop] if run.bounded
@@ -432,6 +436,11 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
         robot_record=record_json(robot), q_measured=q_meas[:stop], v_measured=v_meas[:stop])
+    if not reason:  # ended, stable: "saturated" if its motors were held at their limits
+        saturated = saturation_reason(result)  # and it missed its reference (result.py)
+        if saturated:
+            result = replace(result, status="saturated", reason=saturated)
+    return result
 
 
 def _columns(a: np.ndarray, idx: np.ndarray) -> np.ndarray:

@@ -13,7 +13,24 @@ import numpy as np
 from .._io import atomic_write
 from ..exceptions import InvalidInputError, RobotFileError
 
-__all__ = ["SimulationResult", "TrackingError"]
+__all__ = ["SimulationResult", "TrackingError", "saturation_reason"]
+
+#: Share of the samples at which some motor's torque must be clipped by its effort limit
+#: for a run to count as ``"saturated"`` (with a large error, see
+#: :func:`saturation_reason`). A reach that touches its limit for a moment at the start
+#: (a PD's first kick, a few samples of a feedforward peak) is below it; a run held at
+#: the limit for a twentieth of its length is not.
+SATURATION_FRACTION = 0.05
+#: Endpoint error [m] beyond which a saturated run of a closed robot (task-space tracking)
+#: counts as ``"saturated"``: 10 mm, a few percent of these robots' links (0.1-0.3 m)
+#: and of their reaches, an order of magnitude above what a saturation-free run of the
+#: built-in controllers misses by, and far below the 100-400 mm of a motion the motors
+#: cannot make in its time.
+SATURATION_ERROR_TOLERANCE = 0.01
+#: Motor-angle error [rad] beyond which a saturated run of a serial robot (joint-space
+#: tracking, no endpoint) counts as ``"saturated"``: 0.05 rad (2.9 deg), which at a
+#: 0.2 m link moves its tip by 10 mm, the task-space tolerance.
+SATURATION_JOINT_ERROR_TOLERANCE = 0.05
 
 
 class TrackingError(NamedTuple):
@@ -61,12 +78,22 @@ class SimulationResult:
         x_desired: Reference endpoint [m], shape (N, 2).
         q_full: Tree configurations [rad], shape (N, nq).
         closure_residual: Distance between the closure frames [m], shape (N,).
-        status: ``"ok"``; ``"unstable"`` (ran to the end, but the torque command
-            oscillates at the control rate without decaying: the loop is above its
-            stability bound, see :mod:`pinfivebar.simulation.oscillation`); or
-            ``"diverged"`` (stopped early, see ``reason``).
+        status: One of :data:`STATUSES`, decided in this order:
+
+            - ``"diverged"``: stopped early (see ``reason``);
+            - ``"unstable"``: ran to the end, but the torque command oscillates at the
+              control rate without decaying: the loop is above its stability bound, see
+              :mod:`pinfivebar.simulation.oscillation`;
+            - ``"saturated"``: ran to the end with a stable loop, but the effort limit
+              clipped the torque of some motor in at least :data:`SATURATION_FRACTION`
+              of the samples *and* the maximum tracking error exceeds
+              :data:`SATURATION_ERROR_TOLERANCE` [m] (endpoint, a closed robot) or
+              :data:`SATURATION_JOINT_ERROR_TOLERANCE` [rad] (motor angles, a serial
+              robot): the motors could not follow the reference (see
+              :func:`saturation_reason`);
+            - ``"ok"``: none of these.
         diverged_at: Time the run diverged [s] (NaN if it did not).
-        reason: Why it diverged ("" if it did not).
+        reason: Why the status is not ``"ok"``, with its numbers ("" if it is).
         controller: Name of the controller.
         dt: Integration step [s].
         control_period: Controller period [s].
@@ -105,9 +132,10 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
-        """True if ``status`` is ``"ok"``: the run reached its end and its loop is stable.
+        """True if ``status`` is ``"ok"``: the run reached its end, stable, on its reference.
 
-        False for ``"unstable"`` (it ran to the end, but its torque oscillates at the
+        False for ``"saturated"`` (it ran to the end, but its motors were at their limit
+        and it missed the reference), for ``"unstable"`` (its torque oscillates at the
         control rate) as for ``"diverged"`` (it stopped early).
         """
         return self.status == "ok"
@@ -196,6 +224,49 @@ class SimulationResult:
         return cls(**_checked_fields(raw, path))
 
 
+def saturation_reason(result: SimulationResult) -> str:
+    """Why a run that ended, with a stable loop, is ``"saturated"``; "" if it is not.
+
+    The rule: the effort limit clipped the torque of some motor in at least
+    :data:`SATURATION_FRACTION` of the samples, and the maximum tracking error
+    (:meth:`SimulationResult.tracking_error`) exceeds :data:`SATURATION_ERROR_TOLERANCE`
+    [m] (the endpoint of a closed robot) or :data:`SATURATION_JOINT_ERROR_TOLERANCE`
+    [rad] (the motor angles of a serial robot). Either alone is not enough: a run may
+    ride its limits and still track (a bang-bang-like reach), or miss a reference
+    without saturating (low gains), which is the controller's business, not the
+    motors'. The status is decided from the result's arrays, so it is the same on
+    every backend.
+
+    Args:
+        result: A run (its ``status`` is not read).
+
+    Returns:
+        The reason, with the saturated share of the samples and the RMS and maximum
+        error in [mm] (task space) or [rad] (joint space); "" if the rule does not apply.
+    """
+    if len(result.t) == 0 or not np.any(result.saturated):
+        return ""
+    fraction = float(np.mean(np.any(result.saturated, axis=1)))
+    if fraction < SATURATION_FRACTION:
+        return ""
+    err = result.tracking_error()
+    if err.space == "task":
+        tolerance = SATURATION_ERROR_TOLERANCE
+        if not err.max > tolerance:
+            return ""
+        errors = (f"endpoint error RMS {err.rms * 1e3:.1f} mm, max {err.max * 1e3:.1f} mm > "
+                  f"{tolerance * 1e3:g} mm")
+    else:
+        tolerance = SATURATION_JOINT_ERROR_TOLERANCE
+        if not err.max > tolerance:
+            return ""
+        errors = f"joint error RMS {err.rms:.4g} rad, max {err.max:.4g} rad > {tolerance:g} rad"
+    return (f"the torque was saturated at {fraction:.1%} of the samples (>= "
+            f"{SATURATION_FRACTION:.0%}) and the run missed its reference: {errors} (the motors, "
+            f"at their limits, could not follow it; planning.check_feasible tells whether a "
+            f"reference fits the limits)")
+
+
 def _read_npz(path: Path, names: list[str]) -> dict[str, np.ndarray]:
     """The arrays called ``names`` in the ``.npz`` archive at ``path`` (those present)."""
     size = path.stat().st_size
@@ -226,8 +297,8 @@ _MATRICES: dict[str, str | int] = {
     "q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n", "q_desired": "n",
     "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
 _TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
-#: The outcomes a result can have.
-STATUSES = ("ok", "unstable", "diverged")
+#: The outcomes a result can have (see :attr:`SimulationResult.status`).
+STATUSES = ("ok", "saturated", "unstable", "diverged")
 _NUMBERS = ("diverged_at", "dt", "control_period")
 
 
