@@ -64,7 +64,14 @@ from pinfivebar.tutorial.replay_outputs import (
     replay_figures,
     tutorial_replays,
 )
-from pinfivebar.viz.plotting import plot_endpoint_path, plot_gain_sweep, plot_joint_angles
+from pinfivebar.planning import ADEPT_CYCLE, pick_and_place
+from pinfivebar.planning.feasibility import check_feasible
+from pinfivebar.viz.plotting import (
+    plot_endpoint_path,
+    plot_gain_sweep,
+    plot_joint_angles,
+    plot_limits,
+)
 from pinfivebar.viz.scene import export_scene
 from pinfivebar.viz.workspace_plot import plot_workspace
 
@@ -101,6 +108,28 @@ class Data:
                                                            low=0.005, high=0.5),
             "delayed_threshold": critical_gain(self.robot, q0, PERIOD, TUTORIAL_k, delay=1),
         }
+        # The fastest cycle (docs/how-to/fastest-cycle.md): the lab's DexTAR-like robot.
+        self.folder = tempfile.TemporaryDirectory()
+        self.lab = pf.load_robot(lab_geometry().write_urdf(Path(self.folder.name) / "lab.urdf")
+                                 ).with_motors(LAB_MOTOR)
+        self.cycle = pick_and_place(self.lab, PICK, PLACE, ADEPT_CYCLE[0])
+        self.cycle_limits = check_feasible(self.lab, self.cycle)
+
+
+#: The lab robot of docs/how-to/fastest-cycle.md: motors 0.118 m apart, 0.22 m proximal
+#: links (0.4 kg), 0.28 m distal links (0.6 kg), vertical, 10:1 geared motors, 6 N m.
+LAB_MOTOR = pf.MotorModel(rotor_inertia=3e-5, gear_ratio=10.0, viscous_friction=0.02,
+                          coulomb_friction=0.05, torque_limit=6.0)
+#: Its pick and place positions [m]: the benchmark cycle's 305 mm apart.
+PICK, PLACE = (-ADEPT_CYCLE[1] / 2, 0.325), (ADEPT_CYCLE[1] / 2, 0.325)
+
+
+def lab_geometry() -> pf.FiveBarGeometry:
+    """The lab robot's geometry."""
+    proximal, distal = pf.Link.uniform_bar(0.22, 0.4), pf.Link.uniform_bar(0.28, 0.6)
+    return pf.FiveBarGeometry(0.118, proximal, distal, proximal, distal,
+                              gravity=(0.0, -9.81, 0.0), motor_effort_limit=6.0,
+                              name="lab_fivebar")
 
 
 # ----------------------------------------------------------------------------- figures
@@ -163,6 +192,44 @@ def feedforward_errors_plot(data: Data):
     return feedforward_errors_figure(feedforward_errors(robot=data.robot))
 
 
+def fastest_cycle_limits(data: Data):
+    """Torques and speeds of the fastest pick-and-place cycle, with the limits."""
+    fig = _figure((8.0, 5.5))
+    plot_limits(fig.add_subplot(), data.cycle_limits,
+                title=f"fastest 25/305/25 mm cycle: {data.cycle.cycle_time:.3f} s "
+                      f"(blend {1000 * data.cycle.blend:.1f} mm)")
+    return fig
+
+
+def fastest_cycle_blend(data: Data):
+    """Cycle time against the blend radius, as the search tried them; the path chosen."""
+    fig = _figure((10.0, 4.0))
+    left, right = fig.subplots(1, 2)
+    tried = data.cycle.searched
+    left.plot(1000 * tried[:, 0], tried[:, 1], "o-", color="C0", ms=4, label="radii tried")
+    left.plot([1000 * data.cycle.blend], [data.cycle.cycle_time], "*", color="C3", ms=12,
+              label="chosen, timed on the full grid")
+    left.set_title("the search of the blend radius (each timed on a grid half as fine)",
+                   fontsize="medium")
+    left.set_xlabel("blend radius [mm]")
+    left.set_ylabel("cycle time [s]")
+    left.grid(True, alpha=0.3)
+    left.legend(fontsize="small")
+    t = np.linspace(data.cycle.start_time, data.cycle.outbound.end_time, 400)
+    x = data.cycle.sample(t).position
+    right.plot(1000 * x[:, 0], 1000 * x[:, 1], color="C0", label="outbound path")
+    right.plot(1000 * np.array([PICK[0], PICK[0], PLACE[0], PLACE[0]]),
+               1000 * np.array([PICK[1], PICK[1] + ADEPT_CYCLE[0], PLACE[1] + ADEPT_CYCLE[0],
+                                PLACE[1]]), "k--", lw=1.0, label="corners (no blend)")
+    right.set_xlabel("x [mm]")
+    right.set_ylabel("y [mm] (scale stretched)")
+    right.set_ylim(1000 * PICK[1] - 15.0, 1000 * (PICK[1] + ADEPT_CYCLE[0]) + 15.0)
+    right.set_title(f"outbound path, blend {1000 * data.cycle.blend:.1f} mm", fontsize="medium")
+    right.grid(True, alpha=0.3)
+    right.legend(fontsize="small", loc="lower center")
+    return fig
+
+
 def scene_page(data: Data, folder: Path) -> Path:
     """The scene of both runs, as ``pinfivebar tutorial`` writes it."""
     return export_scene(data.robot, folder / "scene.html", results=list(data.runs.values()),
@@ -178,6 +245,8 @@ FIGURES: dict[str, Callable] = {
     "workspace_dextar": workspace_dextar,
     "replay_vs_accurate": replay_vs_accurate,
     "feedforward_errors": feedforward_errors_plot,
+    "fastest_cycle_limits": fastest_cycle_limits,
+    "fastest_cycle_blend": fastest_cycle_blend,
     "scene": scene_page,
 }
 
