@@ -1,12 +1,16 @@
-"""Command line: ``pinfivebar {tutorial,simulate,sweep,export-scene,workspace}``.
+"""Command line: ``pinfivebar {tutorial,simulate,sweep,plan,export-scene,workspace}``.
 
 The subcommands share their option groups (:mod:`pinfivebar.apps.cli_options`: robot,
-reach, controller, simulated loop, output); the robot is a file or a named family
-(:mod:`pinfivebar.apps.robots`) and the inputs are resolved and recorded by
-:mod:`pinfivebar.apps.inputs`. ``tutorial``, ``simulate`` and ``sweep`` write into an
-output folder, which must be new, empty or hold only files the run rewrites (``--force``
-deletes earlier pinfivebar outputs), and write there a strict ``summary.json`` of every
-input; ``simulate --from summary.json`` repeats a run.
+reach, path and limits, controller, simulated loop, output); the robot is a file or a
+named family (:mod:`pinfivebar.apps.robots`) and the inputs are resolved and recorded by
+:mod:`pinfivebar.apps.inputs`. ``tutorial``, ``simulate``, ``sweep`` and ``plan`` write
+into an output folder, which must be new, empty or hold only files the run rewrites
+(``--force`` deletes earlier pinfivebar outputs). The first three write there a strict
+``summary.json`` of every input; ``simulate --from summary.json`` repeats a run. ``plan``
+writes the time-optimal timed path (:func:`~pinfivebar.planning.time_optimal`) through
+the points given as ``timed_path.json``, its inputs in the file's ``info``, and the
+figure of its torques and speeds against the limits; ``simulate --path timed_path.json``
+follows it.
 
 Every error -- a bad argument, an error of the package's family, a request larger than
 the available memory, a file that cannot be read or written -- is printed as one line on
@@ -14,7 +18,10 @@ stderr with exit code 2 (no traceback); outputs are written where asked (folders
 created). ``simulate`` exits with code 1 (:data:`SATURATED_EXIT`) when its run ends
 ``"saturated"`` (:attr:`~pinfivebar.SimulationResult.status`: the motors were held at
 their limits and missed the reference), after writing its outputs and printing the
-status and its reason.
+status and its reason; ``plan --simulate`` exits with code 1 (:data:`RUN_NOT_OK_EXIT`)
+when its check run's status is not ``"ok"`` (saturated, unstable or diverged), likewise.
+A path that no motion fits (gravity alone above a torque limit, say) is an error of the
+package's family (:class:`~pinfivebar.exceptions.InfeasibleError`): one line, exit 2.
 """
 
 from __future__ import annotations
@@ -28,7 +35,8 @@ from typing import NoReturn, cast
 
 import numpy as np
 
-from ..exceptions import PinFiveBarError
+from ..control.reference import Reference
+from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.provenance import (
     LOOP_DEFAULTS,
     LoadedRobot,
@@ -43,6 +51,7 @@ from .cli_options import (
     add_controller_options,
     add_loop_options,
     add_output_options,
+    add_plan_options,
     add_reach_options,
     add_robot_options,
 )
@@ -108,9 +117,9 @@ def _parser() -> argparse.ArgumentParser:
     add_output_options(p)
 
     p = sub.add_parser("simulate", help="simulate one reach with one controller",
-                       description="Simulate a minimum-jerk reach and save result.npz, "
-                                   "summary.json (every input: the run repeats from it) and "
-                                   "figures.")
+                       description="Simulate a minimum-jerk reach (or a timed path saved by "
+                                   "plan, --path) and save result.npz, summary.json (every "
+                                   "input: the run repeats from it) and figures.")
     p.add_argument("--from", dest="from_", type=Path, default=None, metavar="SUMMARY",
                    help="repeat the run recorded in a simulate summary.json; options given "
                         "beside it replace the recorded ones (a --robot also the recorded "
@@ -118,6 +127,11 @@ def _parser() -> argparse.ArgumentParser:
                         "the recorded gains) (default: none)")
     add_robot_options(p)
     add_reach_options(p)
+    p.add_argument("--path", type=Path, default=None, metavar="FILE",
+                   help="follow the timed path saved by pinfivebar plan in FILE "
+                        "(timed_path.json) instead of a minimum-jerk reach; not with "
+                        "--start/--goal; --duration is then the run's length, by default the "
+                        "path's (default: none, the reach)")
     add_controller_options(p)
     add_loop_options(p)
     add_output_options(p)
@@ -143,6 +157,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="run in this process (default: threads or processes, one per core)")
     add_output_options(p)
 
+    p = sub.add_parser("plan", help="the fastest motion through via points, within limits",
+                       description="Time the path through the points given as fast as the "
+                                   "motor torque and speed limits (and an endpoint "
+                                   "acceleration limit) allow, with a payload; write "
+                                   "timed_path.json (simulate --path follows it) and "
+                                   "limits.png, print its duration and feasibility, and with "
+                                   "--simulate check it by following it with a controller.")
+    add_robot_options(p)
+    add_plan_options(p)
+    add_controller_options(p, default="computed-torque")
+    add_loop_options(p, torque_option="--sim-torque-limit")
+    add_output_options(p)
+
     p = sub.add_parser("export-scene", help="write a MeshCat HTML scene",
                        description="Write a self-contained MeshCat HTML scene of a robot "
                                    "or of a saved simulation result (.npz).")
@@ -164,16 +191,20 @@ def _parser() -> argparse.ArgumentParser:
 #: Files ``simulate`` and ``sweep`` write in their output folder (beside a family's robot).
 SIMULATE_FILES = ("result.npz", "summary.json", "joint_angles.png", "endpoint_path.png")
 SWEEP_FILES = ("sweep.json", "gain_sweep.png", "summary.json")
+#: Files ``plan`` writes, and those it adds with ``--simulate``.
+PLAN_FILES = ("timed_path.json", "limits.png")
+PLAN_SIMULATE_FILES = ("result.npz", "joint_angles.png", "endpoint_path.png")
 #: Format tag of the inputs a sweep records in its ``summary.json``.
 SWEEP_FORMAT = "pinfivebar.sweep/1"
 #: Options a simulate run records (``"arguments"``) and ``--from`` reads back.
-RECORDED = ("robot", "gravity", "working_mode", "assembly_mode", "start", "goal", "duration",
-            "controller", "kp", "kd", *LOOP_DEFAULTS)
+RECORDED = ("robot", "gravity", "working_mode", "assembly_mode", "start", "goal", "path",
+            "duration", "controller", "kp", "kd", *LOOP_DEFAULTS)
 
 
 def _known_outputs() -> set[str]:
     """Every file name a pinfivebar run writes in an output folder (what --force deletes)."""
-    names = {*tutorial_outputs(scene=True), *SIMULATE_FILES, *SWEEP_FILES}
+    names = {*tutorial_outputs(scene=True), *SIMULATE_FILES, *SWEEP_FILES, *PLAN_FILES,
+             *PLAN_SIMULATE_FILES}
     return names.union(*(family_files(f) for f in FAMILIES))
 
 
@@ -238,6 +269,10 @@ def _tutorial(args: argparse.Namespace) -> None:
 
 #: Exit code of ``simulate`` for a run whose status is ``"saturated"``.
 SATURATED_EXIT = 1
+#: Exit code of ``plan --simulate`` for a check run whose status is not ``"ok"``.
+RUN_NOT_OK_EXIT = 1
+#: Format tag of the inputs ``plan`` records in its timed path's ``info``.
+PLAN_FORMAT = "pinfivebar.plan/1"
 
 
 def _status_line(res) -> str:
@@ -250,16 +285,28 @@ def _status_line(res) -> str:
 def _apply_recorded(args: argparse.Namespace, arguments: dict) -> bool:
     """Fill the options not given with those recorded; True if --robot was given.
 
-    A --robot given drops the recorded gravity, modes and reach (they were the other
-    robot's); a --controller other than the recorded one, or any gain option, drops the
-    recorded gains.
+    A --robot given drops the recorded gravity, modes and reach or path (they were the
+    other robot's); a --controller other than the recorded one, or any gain option, drops
+    the recorded gains. A --path given drops the recorded reach, a --start or --goal the
+    recorded path; the duration of a recorded path run (the path's, unless given) goes
+    with its path.
     """
     robot_given = args.robot is not None
     gains_given = any(getattr(args, n) is not None for n in ("K", "k", "kp", "kd")) or (
         args.controller is not None and args.controller != arguments.get("controller"))
-    skip = {"gravity", "working_mode", "assembly_mode", "start", "goal"} if robot_given else set()
+    skip = {"gravity", "working_mode", "assembly_mode", "start", "goal", "path"} \
+        if robot_given else set()
     if gains_given:
         skip |= {"kp", "kd"}
+    recorded_path = arguments.get("path")
+    if args.path is not None:
+        skip |= {"start", "goal"}
+        if recorded_path is None or Path(args.path).resolve() != Path(recorded_path):
+            skip.add("duration")
+    if args.start is not None or args.goal is not None:
+        skip.add("path")
+    if "path" in skip and recorded_path is not None:
+        skip.add("duration")
     for name in RECORDED:
         if name not in skip and getattr(args, name) is None and arguments.get(name) is not None:
             setattr(args, name, arguments[name])
@@ -272,17 +319,62 @@ def _versions_text(names: object) -> str:
     return ", ".join(f"{k} {v}" for k, v in names.items())
 
 
-def _simulate(args: argparse.Namespace) -> int:
+def _run_figures(out: Path, name: str, res) -> list[str]:
+    """Write a run's ``joint_angles.png`` and ``endpoint_path.png``; their names."""
     import matplotlib.figure
 
-    from .._io import atomic_write, atomic_write_json
-    from ..control.controllers import controller_class
-    from ..control.planner import minimum_jerk
-    from ..simulation.loop import simulate
+    from .._io import atomic_write
     from ..viz.plotting import plot_endpoint_path, plot_joint_angles
 
+    files = []
+    for figure, plot in (("joint_angles", plot_joint_angles),
+                         ("endpoint_path", plot_endpoint_path)):
+        fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
+        plot(fig.add_subplot(), {name: res})
+        files.append(atomic_write(out / f"{figure}.png", partial(fig.savefig, format="png")).name)
+    return files
+
+
+def _errors_text(res, *, rms: bool = True) -> str:
+    """A run's tracking errors in words: [mm] at the endpoint, [rad] for a serial robot."""
+    err = res.tracking_error()
+    if err.space == "task":
+        text = f"max {err.max * 1e3:.4f} mm"
+        return f"RMS error {err.rms * 1e3:.4f} mm, {text}" if rms else f"{text} tracking error"
+    text = f"max {err.max:.4g} rad"
+    return f"RMS joint error {err.rms:.4g} rad, {text}" if rms else f"{text} joint error"
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .._io import atomic_write_json
+    from ..control.controllers import controller_class
+    from ..control.planner import minimum_jerk
+    from ..planning.files import load_timed_path
+    from ..simulation.loop import simulate
+
     recorded = None if args.from_ is None else read_simulate_inputs(args.from_)
+    path_recorded = recorded is not None and args.path is None
     robot_given = recorded is not None and _apply_recorded(args, recorded["arguments"])
+    path_file = None if args.path is None else Path(args.path)  # given, or recorded
+    if path_file is not None and (args.start is not None or args.goal is not None):
+        raise InvalidInputError(
+            "--path follows a saved timed path, --start/--goal set a minimum-jerk reach: "
+            "give one or the other")
+    timed, digest = None, None
+    if path_file is not None:
+        digest = _sha256(path_file) if path_file.is_file() else None
+        timed = load_timed_path(path_file)
+        kept = None if recorded is None or not path_recorded else recorded.get("path_sha256")
+        if kept is not None and digest != kept:
+            raise InvalidInputError(
+                f"the timed path {path_file} is not the one of {args.from_}: sha256 {digest} "
+                f"!= {kept} recorded (give --path to follow another)")
     _prepare(args, SIMULATE_FILES)
     loaded = _robot(args, args.out)
     robot = loaded.robot
@@ -292,43 +384,49 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"pinfivebar simulate: note: {args.from_} was written with "
               f"{_versions_text(recorded.get('versions'))}; this run uses "
               f"{_versions_text(versions())}", file=sys.stderr)
-    start, goal, duration = _reach(args, loaded)
     name = args.controller or "feedback"
     gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
     kwargs = simulate_kwargs(args, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None else args.dt)
     simulate_args, controller_args = split_loop(kwargs)
-    ref = minimum_jerk(start, goal, duration)
+    ref: Reference
+    if timed is None:
+        start, goal, duration = _reach(args, loaded)
+        ref = minimum_jerk(start, goal, duration)
+        reach = {"start_m": start.tolist(), "goal_m": goal.tolist(),
+                 "duration_s": float(duration)}
+        motion = {"start": start.tolist(), "goal": goal.tolist(), "path": None}
+        length = None  # until the reach ends, after `duration`
+    else:
+        ref = timed
+        duration = timed.duration if args.duration is None else args.duration
+        unit = "m" if timed.space == "task" else "rad"
+        reach = {f"start_{unit}": timed.path.start.tolist(),
+                 f"goal_{unit}": timed.path.goal.tolist(), "duration_s": timed.duration}
+        assert path_file is not None
+        motion = {"start": None, "goal": None, "path": str(path_file.resolve())}
+        length = duration
     res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"],
-                                                 **controller_args), **simulate_args)
+                                                 **controller_args),
+                   duration=length, **simulate_args)
     limit = kwargs["torque_limit"]
     arguments = {
         "robot": loaded.family or str(Path(loaded.name).resolve()),
         "gravity": [float(g) for g in robot.model.gravity.linear],
         "working_mode": robot.working_mode, "assembly_mode": robot.assembly_mode,
-        "start": start.tolist(), "goal": goal.tolist(), "duration": float(duration),
+        **motion, "duration": float(duration),
         "controller": name, "kp": gains["kp"], "kd": gains["kd"],
         **kwargs, "torque_limit": None if limit is None else np.atleast_1d(limit).tolist()}
     inputs = {"format": SIMULATE_FORMAT, "arguments": arguments,
-              "robot": robot_description(loaded),
-              "reach": {"start_m": start.tolist(), "goal_m": goal.tolist(),
-                        "duration_s": float(duration)},
+              "robot": robot_description(loaded), "reach": reach,
+              **({} if timed is None else {"path": motion["path"], "path_sha256": digest}),
               "controller": {"name": name, **gains}, "simulation": kwargs,
               "from": None if args.from_ is None else str(args.from_),
               "versions": versions()}
     out = args.out
-    files = [res.save(out / "result.npz").name]
-    for figure, plot in (("joint_angles", plot_joint_angles),
-                         ("endpoint_path", plot_endpoint_path)):
-        fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
-        plot(fig.add_subplot(), {name: res})
-        files.append(atomic_write(out / f"{figure}.png", partial(fig.savefig, format="png")).name)
+    files = [res.save(out / "result.npz").name, *_run_figures(out, name, res)]
     files += [*family_files(loaded.family or ""), "summary.json"]
     atomic_write_json(out / "summary.json", {**res.summary(), "inputs": inputs, "files": files})
-    err = res.tracking_error()
-    if err.space == "task":
-        errors = f"RMS error {err.rms * 1e3:.4f} mm, max {err.max * 1e3:.4f} mm"
-    else:
-        errors = f"RMS joint error {err.rms:.4g} rad, max {err.max:.4g} rad"
+    errors = _errors_text(res)
     print(f"{_status_line(res)}: {errors}, max closure residual "
           f"{np.max(res.closure_residual):.2e} m -> {out}")
     return SATURATED_EXIT if res.status == "saturated" else 0
@@ -387,6 +485,105 @@ def _sweep(args: argparse.Namespace) -> None:
           f"run's samples); sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
 
 
+def _per_motor(values: list[float] | None, default: np.ndarray | None, n: int, option: str,
+               unit: str, per: str = "motor") -> np.ndarray:
+    """A limit option as n numbers: one for all or one per motor (or axis); else default.
+
+    A default limit of 0 (a robot file's "none") is ``inf``, as in :func:`~pinfivebar.simulate`.
+    """
+    if values is None:
+        assert default is not None
+        limit = np.array(default, dtype=float)
+        return np.where(limit > 0, limit, np.inf)
+    if len(values) not in (1, n):
+        raise InvalidInputError(
+            f"{option} takes one limit [{unit}] for all or one per {per} ({n}), got "
+            f"{len(values)} numbers")
+    return np.broadcast_to(np.array(values, dtype=float), (n,)).copy()
+
+
+def _plan_points(args: argparse.Namespace, loaded: LoadedRobot) -> np.ndarray:
+    """The via points of ``plan``, shape (k + 1, dim): as given, else the default reach's."""
+    robot = loaded.robot
+    task = args.space == "task"
+    if args.points is None:
+        start, goal, _ = default_reach(loaded)
+        points = [start, goal] if task else [robot.inverse_kinematics(p) for p in (start, goal)]
+        return np.array(points, dtype=float)
+    dim = 2 if task else robot.n_motors
+    count = len(args.points)
+    if count % dim or count < 2 * dim:
+        what = "X Y [m]" if task else "motor angles [rad], one per motor"
+        raise InvalidInputError(
+            f"--points needs at least 2 points of {dim} numbers ({what}) each, got {count} "
+            "numbers")
+    return np.array(args.points, dtype=float).reshape(-1, dim)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    import matplotlib.figure
+
+    from .._io import atomic_write
+    from ..control.controllers import controller_class
+    from ..planning import Path as GeometricPath
+    from ..planning import check_feasible, save_timed_path, time_optimal
+    from ..simulation.loop import simulate
+    from ..viz.plotting import plot_limits
+
+    _prepare(args, (*PLAN_FILES, *(PLAN_SIMULATE_FILES if args.simulate else ())))
+    loaded = _robot(args, args.out)
+    robot = loaded.robot
+    n = robot.n_motors
+    torque = _per_motor(args.torque_limit, robot.effort_limit, n, "--torque-limit", "N m")
+    speed = _per_motor(args.speed_limit, robot.velocity_limit, n, "--speed-limit", "rad/s")
+    accel = None if args.acceleration_limit is None else _per_motor(
+        args.acceleration_limit, None, 2, "--acceleration-limit", "m/s^2", per="axis")
+    points = _plan_points(args, loaded)
+    path = GeometricPath.through(points, blend=args.blend, space=args.space)
+    check = None
+    if args.simulate:  # resolved before planning, so that a bad option fails at once
+        name = args.controller or "computed-torque"
+        gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
+        loop = argparse.Namespace(**{**vars(args), "torque_limit": args.sim_torque_limit})
+        kwargs = simulate_kwargs(loop, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None
+                                 else args.dt)
+        simulate_args, controller_args = split_loop(kwargs)
+        check = {"controller": {"name": name, **gains}, "simulation": kwargs}
+    timed = time_optimal(robot, path, torque_limit=torque, speed_limit=speed,
+                         acceleration_limit=accel, payload=args.payload, grid=args.grid)
+    report = timed.report
+    assert report is not None
+    carried = robot if args.payload is None else robot.with_payload(args.payload)
+    feasibility = check_feasible(carried, timed, torque_limit=torque, speed_limit=speed)
+    unit = "m" if args.space == "task" else "rad"
+    info = {"format": PLAN_FORMAT, "robot": robot_description(loaded), "space": args.space,
+            "unit": unit, "points": points.tolist(), "blend": args.blend,
+            "limits": {"torque_limit_N_m": torque.tolist(), "speed_limit_rad_s": speed.tolist(),
+                       "acceleration_limit_m_s2": None if accel is None else accel.tolist()},
+            "payload_kg": carried.payload, "grid": args.grid, "duration_s": timed.duration,
+            "planning_time_s": report.total_time, "feasible": bool(feasibility),
+            "feasibility": str(feasibility), "check": check, "versions": versions()}
+    out = args.out
+    files = [save_timed_path(timed, out / "timed_path.json", info=info).name]
+    fig = matplotlib.figure.Figure(figsize=(7, 6), layout="constrained")
+    plot_limits(fig.add_subplot(), feasibility)
+    files.append(atomic_write(out / "limits.png", partial(fig.savefig, format="png")).name)
+    print(f"time-optimal duration {timed.duration:.4f} s, planned in {report.total_time:.2f} s "
+          f"({report.passes} passes, {report.dynamics_time / report.total_time:.0%} of it in "
+          "the dynamics)")
+    print(f"feasibility: {feasibility}")
+    code = 0
+    if check is not None:
+        res = simulate(carried, controller_class(name)(timed, gains["kp"], gains["kd"],
+                                                       **controller_args), **simulate_args)
+        files += [res.save(out / "result.npz").name, *_run_figures(out, name, res)]
+        print(f"{name}: {_status_line(res)}: {_errors_text(res, rms=False)}")
+        code = 0 if res.status == "ok" else RUN_NOT_OK_EXIT
+    files += family_files(loaded.family or "")
+    print(f"wrote {len(files)} files to {out}")
+    return code
+
+
 def _export_scene(args: argparse.Namespace) -> None:
     from ..simulation.result import SimulationResult
     from ..viz.scene import export_scene
@@ -416,12 +613,14 @@ def main(argv: list[str] | None = None) -> int:
 
     Returns:
         0 on success; 1 (:data:`SATURATED_EXIT`) for a ``simulate`` run whose status
-        is ``"saturated"``; 2 on an error printed as one line on stderr (a pinfivebar error, a
+        is ``"saturated"``, and 1 (:data:`RUN_NOT_OK_EXIT`) for ``plan --simulate`` when
+        its check run's status is not ``"ok"``; 2 on an error printed as one line on
+        stderr (a pinfivebar error -- a path no motion fits the limits of too --, a
         ``MemoryError`` or an ``OSError``); 130 on Ctrl-C. A bad argument is printed the
         same way and exits with ``SystemExit(2)``, as ``--help`` exits with 0.
     """
     args = _parser().parse_args(argv)
-    handlers = {"tutorial": _tutorial, "simulate": _simulate, "sweep": _sweep,
+    handlers = {"tutorial": _tutorial, "simulate": _simulate, "sweep": _sweep, "plan": _plan,
                 "export-scene": _export_scene, "workspace": _workspace}
     prog = f"pinfivebar {args.command}"
     try:

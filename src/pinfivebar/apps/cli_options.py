@@ -15,12 +15,13 @@ from ..backends.protocol import INTEGRATORS
 from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES
 from ..io.provenance import LOOP_DEFAULTS
 from ..model.modes import ASSEMBLY_MODES, WORKING_MODES
+from ..planning.time_optimal import DEFAULT_GRID
 from ..tutorial.reach import TUTORIAL_K, TUTORIAL_k
 from .inputs import CT_NATURAL_FREQUENCY
 from .robots import FAMILIES
 
 __all__ = ["PD_FAMILY", "add_controller_options", "add_loop_options", "add_output_options",
-           "add_reach_options", "add_robot_options"]
+           "add_plan_options", "add_reach_options", "add_robot_options"]
 
 #: The controllers whose gains are the tutorial's K and k (a sweep sweeps K).
 PD_FAMILY = tuple(name for name in sorted(CONTROLLERS) if name != "computed-torque")
@@ -58,13 +59,19 @@ def add_reach_options(p: argparse.ArgumentParser) -> None:
                    help="duration of the reach and of the run [s] (default: 2)")
 
 
-def add_controller_options(p: argparse.ArgumentParser) -> None:
-    """``--controller`` and its gains, ``--K/--k`` or ``--kp/--kd``."""
+def add_controller_options(p: argparse.ArgumentParser, *, default: str = "feedback") -> None:
+    """``--controller`` and its gains, ``--K/--k`` or ``--kp/--kd``.
+
+    Args:
+        p: The subcommand's parser.
+        default: The controller used when none is given (the help says it; the option
+            itself defaults to None, resolved by the subcommand).
+    """
     g = p.add_argument_group(
         "controller", "Gains in the tutorial's form tau = K (e + k e_dot), or as kp and kd "
         "(one form, not both).")
     g.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
-                   help="control law (default: feedback)")
+                   help=f"control law (default: {default})")
     g.add_argument("--K", type=float, default=None, dest="K",
                    help=f"overall gain K [N m/rad] of the PD family ({', '.join(PD_FAMILY)}): "
                         f"kp = K (default: the tutorial's {TUTORIAL_K:g})")
@@ -82,8 +89,18 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
                         f"= {2 * w:g}, critically damped)")
 
 
-def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False) -> None:
-    """The simulated loop: step, control period and delay, torque limits, integrator."""
+def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False,
+                     torque_option: str = "--torque-limit") -> None:
+    """The simulated loop: step, control period and delay, torque limits, integrator.
+
+    Args:
+        p: The subcommand's parser.
+        sweep: Describe ``--control-period`` as a sweep's (every gain also runs with
+            control at every step).
+        torque_option: Name of the option of the simulated motors' torque limit (``plan``
+            calls it ``--sim-torque-limit``, its ``--torque-limit`` being the planner's);
+            its value lands in the attribute of that name.
+    """
     g = p.add_argument_group("simulated loop")
     d = LOOP_DEFAULTS
     g.add_argument("--dt", type=float, default=None,
@@ -98,7 +115,7 @@ def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False) -> None
     g.add_argument("--control-delay", type=int, default=None,
                    help="control periods [-] between sampling the state and applying the "
                         f"torque computed from it (default: {d['control_delay']})")
-    g.add_argument("--torque-limit", type=float, nargs="+", default=None, metavar="TAU",
+    g.add_argument(torque_option, type=float, nargs="+", default=None, metavar="TAU",
                    help="motor torque limit [N m], one for all or one per motor, inf for "
                         "none (default: the URDF effort limits)")
     g.add_argument("--no-saturate", dest="saturate", action="store_false", default=None,
@@ -124,6 +141,41 @@ def add_loop_options(p: argparse.ArgumentParser, *, sweep: bool = False) -> None
     g.add_argument("--velocity-cutoff", type=float, default=None, metavar="HZ",
                    help="cutoff of a first-order low-pass on the encoders' speed estimate "
                         "[Hz] (default: none, the plain backward difference)")
+
+
+def add_plan_options(p: argparse.ArgumentParser) -> None:
+    """The path and the limits of ``plan``: points, blend, space, limits, payload, grid."""
+    g = p.add_argument_group("path (via points joined by straight segments)")
+    g.add_argument("--points", type=float, nargs="+", default=None, metavar=("X", "Y"),
+                   help="via points [m], X Y for each, at least 2 points; with --space joint "
+                        "motor angles [rad], one per motor for each (default: the robot's "
+                        "default reach, its start and goal, as simulate's)")
+    g.add_argument("--blend", type=float, default=0.0, metavar="R",
+                   help="blend radius [m] ([rad] with --space joint) at every interior via "
+                        "point (default: 0, the motion stops at each corner)")
+    g.add_argument("--space", choices=("task", "joint"), default="task",
+                   help="what the points are: endpoint positions (task) or motor angles "
+                        "(joint) (default: task)")
+    g = p.add_argument_group("limits (the fastest motion within them)")
+    g.add_argument("--torque-limit", type=float, nargs="+", default=None, metavar="TAU",
+                   help="motor torque limit [N m], one for all or one per motor, inf for "
+                        "none (default: the robot's effort limits)")
+    g.add_argument("--speed-limit", type=float, nargs="+", default=None, metavar="V",
+                   help="motor speed limit [rad/s], one for all or one per motor, inf for "
+                        "none (default: the robot's velocity limits)")
+    g.add_argument("--acceleration-limit", type=float, nargs="+", default=None, metavar="A",
+                   help="endpoint acceleration limit [m/s^2], one for both axes or one per "
+                        "axis (x, y) (default: none)")
+    g.add_argument("--payload", type=float, default=None, metavar="KG",
+                   help="point mass carried at the endpoint [kg] (default: none)")
+    g.add_argument("--grid", type=int, default=DEFAULT_GRID, metavar="N",
+                   help="grid intervals [-] per rest-to-rest piece of the path (default: "
+                        f"{DEFAULT_GRID})")
+    g = p.add_argument_group("check by simulation")
+    g.add_argument("--simulate", action="store_true",
+                   help="follow the timed path with a controller (options below) on the "
+                        "robot carrying the payload, and report how well (default: plan "
+                        "only)")
 
 
 def add_output_options(p: argparse.ArgumentParser, *, folder: bool = True) -> None:
