@@ -152,10 +152,15 @@ struct Run {
   int delay = 0;  // model-based law: ticks between sampling the state and applying its torque
                   // (zero torque until the first delayed command arrives)
   double jacobian_tolerance = 0.0;  // task-space feedforward: |det J| [m^2] of a type 1 singularity
+  bool friction = false;  // feedforward and computed torque: add S^T (damping v + coulomb sign v)
   const double *pd_off = nullptr, *ref = nullptr, *kp = nullptr, *kd = nullptr;
   long long ref_rows = 0, ref_cols = 0, cmd_rows = 0, cmd_cols = 0;
   double *commands = nullptr;
 };
+
+// Joint speed [rad/s] up to which a law's Coulomb compensation counts a joint as at rest
+// (pinfivebar.model.motors.COULOMB_DEADBAND; exported as _engine.COULOMB_DEADBAND).
+constexpr double COULOMB_DEADBAND = 1e-9;
 
 // Motor-coordinate dynamics at the current configuration (jac, jac_dot unset if serial).
 struct MotorDynamics {
@@ -320,7 +325,7 @@ struct State {
   Matrix2x pjc, pja2, pjb2;
   std::vector<int> cols_a, cols_b;
   Eigen::MatrixXd tm, rhs3, sm, lh;
-  Eigen::VectorXd tb, free_a, mb, lq, lv, lpd, ltau;  // lq ... ltau, lh: a law's work
+  Eigen::VectorXd tb, free_a, mb, lq, lv, lpd, ltau, lf;  // lq ... lf, lh: a law's work
   // A delayed law: the tree torques of the last `delay` ticks (ring[t % delay] is tick t's)
   // and the ticks so far; before the first delayed command arrives the motors give zero.
   std::vector<Eigen::VectorXd> ring;
@@ -965,6 +970,18 @@ void Engine::model_law(const Run & r, int i, const Eigen::VectorXd & y) {
         tau_m.noalias() = hm * (ref.row(i).transpose() + pd);
         tau_m += s.mb;
       }
+      // The joints' friction at the measured speeds (stage_motor_bias left S vm in vtree), as
+      // Robot.friction_torque: viscous damping v_tree, Coulomb c sign(v_tree) (0 at rest).
+      if (r.friction && (s.damped || !s.coulomb_idx.empty())) {
+        Eigen::VectorXd & f = s.lf;
+        if (s.damped) f = s.damping.cwiseProduct(s.vtree);
+        else f.setZero(nv);
+        for (std::size_t c = 0; c < s.coulomb_idx.size(); ++c) {
+          const double w = s.vtree[s.coulomb_idx[c]];
+          if (std::abs(w) > COULOMB_DEADBAND) f[s.coulomb_idx[c]] += s.coulomb[c] * (w > 0.0 ? 1.0 : -1.0);
+        }
+        tau_m.noalias() += s.sm.transpose() * f;
+      }
     }
   }
   Eigen::Map<RowMatrix>(r.commands, r.cmd_rows, n).row(i) = tau_m.transpose();
@@ -1367,6 +1384,7 @@ PYBIND11_MODULE(_engine, m) {
     for (std::size_t k = 0; k < sizes[t]; ++k) table[tables[t].second[k].name] = tables[t].second[k].code;
     m.attr(tables[t].first) = table;
   }
+  m.attr("COULOMB_DEADBAND") = COULOMB_DEADBAND;
 
   // ClosureFailure(message, residual) and SingularFailure(message, det): Exception subclasses.
   PYBIND11_CONSTINIT static py::gil_safe_call_once_and_store<py::object> closure_type, singular_type;
@@ -1494,6 +1512,7 @@ PYBIND11_MODULE(_engine, m) {
            r.max_speed2 = spec.attr("max_speed2").cast<double>(), r.every = spec.attr("every").cast<int>();
            r.method = spec.attr("method").cast<int>(), r.delay = spec.attr("delay").cast<int>();
            r.kind = law.attr("code").cast<int>(), r.jacobian_tolerance = law.attr("jacobian_tolerance").cast<double>();
+           r.friction = law.attr("friction").cast<bool>();
            r.kp = vector_in(kp, e.n_motors(), "law.kp"), r.kd = vector_in(kd, e.n_motors(), "law.kd");
            r.lim = vector_in(lim, e.nv(), "lim");
            r.pd_off = matrix_in(pd_off, "law.pd_offset", r.off_rows, r.off_cols);

@@ -28,6 +28,15 @@ def test_engine_law_and_integrator_codes_are_pythons():
 
 
 @needs_engine
+def test_engine_coulomb_deadband_is_pythons():
+    """The laws' Coulomb compensation counts a joint as at rest below one speed."""
+    from pinfivebar import _engine
+    from pinfivebar.model.motors import COULOMB_DEADBAND
+
+    assert _engine.COULOMB_DEADBAND == COULOMB_DEADBAND
+
+
+@needs_engine
 def test_engine_status_codes_are_pythons():
     """The engine's outcomes are Status members of the same names and values.
 

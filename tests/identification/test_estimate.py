@@ -187,8 +187,10 @@ def test_identification_of_a_robot_with_motors(vertical):
     true = vertical.nominal.with_motors(motors)
     ex = vertical.excitation
     omega = 2.0 * math.pi * 20.0
+    # The excitation run is made before the friction is known: by the rigid-body law
+    # (model="nominal"), not by the default one that compensates the true robot's friction.
     run = pinfivebar.simulate(true, pinfivebar.ComputedTorqueController(
-        ex.reference(3), omega**2, 2.0 * omega))
+        ex.reference(3), omega**2, 2.0 * omega, model="nominal"))
     assert run.status == "ok" and not run.saturated.any()
     result = identify(vertical.nominal, run, derivatives=ex.derivative_filter())
     np.testing.assert_allclose(result.viscous, VISCOUS, rtol=0.05)

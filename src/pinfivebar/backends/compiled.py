@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import BackendError, InvalidInputError
+from ..model.motors import coulomb_sign
 from ..model.settings import Settings
 from .protocol import (
     LawRun,
@@ -122,6 +123,7 @@ class CompiledBackend:
                                          int(fb.parentJoint), fb.placement.homogeneous,
                                          list(topology.passive_idx), topology.det_tolerance)
             damping, coulomb = (np.array(x, dtype=float) for x in (model.damping, model.friction))
+            self._damping, self._coulomb = damping, coulomb
             if np.any(damping != 0.0) or np.any(coulomb != 0.0):
                 self._engine.set_friction(damping, coulomb)
         except (ValueError, IndexError) as exc:
@@ -177,6 +179,11 @@ class CompiledBackend:
 
     def inverse_dynamics(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._call(self._engine.inverse_dynamics, v, a)
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:  # noqa: D102
+        v_tree = self.null_space() @ v
+        return self.null_space().T @ (self._damping * v_tree
+                                      + self._coulomb * coulomb_sign(v_tree))
 
     def motor_dynamics(self, v: np.ndarray) -> tuple:  # noqa: D102
         try:  # the hot call of model-based controllers: _call inlined

@@ -21,6 +21,9 @@ and ``pd = pd_offset[i] - kp q - kd v``:
 - ``"computed-torque"``: ``H (reference[i] + pd) + b`` (reference: motor accelerations;
   the gains are then the error dynamics', kp [1/s^2] and kd [1/s]).
 
+A feedforward or computed-torque law with ``friction`` adds the joints' friction at the
+measured speeds, ``S^T (b_f * S v + c_f * sign(S v))``.
+
 A task-space feedforward at a serial (type 1) singularity, ``|det J| <
 jacobian_tolerance`` (:func:`~pinfivebar.model.kinematics.type1_tolerance`, or ``det J =
 0``), raises :class:`~pinfivebar.exceptions.SingularityError`
@@ -88,7 +91,8 @@ def check_law_run(run: LawRun, states: np.ndarray, tips: np.ndarray, commands: n
 
 
 def law_torque(code: int, terms: MotorTerms, q: np.ndarray, v: np.ndarray, pd: np.ndarray,
-               reference: np.ndarray, jacobian_tolerance: float) -> np.ndarray:
+               reference: np.ndarray, jacobian_tolerance: float,
+               friction: bool = False) -> np.ndarray:
     """Motor torques [N m] of a built-in law at one state (see the module docstring).
 
     Args:
@@ -99,6 +103,7 @@ def law_torque(code: int, terms: MotorTerms, q: np.ndarray, v: np.ndarray, pd: n
         pd: ``pd_offset[i] - kp q - kd v_est`` [N m].
         reference: The reference's row at this tick (unused by ``"pd"``, ``"gravity-pd"``).
         jacobian_tolerance: See :class:`~.protocol.ModelLaw` [m^2].
+        friction: Add the joints' friction at ``v`` (feedforward and computed torque).
 
     Raises:
         SingularityError: At a type 2 singularity (from the terms), or a task-space
@@ -115,11 +120,11 @@ def law_torque(code: int, terms: MotorTerms, q: np.ndarray, v: np.ndarray, pd: n
         det = j00 * j11 - j01 * j10  # as Eigen's 2 x 2 determinant
         if not abs(det) >= jacobian_tolerance or det == 0.0:
             raise type1_singularity(q, det)
-        return h @ np.linalg.solve(jac, reference - jac_dot @ v) + b + pd
+        tau = h @ np.linalg.solve(jac, reference - jac_dot @ v) + b + pd
+        return tau + terms.friction_torque(v) if friction else tau
     if code not in (_JOINT, _COMPUTED):
         raise InvalidInputError(f"unknown law code {code!r}; valid: "
                                 + ", ".join(f"{k} {v}" for k, v in LAWS.items()))
     h, b = terms.mass_matrix(), terms.bias_forces(v)
-    if code == _JOINT:
-        return h @ reference + b + pd
-    return h @ (reference + pd) + b
+    tau = h @ reference + b + pd if code == _JOINT else h @ (reference + pd) + b
+    return tau + terms.friction_torque(v) if friction else tau

@@ -149,6 +149,10 @@ class ModelLaw:
         kd: Derivative gains, shape (n,).
         jacobian_tolerance: |det J| [m^2] below which a task-space feedforward is at a
             type 1 singularity (0: only an exactly singular J).
+        friction: A feedforward or computed-torque law adds the joints' friction at the
+            measured speeds, ``S^T (b_f * S v + c_f * sign(S v))`` (viscous ``b_f`` =
+            ``model.damping``, Coulomb ``c_f`` = ``model.friction``; 0 at rest), as
+            :meth:`~pinfivebar.Robot.friction_torque` does.
         code: The kind's code in :data:`~.protocol.LAWS` (set from ``kind``).
 
     Raises:
@@ -162,6 +166,7 @@ class ModelLaw:
     kp: np.ndarray
     kd: np.ndarray
     jacobian_tolerance: float = 0.0
+    friction: bool = False
     code: int = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -175,6 +180,9 @@ class ModelLaw:
             raise InvalidInputError(
                 f"jacobian_tolerance must be finite and >= 0 [m^2], got {tolerance!r}")
         object.__setattr__(self, "jacobian_tolerance", float(tolerance))
+        if not isinstance(self.friction, (bool, np.bool_)):
+            raise InvalidInputError(f"friction must be True or False, got {self.friction!r}")
+        object.__setattr__(self, "friction", bool(self.friction))
         object.__setattr__(self, "code", LAWS[self.kind])
 
 
@@ -255,6 +263,18 @@ class MotorTerms(Protocol):
 
         Returns:
             The bias b(q, v) with tau = H a + b, shape (n,) [N m].
+        """
+        ...
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """The joints' friction in motor coordinates at a sliding state.
+
+        Args:
+            v: Motor speeds [rad/s], shape (n,).
+
+        Returns:
+            ``S^T (b_f * S v + c_f * sign(S v))`` [N m], shape (n,) (``model.damping``,
+            ``model.friction``).
         """
         ...
 

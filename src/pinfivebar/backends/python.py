@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import SingularityError
+from ..model.motors import friction_torque
 from ..model.settings import Settings
 from .coulomb import coulomb_speeds
 from .laws import check_law_run, law_torque
@@ -241,6 +242,10 @@ class PythonBackend:
         """Motor torques tau = H a + bias [N m]."""
         return self.mass_matrix() @ a + self.bias_forces(v)
 
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """The joints' friction S^T (b_f S v + c_f sign(S v)) [N m] at motor speeds v [rad/s]."""
+        return friction_torque(self._model, self.null_space(), v)
+
     def motor_dynamics(self, v: np.ndarray) -> tuple:
         """(H, bias, J, J_dot) with J and J_dot of the endpoint (None for a serial tree)."""
         h = self.mass_matrix()
@@ -349,7 +354,8 @@ class PythonBackend:
             self.set_configuration(states[i, :nq])
             try:
                 tau = law_torque(law.code, self, q, v, pd_off[i] - kp * q - kd * v,
-                                 ref[i] if len(ref) else ref, law.jacobian_tolerance)
+                                 ref[i] if len(ref) else ref, law.jacobian_tolerance,
+                                 law.friction)
             except SingularityError:
                 self.key = None
                 return Status.CONTROLLER, i + 1

@@ -37,6 +37,7 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
+    "MODEL_CHOICES",
     "MotorModel",
     "PDController",
     "ReferenceSamples",
@@ -46,6 +47,9 @@ __all__ = [
 
 #: The speed estimates a controller may use (see :class:`Controller`).
 VELOCITY_ESTIMATES = ("measured", "backward_difference")
+#: The models a model-based controller may name: the robot's whole model (friction
+#: included) or its rigid-body ("nominal") model.
+MODEL_CHOICES = ("robot", "nominal")
 
 
 class MotorModel(Protocol):
@@ -250,7 +254,11 @@ class Controller:
         kind = self._law_kind(robot)
         self._law = None if kind is None else ModelLaw(
             kind, self._pd_offset, _law_reference(kind, self.samples.a, self.samples.xdd),
-            self.kp, self.kd, type1_tolerance(robot.legs, robot.settings.singular_tolerance))
+            self.kp, self.kd, type1_tolerance(robot.legs, robot.settings.singular_tolerance),
+            friction=self._law_friction)
+
+    #: Whether a model-based law adds the joints' friction (see ModelLaw.friction).
+    _law_friction = False
 
     def _law_kind(self, robot: Robot) -> str | None:
         """The kind of the built-in law for this robot (None: :meth:`torque` is the law)."""
@@ -273,7 +281,7 @@ class Controller:
             reference = _law_reference(law.kind, ad, xdd)
         pd = offset - self.kp * q - self.kd * self._speed(t, q, v)
         return law_torque(law.code, _RobotTerms(robot, q), q, v, pd, reference,
-                          law.jacobian_tolerance)
+                          law.jacobian_tolerance, law.friction)
 
     def reset(self) -> None:
         """Forget the controller's memory (previous sample) before a new run."""
@@ -406,13 +414,32 @@ class FeedforwardPDController(Controller):
         a_{ff} = J^{-1} (\ddot x_d - \dot J \dot q)
 
     with H, the bias b (Coriolis, centrifugal and gravity), J and J_dot from the
-    Pinocchio model at the actual state. For a joint-space reference (and a serial robot)
-    a_ff is the joint reference's acceleration. At a serial (type 1) singularity, where J
-    cannot be inverted, :meth:`torque` raises
-    :class:`~pinfivebar.exceptions.SingularityError` (a simulation then ends diverged).
+    Pinocchio model at the actual state, plus the joints' friction at the measured speeds
+    (:meth:`Robot.friction_torque <pinfivebar.Robot.friction_torque>`) unless
+    ``model="nominal"``. For a joint-space reference (and a serial robot) a_ff is the
+    joint reference's acceleration. At a serial (type 1) singularity, where J cannot be
+    inverted, :meth:`torque` raises :class:`~pinfivebar.exceptions.SingularityError` (a
+    simulation then ends diverged).
+
+    Args:
+        reference: The path to follow.
+        kp: Proportional gain, scalar or per joint [N m/rad].
+        kd: Derivative gain, scalar or per joint [N m s/rad].
+        model: ``"robot"`` (default): the robot's whole model, friction included;
+            ``"nominal"``: its rigid-body model only (H, b).
+        **kwargs: Other arguments of :class:`Controller` (``velocity_estimate``).
     """
 
     name = "feedforward"
+
+    def __init__(self, reference: Reference, kp: float | np.ndarray,
+                 kd: float | np.ndarray, *, model: str = "robot", **kwargs) -> None:
+        super().__init__(reference, kp, kd, **kwargs)
+        if model not in MODEL_CHOICES:
+            raise InvalidInputError(
+                f"model must be one of {list(MODEL_CHOICES)}, got {model!r}")
+        self.model = model
+        self._law_friction = model == "robot"
 
     def _law_kind(self, robot: Robot) -> str:
         return ("feedforward-task" if robot.is_closed and self.reference.space == "task"
@@ -431,12 +458,14 @@ class ComputedTorqueController(Controller):
         reference: The path to follow.
         kp: Error stiffness, scalar or per joint [1/s^2].
         kd: Error damping, scalar or per joint [1/s].
-        model: The model the law inverts instead of the robot's own rigid-body model: any
-            object with ``motor_torque(q, v, a)`` [N m] (motor angles [rad], speeds
-            [rad/s], accelerations [rad/s^2]), such as an identified model
-            (:class:`pinfivebar.identification.IdentifiedModel`) or a :class:`Robot`
-            (:meth:`Robot.motor_torque` adds its friction). None: ``H a + b`` of the
-            simulated robot.
+        model: The model the law inverts. None or ``"robot"`` (default): the simulated
+            robot's whole model, ``H a + b`` plus the joints' friction at the measured
+            speeds (:meth:`Robot.friction_torque <pinfivebar.Robot.friction_torque>`);
+            ``"nominal"``: its rigid-body model only, ``H a + b``; or any object with
+            ``motor_torque(q, v, a)`` [N m] (motor angles [rad], speeds [rad/s],
+            accelerations [rad/s^2]), such as an identified model
+            (:class:`pinfivebar.identification.IdentifiedModel`) or another
+            :class:`Robot`, evaluated at each tick.
         **kwargs: Other arguments of :class:`Controller` (``velocity_estimate``).
     """
 
@@ -444,25 +473,36 @@ class ComputedTorqueController(Controller):
     law_kind = "computed-torque"
 
     def __init__(self, reference: Reference, kp: float | np.ndarray,
-                 kd: float | np.ndarray, *, model: MotorModel | None = None, **kwargs) -> None:
+                 kd: float | np.ndarray, *, model: MotorModel | str | None = None,
+                 **kwargs) -> None:
         super().__init__(reference, kp, kd, **kwargs)
-        if model is not None and not callable(getattr(model, "motor_torque", None)):
+        if model is None:
+            model = "robot"
+        if isinstance(model, str):
+            if model not in MODEL_CHOICES:
+                raise InvalidInputError(
+                    f"model must be one of {list(MODEL_CHOICES)} or an object with a "
+                    f"motor_torque(q, v, a) method, got {model!r}")
+        elif not callable(getattr(model, "motor_torque", None)):
             raise InvalidInputError(
-                f"model must have a motor_torque(q, v, a) method (an IdentifiedModel or a "
-                f"Robot), got {type(model).__name__}")
+                f"model must be one of {list(MODEL_CHOICES)} or have a motor_torque(q, v, a) "
+                f"method (an IdentifiedModel or a Robot), got {type(model).__name__}")
         self.model = model
-        if model is not None:
+        self._law_friction = model == "robot"
+        if not isinstance(model, str):
             self.uses_model = False  # the simulated robot's terms are not needed
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
-        if self.model is None:
+        model = self.model
+        if isinstance(model, str):
             return self._evaluate(t, q, v)
         qd, vd, ad = self.desired(t)
         a = ad + self.kd * (vd - self._speed(t, q, v)) + self.kp * (qd - q)
-        return np.asarray(self.model.motor_torque(q, v, a), dtype=float)
+        return np.asarray(model.motor_torque(q, v, a), dtype=float)
 
     def _law_kind(self, robot: Robot) -> str | None:
-        return None if self.model is not None else self.law_kind  # a model's: per tick
+        # A model of the user's: evaluated per tick.
+        return self.law_kind if isinstance(self.model, str) else None
 
 
 def _law_reference(kind: str, a: np.ndarray, xdd: np.ndarray) -> np.ndarray:
@@ -495,6 +535,10 @@ class _RobotTerms:
     def motor_dynamics(self, v: np.ndarray) -> tuple:
         """(H, b, J, J_dot) at (q, v)."""
         return self.robot.motor_dynamics(self.q, v)
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """The joints' friction at (q, v) [N m]."""
+        return self.robot.friction_torque(self.q, v)
 
 
 #: Every built-in controller by its name: the one registry (the command line, sweeps and

@@ -44,7 +44,15 @@ import pinocchio as pin
 
 from ..exceptions import InvalidInputError
 
-__all__ = ["MotorModel", "apply_motors", "check_motors", "motors_match"]
+__all__ = [
+    "COULOMB_DEADBAND",
+    "MotorModel",
+    "apply_motors",
+    "check_motors",
+    "coulomb_sign",
+    "friction_torque",
+    "motors_match",
+]
 
 
 def _nonnegative(value: Any, name: str, unit: str, allow_inf: bool = False) -> float:
@@ -176,3 +184,32 @@ def motors_match(model: pin.Model, idx: np.ndarray, motors: tuple[MotorModel, ..
                 and model.friction[i] == motor.coulomb_friction and limit_ok):
             return False
     return True
+
+
+#: Joint speed [rad/s] up to which :func:`friction_torque` counts a joint as at rest (no
+#: Coulomb torque): a joint the simulator holds stuck moves at round-off speeds (1e-14
+#: rad/s), whose sign is noise. The compiled engine's laws use the same value
+#: (``_engine.COULOMB_DEADBAND``).
+COULOMB_DEADBAND = 1e-9
+
+
+def coulomb_sign(v_tree: np.ndarray) -> np.ndarray:
+    """sign(v) of each joint speed [rad/s], 0 within :data:`COULOMB_DEADBAND` of rest."""
+    return np.where(np.abs(v_tree) > COULOMB_DEADBAND, np.sign(v_tree), 0.0)
+
+
+def friction_torque(model: pin.Model, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).
+
+    ``S^T (b * v_tree + c * sign(v_tree))`` with ``v_tree = S v`` and the joints'
+    viscous ``b`` (``model.damping``) and Coulomb ``c`` (``model.friction``) coefficients;
+    a joint within :data:`COULOMB_DEADBAND` of rest gets no Coulomb torque.
+
+    Args:
+        model: Pinocchio model of the tree.
+        s: Map S from motor to tree speeds at the configuration, shape (nv, n).
+        v: Motor speeds [rad/s], shape (n,).
+    """
+    v_tree = s @ v
+    return s.T @ (np.asarray(model.damping) * v_tree
+                  + np.asarray(model.friction) * coulomb_sign(v_tree))

@@ -2,9 +2,8 @@
 
 The backend computes ``H``, the bias, the forward and inverse dynamics at the state's
 configuration (:mod:`pinfivebar.backends`); this module names the one-pass result
-(:class:`MotorDynamics`) and maps the joints' friction (the Pinocchio model's ``damping``
-and ``friction`` arrays, where :class:`~pinfivebar.MotorModel` s are written) to motor
-coordinates.
+(:class:`MotorDynamics`) and the terms along a path (:class:`PathDynamics`). The joints'
+friction in motor coordinates is :func:`pinfivebar.model.motors.friction_torque`.
 """
 
 from __future__ import annotations
@@ -12,9 +11,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
-__all__ = ["MotorDynamics", "PathDynamics", "friction_torque"]
+__all__ = ["MotorDynamics", "PathDynamics"]
 
 
 class MotorDynamics(NamedTuple):
@@ -63,19 +61,3 @@ class PathDynamics(NamedTuple):
     b: np.ndarray
     c: np.ndarray
     f: np.ndarray
-
-
-def friction_torque(model: pin.Model, s: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The joints' friction in motor coordinates at a sliding state [N m], shape (n,).
-
-    ``S^T (b * v_tree + c * sign(v_tree))`` with ``v_tree = S v`` and the joints'
-    viscous ``b`` (``model.damping``) and Coulomb ``c`` (``model.friction``) coefficients.
-
-    Args:
-        model: Pinocchio model of the tree.
-        s: Map S from motor to tree speeds at the configuration, shape (nv, n).
-        v: Motor speeds [rad/s], shape (n,).
-    """
-    v_tree = s @ v
-    return s.T @ (np.asarray(model.damping) * v_tree
-                  + np.asarray(model.friction) * np.sign(v_tree))

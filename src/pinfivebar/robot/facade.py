@@ -43,10 +43,17 @@ from ..model.kinematics import solve_jacobian
 from ..model.legs import Legs
 from ..model.loop import LoopModel
 from ..model.modes import ASSEMBLY_MODES, WORKING_MODES, check_assembly_mode, check_working_mode
-from ..model.motors import MotorModel, apply_motors, check_motors, motors_match
+from ..model.motors import (
+    MotorModel,
+    apply_motors,
+    check_motors,
+    coulomb_sign,
+    friction_torque,
+    motors_match,
+)
 from ..model.settings import Settings
 from . import closure
-from .dynamics import MotorDynamics, PathDynamics, friction_torque
+from .dynamics import MotorDynamics, PathDynamics
 from .kinematics import Kinematics
 from .state import State
 
@@ -534,7 +541,7 @@ class Robot:
         self._state.q_tree = trees[-1]
         v_tree = np.einsum("ijk,ik->ij", maps, arrays[1])
         damping, coulomb = np.asarray(self.model.damping), np.asarray(self.model.friction)
-        c = c + np.einsum("ijk,ij->ik", maps, coulomb * np.sign(v_tree))
+        c = c + np.einsum("ijk,ij->ik", maps, coulomb * coulomb_sign(v_tree))
         f = np.einsum("ijk,ij->ik", maps, damping * v_tree)
         return PathDynamics(params.copy(), arrays[0], trees, a, b, c, f)
 
