@@ -344,35 +344,40 @@ def _smooth(s: np.ndarray, x_star: np.ndarray, a: np.ndarray, b: np.ndarray, c: 
     ds = np.diff(s)
     m = a.shape[1]
     n_x, n_w = n_int + 1, n_int - 1
-    rows, cols, vals, rhs = [], [], [], []
-    r = 0
-    for i in range(n_int):  # a_p u_i + b_p x_p + c_p within +-bound_p, p = i, i + 1
-        k = 1.0 / (2.0 * ds[i])
-        for p in (i, i + 1):
-            for j in range(m):
-                for sign in (1.0, -1.0):
-                    coefficients = {i: -sign * a[p, j] * k, i + 1: sign * a[p, j] * k}
-                    coefficients[p] = coefficients.get(p, 0.0) + sign * b[p, j]
-                    for col, val in coefficients.items():
-                        rows.append(r)
-                        cols.append(col)
-                        vals.append(val)
-                    rhs.append(bound[p, j] - sign * c[p, j])
-                    r += 1
-    for i in range(1, n_int):  # w_i >= +-(u_i - u_{i-1})
-        ki, kp = 1.0 / (2.0 * ds[i]), 1.0 / (2.0 * ds[i - 1])
-        for sign in (1.0, -1.0):
-            terms = {i + 1: sign * ki, i: -sign * ki - sign * kp, i - 1: sign * kp}
-            for col, val in terms.items():
-                rows.append(r)
-                cols.append(col)
-                vals.append(val)
-            rows.append(r)
-            cols.append(n_x + i - 1)
-            vals.append(-1.0)
-            rhs.append(0.0)
-            r += 1
-    matrix = coo_matrix((vals, (rows, cols)), shape=(r, n_x + n_w)).tocsr()
+    k = 1.0 / (2.0 * ds)  # u_i = k_i (x_{i+1} - x_i)
+    # Torque rows, one per (interval i, end p = i + e, row j, sign): a_p u_i + b_p x_p + c_p
+    # within +-bound_p, i.e. two nonzeros, in columns i and i + 1.
+    i = np.arange(n_int)[:, None, None, None]
+    e = np.arange(2)[None, :, None, None]
+    j = np.arange(m)[None, None, :, None]
+    sign = np.array([1.0, -1.0])[None, None, None, :]
+    shape = (n_int, 2, m, 2)
+    p = np.broadcast_to(i + e, shape)
+    jj = np.broadcast_to(j, shape)
+    sg = np.broadcast_to(sign, shape)
+    ki = np.broadcast_to(k[:, None, None, None], shape)
+    a_p, b_p = a[p, jj], b[p, jj]
+    at_end = np.broadcast_to(e, shape).astype(float)
+    left = sg * (-a_p * ki + (1.0 - at_end) * b_p)
+    right = sg * (a_p * ki + at_end * b_p)
+    n_t = left.size
+    rows_t = np.arange(n_t)
+    col_i = np.broadcast_to(i, shape).ravel()
+    rows = [rows_t, rows_t]
+    cols = [col_i, col_i + 1]
+    vals = [left.ravel(), right.ravel()]
+    rhs = [(bound[p, jj] - sg * c[p, jj]).ravel()]
+    # Total-variation rows: w_i >= +-(u_i - u_{i-1}), i = 1 .. n_int - 1.
+    t = np.arange(1, n_int)
+    for sgn, offset in ((1.0, n_t), (-1.0, n_t + n_w)):
+        r_tv = offset + np.arange(n_w)
+        rows += [r_tv] * 4
+        cols += [t + 1, t, t - 1, n_x + t - 1]
+        vals += [sgn * k[t], -sgn * (k[t] + k[t - 1]), sgn * k[t - 1], -np.ones(n_w)]
+        rhs.append(np.zeros(n_w))
+    r = n_t + 2 * n_w
+    matrix = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(r, n_x + n_w)).tocsr()
     u_star = np.diff(x_star) / (2.0 * ds)
     u_scale = float(np.max(np.abs(u_star))) or 1.0
     x_scale = float(np.max(x_star)) or 1.0
@@ -384,7 +389,8 @@ def _smooth(s: np.ndarray, x_star: np.ndarray, a: np.ndarray, b: np.ndarray, c: 
     bounds[0] = (x_star[0], x_star[0])
     bounds[-1] = (x_star[-1], x_star[-1])
     bounds += [(0.0, None)] * n_w
-    result = linprog(cost, A_ub=matrix, b_ub=np.array(rhs), bounds=bounds, method="highs")
+    result = linprog(cost, A_ub=matrix, b_ub=np.concatenate(rhs), bounds=bounds,
+                     method="highs")
     if result.status != 0:
         return x_star
     return np.maximum(np.asarray(result.x[:n_x], dtype=float), 0.0)
