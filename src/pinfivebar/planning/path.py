@@ -253,7 +253,7 @@ class Path:
 
     @property
     def length(self) -> float:
-        """Parameter range of the path: s runs over [0, length] [m] or [rad]."""
+        """Parameter range of the path [m] or [rad]: s runs from 0 to this length."""
         return float(self._breaks[-1])
 
     @property
