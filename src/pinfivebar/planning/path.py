@@ -43,7 +43,7 @@ __all__ = ["Path", "PathSample"]
 _SPACES = ("task", "joint")
 #: Two unit directions closer than this are equal (collinear) or opposite (a reversal) [-].
 _DIRECTION_TOL = 1e-9
-#: Relative tolerance on radii against segment lengths and on s against [0, length] [-].
+#: Relative tolerance [-] on radii against segment lengths and on s against the range of s.
 _REL_TOL = 1e-12
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(32)
 _GL_NODES = 0.5 * (_GL_NODES + 1.0)
