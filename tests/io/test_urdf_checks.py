@@ -365,20 +365,21 @@ def test_mjcf_gravity_argument_that_is_not_numbers(tmp_path):
 
 
 def test_mjcf_body_with_inertia_but_no_mass(tmp_path):
-    """The proximal_left body's mass set to 0, its diaginertia kept (the first mass in the
-    file is the fixed base's). Pinocchio's MJCF parser reads a negative mass as 0 too."""
+    """The proximal_left body's mass set to 0 or negative, its diaginertia kept (the first
+    mass in the file is the fixed base's): MuJoCo's compiler refuses it, and its reason is
+    the message (Pinocchio's MJCF parser used to read a negative mass as 0)."""
+    pytest.importorskip("mujoco")
     text = mjcf_string(GEOMETRY)
     mass = re.compile(r'mass="[^"]+"').search(text, text.index('<body name="proximal_left"'))
     for value in ("0", "-0.4"):
         path = tmp_path / "massless.xml"
         path.write_text(text[:mass.start()] + f'mass="{value}"' + text[mass.end():],
                         encoding="utf-8")
+        line = text[:text.index('<body name="proximal_left"')].count("\n") + 1
         with pytest.raises(RobotFileError, match=re.escape(
-                f"{path}: the body that joint 'motor_left' moves (links ['proximal_left']) is "
-                "not physical: mass 0 kg with rotational inertia [[")) as info:
+                f"MuJoCo cannot compile the MJCF {path}: mass and inertia of moving bodies "
+                f"must be larger than mjMINVAL; Element name 'proximal_left', id 2, line {line}")):
             pinfivebar.load_robot(path)
-        assert str(info.value).endswith("kg m^2; valid: a massless body has no inertia (all "
-                                        "zeros), a body with inertia a mass > 0")
 
 
 def test_massless_link_with_inertia(tmp_path):

@@ -11,8 +11,8 @@ zero configuration). The motors carry ``<motor>`` actuators; gravity is in
 ``(1e-3 I, I, I)`` at the centre of mass on the link's x axis). A ``home`` keyframe
 holds an assembled configuration so that a MuJoCo simulation can start closed.
 
-Pinocchio's MJCF parser ignores ``<option gravity>`` and joint velocity limits, so
-:func:`load_mjcf` reads them from the file itself.
+:func:`load_mjcf` reads any MJCF with MuJoCo's meaning: MuJoCo compiles it and the
+Pinocchio model is built from the compiled model (:mod:`pinfivebar.io.mujoco_model`).
 """
 
 from __future__ import annotations
@@ -33,13 +33,11 @@ from ..model.legs import Legs
 from ..model.settings import Settings
 from ..model.workspace import five_bar_solution
 from ..robot import Robot
+from .mujoco_model import VELOCITY_LIMIT_KEY, compile_mjcf, pinocchio_tree
 from .validation import check_moving_bodies, parse_xml, require_file
 
 __all__ = ["load_mjcf", "mjcf_string", "write_mjcf"]
 
-#: Name of the MJCF <custom><numeric> holding the joints' speed limit [rad/s].
-VELOCITY_LIMIT_KEY = "pinfivebar_velocity_limit"
-_MUJOCO_DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
 def _f(x: float) -> str:
@@ -205,53 +203,6 @@ def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
     return atomic_write_text(path, mjcf_string(geometry))
 
 
-def _read_xml_extras(path: Path) -> tuple[list[str], np.ndarray, float | None]:
-    """Actuated joints, gravity [m/s^2] and the pinfivebar speed limit [rad/s] of an MJCF."""
-    root = parse_xml(path)
-    if root.tag != "mujoco":
-        raise RobotFileError(f"{path} is not an MJCF file: its root element is <{root.tag}>, "
-                             "expected <mujoco>")
-    actuated = [joint for el in root.iterfind("actuator/*") if (joint := el.get("joint"))]
-    gravity = np.array(_MUJOCO_DEFAULT_GRAVITY)
-    option = root.find("option")
-    text = None if option is None else option.get("gravity")
-    if text is not None:
-        try:
-            gravity = np.array([float(g) for g in text.split()])
-        except ValueError as exc:
-            raise RobotFileError(
-                f"{path}: <option gravity> must be 3 numbers, got {text!r}"
-            ) from exc
-        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
-            raise RobotFileError(
-                f"{path}: <option gravity> must be 3 finite numbers, got {text!r}")
-    speed = None
-    for numeric in root.iterfind("custom/numeric"):
-        if numeric.get("name") == VELOCITY_LIMIT_KEY:
-            try:
-                speed = float(numeric.get("data", ""))
-            except ValueError as exc:
-                raise RobotFileError(
-                    f"{path}: custom numeric {VELOCITY_LIMIT_KEY!r} must be a number, got "
-                    f"{numeric.get('data')!r}") from exc
-    return actuated, gravity, speed
-
-
-def _closure_frame(model: pin.Model, joint: int, placement: pin.SE3, name: str) -> str:
-    """Name of a frame on ``joint`` at ``placement``, added to the model if there is none."""
-    for frame in model.frames:
-        if frame.parentJoint == joint and frame.placement.isApprox(placement, 1e-12) \
-                and frame.type == pin.FrameType.OP_FRAME:
-            return frame.name
-    if model.existFrame(name):
-        raise RobotFileError(
-            f"cannot add closure frame {name!r}: a frame of that name exists elsewhere")
-    parent_frame = model.getFrameId(model.names[joint], pin.FrameType.JOINT)
-    model.addFrame(pin.Frame(name, joint, parent_frame, placement, pin.FrameType.OP_FRAME),
-                   False)
-    return name
-
-
 def load_mjcf(
     path: str | os.PathLike,
     *,
@@ -261,14 +212,24 @@ def load_mjcf(
     backend: str = "auto",
     settings: Settings | None = None,
 ) -> Robot:
-    """Load a robot from an MJCF file with Pinocchio's parser.
+    """Load a robot from an MJCF file, with MuJoCo's meaning of the file.
+
+    MuJoCo compiles the file and pinfivebar builds the Pinocchio model of the tree from
+    the compiled model (:mod:`pinfivebar.io.mujoco_model`): its bodies (one root body
+    per chain under ``<worldbody>`` is fine), the inertias MuJoCo computes from the geoms,
+    joint damping, armature and friction loss, the torque limit of each actuated joint
+    (gear x ctrlrange, forcerange, actuatorfrcrange) and gravity from ``<option>``. The
+    tree configuration is MuJoCo's ``qpos``. MuJoCo must be installed
+    (``pip install "pinfivebar[mujoco]"``).
 
     The loop closure is the file's single ``connect`` equality (``site1``/``site2`` or
     ``body1``/``anchor`` form; in the latter, as in MuJoCo, the point on ``body2`` is
-    where the anchor lies at ``qpos = 0``); its two points become the closure frames
+    where the anchor lies at ``qpos0``); its two points become the closure frames
     (the sites' frames, or frames ``closure_a`` / ``closure_b`` added to the model).
     The motors are the joints driven by the file's actuators; a file without an
-    equality is a serial tree whose joints are all motors.
+    equality is a serial tree whose joints are all motors. MuJoCo has no speed limits:
+    the joints' are pinfivebar's ``<custom><numeric name="pinfivebar_velocity_limit">``
+    if the file has one (:func:`write_mjcf` writes it), else none (inf).
 
     Args:
         path: MJCF file.
@@ -282,49 +243,39 @@ def load_mjcf(
         The robot.
 
     Raises:
-        RobotFileError: On a missing or malformed file, more than one or an unsupported
-            equality, a closed loop without actuators, a moving body without mass or
-            with an inertia that is not positive definite, or a closure inconsistent
-            with the motors.
+        RobotFileError: On a missing or malformed file, one MuJoCo cannot compile (with
+            MuJoCo's reason), what pinfivebar cannot model (ball or free joints, springs,
+            gravity compensation, actuators not on joints, asymmetric torque ranges, an
+            equality other than one connect), a closed loop without actuators, a moving
+            body without mass or with an inertia that is not positive definite, or a
+            closure inconsistent with the motors.
         InvalidInputError: On a ``gravity`` that is not 3 finite numbers.
+        PinFiveBarError: If MuJoCo is not installed.
     """
     mjcf = Path(path)
     require_file(mjcf, "MJCF")
     if settings is not None and not isinstance(settings, Settings):
         raise InvalidInputError(
             f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
-    # The argument's gravity is checked before the file's is read: a bad one is the caller's.
+    # The argument's gravity is checked before the file is read: a bad one is the caller's.
     g = None if gravity is None else as_vector(gravity, 3, "gravity [m/s^2]")
-    actuated, file_gravity, speed = _read_xml_extras(mjcf)
-    try:
-        model, points, frames = pin.buildModelAndConstraintsFromMJCF(str(mjcf))
-    except (RuntimeError, ValueError) as exc:
-        raise RobotFileError(f"Pinocchio cannot read the MJCF {mjcf}: {exc}") from exc
-    if len(frames):
-        raise RobotFileError(
-            f"{mjcf}: weld equalities are not supported ({len(frames)} found); pinfivebar "
-            "closes a planar loop with one connect equality")
-    if len(points) > 1:
-        raise RobotFileError(
-            f"{mjcf}: pinfivebar handles robots with exactly one loop, got {len(points)} "
-            "connect equalities")
+    root = parse_xml(mjcf)
+    if root.tag != "mujoco":
+        raise RobotFileError(f"{mjcf} is not an MJCF file: its root element is <{root.tag}>, "
+                             "expected <mujoco>")
+    tree = pinocchio_tree(compile_mjcf(mjcf), mjcf)
+    model = tree.model
     check_moving_bodies(model, mjcf, (settings or Settings()).inertia_tolerance)
-    model.gravity = pin.Motion(file_gravity if g is None else g, np.zeros(3))
-    if speed is not None:
-        model.velocityLimit = np.full(model.nv, speed)
+    if g is not None:
+        model.gravity = pin.Motion(g, np.zeros(3))
     joints = [model.names[j] for j in range(1, model.njoints)]
-    if not points:
-        closure = None
+    if tree.closure_frames is None:
         motors = joints
+    elif not tree.motor_joints:
+        raise RobotFileError(
+            f"{mjcf}: a closed loop needs actuated joints, but the file has no actuator "
+            f"on a joint; joints: {joints}")
     else:
-        c = points[0]
-        closure = (_closure_frame(model, c.joint1_id, c.joint1_placement, "closure_a"),
-                   _closure_frame(model, c.joint2_id, c.joint2_placement, "closure_b"))
-        if not actuated:
-            raise RobotFileError(
-                f"{mjcf}: a closed loop needs actuated joints, but the file has no actuator "
-                f"on a joint; joints: {joints}")
-        motors = actuated
-    return Robot(model, motors, closure, source=mjcf, working_mode=working_mode,
-                 backend=backend, settings=settings,
-                 assembly_mode=assembly_mode)
+        motors = tree.motor_joints
+    return Robot(model, motors, tree.closure_frames, source=mjcf, working_mode=working_mode,
+                 backend=backend, settings=settings, assembly_mode=assembly_mode)

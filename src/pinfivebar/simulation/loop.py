@@ -47,7 +47,24 @@ from .oscillation import first_oscillation
 from .result import SimulationResult, saturation_reason
 from .sensors import EncoderModel
 
-__all__ = ["simulate"]
+__all__ = ["DEFAULT_MAX_SPEED", "default_max_speed", "simulate"]
+
+#: Divergence bound on the joint speed norm [rad/s] of a robot whose motors do not all
+#: declare a finite speed limit (an MJCF has none unless pinfivebar wrote it): about
+#: 9500 rpm at the joint, far above any motion of the robots here.
+DEFAULT_MAX_SPEED = 1000.0
+
+
+def default_max_speed(robot: Robot) -> float:
+    """The default divergence bound of a run [rad/s]: 10 times the largest speed limit.
+
+    The limits are the motors' (:attr:`Robot.velocity_limit`); if one of them is not a
+    finite number > 0 (none declared), :data:`DEFAULT_MAX_SPEED`.
+    """
+    limits = robot.velocity_limit.tolist()
+    if limits and all(0.0 < v < math.inf for v in limits) and math.isfinite(10.0 * max(limits)):
+        return 10.0 * max(limits)
+    return DEFAULT_MAX_SPEED
 
 
 def _schedule(controller: Controller, duration: float | None, dt: float,
@@ -120,7 +137,8 @@ def simulate(
         torque_limit: Limit of each motor's torque [N m], one number for all or one per
             motor (inf: none), instead of the URDF's; needs ``saturate=True``.
         max_speed: Joint speed norm |v| [rad/s] beyond which the run counts as diverged;
-            default 10 times the largest URDF velocity limit (1000 rad/s if it has none).
+            default 10 times the largest motor speed limit (:attr:`Robot.velocity_limit`), or
+            1000 rad/s if a motor declares none (:func:`default_max_speed`).
         max_error: Motor tracking error [rad] beyond which the run counts as diverged.
         integrator: The plant's fixed-step integrator: ``"rk4"`` (fourth order),
             ``"euler"`` (explicit, first order) or ``"semi-implicit-euler"`` (first order,
@@ -172,10 +190,8 @@ def simulate(
     n = robot.n_motors
     q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
     v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
-    if max_speed is None:
-        vlim = robot.velocity_limit.tolist()
-        max_speed = 10.0 * max(vlim) if min(vlim) > 0.0 else 1000.0
-    max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
+    max_speed = (default_max_speed(robot) if max_speed is None
+                 else as_positive_float(max_speed, "max_speed [rad/s]"))
     lim = _torque_limit(robot, saturate, torque_limit)
     run = _Run(robot, controller, ref, times, every, delay, lim, max_speed, integrator, sensor)
     nq = robot.model.nq

@@ -55,6 +55,7 @@ from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
 from ..robot import Robot
+from ..simulation.loop import default_max_speed
 from ..simulation.oscillation import first_oscillation
 from ..simulation.result import SimulationResult
 from .reach import tutorial_reference
@@ -175,7 +176,8 @@ def replay(
         dt: Step of the RK4 plant [s], dividing ``ts`` (unused on the Euler plant).
         max_speed: Speed norm of the tree's joints [rad/s] (motors and passive joints, as
             :func:`~pinfivebar.simulate` measures it) beyond which the run diverged; default
-            10 times the largest URDF velocity limit (1000 rad/s without limits).
+            that of :func:`~pinfivebar.simulate` (10 times the largest motor speed limit, or
+            1000 rad/s if a motor declares none).
         max_error: Motor tracking error |q - qd| [rad] beyond which the run diverged.
 
     Returns:
@@ -258,10 +260,8 @@ class _Replay:
                 f"reference must be a task-space reference (endpoint [m]), e.g. a "
                 f"MinimumJerkPath, got {reference!r}")
         self.reference = reference
-        if max_speed is None:
-            vlim = self.robot.velocity_limit
-            max_speed = 10.0 * float(np.max(vlim)) if np.all(vlim > 0) else 1000.0
-        self.max_speed = as_positive_float(max_speed, "max_speed [rad/s]")
+        self.max_speed = (default_max_speed(self.robot) if max_speed is None
+                          else as_positive_float(max_speed, "max_speed [rad/s]"))
         self.max_error = as_positive_float(max_error, "max_error [rad]")
         self.times = self.reference.start_time + self.ts * np.arange(self.n_steps + 1)
         self.task = self.reference.sample(self.times)
