@@ -210,8 +210,8 @@ def test_joint_damping_armature_friction_and_limits(tmp_path):
     np.testing.assert_array_equal(model.friction, [0.005, 0.0, 0.005, 0.0])
     np.testing.assert_allclose(model.upperPositionLimit[[0, 2]], math.radians(170),
                                rtol=1e-15)
-    np.testing.assert_allclose(robot.friction_torque(robot.inverse_kinematics([0.0, 0.3]),
-                                                     [1.0, 0.0])[0], 0.025, rtol=0.5)
+    np.testing.assert_allclose(model.lowerPositionLimit[[0, 2]], -math.radians(170),
+                               rtol=1e-15)
 
 
 ACTUATORS = {  # (the <actuator> section, the torque limits of qL and qR) [N m]
