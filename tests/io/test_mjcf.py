@@ -191,10 +191,11 @@ def test_bad_files(tmp_path):
     assert not robot.is_closed and robot.n_motors == 4
 
 
-def test_write_mjcf_refuses_a_robot(tutorial_robot, tmp_path):
-    """write_mjcf takes a FiveBarGeometry; a loaded Robot is refused by name, nothing written."""
-    path = tmp_path / "robot.xml"
-    with pytest.raises(InvalidInputError, match=r"^geometry must be a pinfivebar.FiveBarGeometry "
-                                                r"\(e.g. FiveBarGeometry.tutorial\(\)\), got Robot$"):
-        write_mjcf(tutorial_robot, path)
-    assert not path.exists()
+def test_write_mjcf_of_the_tutorial_robot(tutorial_robot, tmp_path):
+    """write_mjcf takes a loaded Robot too (tests/io/test_written_files.py compares it with
+    MuJoCo); the file of the tutorial robot loads back as the same robot."""
+    robot = load_mjcf(write_mjcf(tutorial_robot, tmp_path / "robot.xml"))
+    q = tutorial_robot.inverse_kinematics([0.2, 0.25])
+    np.testing.assert_allclose(robot.mass_matrix(q), tutorial_robot.mass_matrix(q), rtol=0,
+                               atol=1e-15)
+    assert robot.closure_frames == tutorial_robot.closure_frames

@@ -60,7 +60,7 @@ USER_MJCF = """<mujoco model="user_fivebar">
       <geom fromto="0 0 0 0.18 0 0" mass="0.25"/>
       <body name="R2" pos="0.18 0 0">
         <joint name="pR" class="passive" REF/>
-        <geom type="box" size="0.13 0.01 0.005" pos="0.13 0.002 0" mass="0.2"/>
+        <geom type="box" size="0.13 0.01 0.005" pos="0.13 0.002 0" euler="0 0 10" mass="0.2"/>
         <site name="tipR" pos="0.26 0 0"/>
       </body>
     </body>

@@ -17,7 +17,6 @@ Pinocchio model is built from the compiled model (:mod:`pinfivebar.io.mujoco_mod
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
@@ -27,12 +26,20 @@ import pinocchio as pin
 from .._io import atomic_write_text
 from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
-from ..model.description import CLOSURE_FRAMES, COLOURS, MOTOR_JOINTS, PASSIVE_JOINTS, SIDES
+from ..model.description import (
+    CLOSURE_FRAMES,
+    COLOURS,
+    MOTOR_JOINTS,
+    PASSIVE_JOINTS,
+    SIDES,
+    motor_effort_limit,
+)
 from ..model.geometry import FiveBarGeometry, Link
 from ..model.legs import Legs
 from ..model.settings import Settings
 from ..model.workspace import five_bar_solution
 from ..robot import Robot
+from .mjcf_robot import robot_mjcf
 from .mujoco_model import VELOCITY_LIMIT_KEY, compile_mjcf, pinocchio_tree
 from .validation import check_moving_bodies, parse_xml, require_file
 
@@ -98,32 +105,38 @@ def _motor_attributes(geometry: FiveBarGeometry, k: int) -> str:
             f' frictionloss="{_f(motor.coulomb_friction)}"')
 
 
-def mjcf_string(geometry: FiveBarGeometry) -> str:
+def mjcf_string(robot: FiveBarGeometry | Robot) -> str:
     """Return the MJCF of a five-bar as text.
 
     Args:
-        geometry: The five-bar.
+        robot: The five-bar: its geometry, or a loaded five-bar :class:`~pinfivebar.Robot`
+            (from a URDF, an MJCF, or changed since), written from its Pinocchio model by
+            :func:`pinfivebar.io.mjcf_robot.robot_mjcf` (its joints' names, inertias,
+            limits, armature, damping, friction and gravity).
 
     Returns:
-        MJCF text with joints ``motor_left``, ``passive_left``, ``motor_right``,
-        ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop closure as a
-        ``connect`` equality and one motor actuator per motor joint; the geometry's
-        motors as the motor joints' ``armature`` (reflected inertia), ``damping``
-        (viscous friction) and ``frictionloss`` (Coulomb friction).
+        MJCF text. Of a geometry: joints ``motor_left``, ``passive_left``,
+        ``motor_right``, ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop
+        closure as a ``connect`` equality and one motor actuator per motor joint; the
+        geometry's motors as the motor joints' ``armature`` (reflected inertia),
+        ``damping`` (viscous friction) and ``frictionloss`` (Coulomb friction).
 
     Raises:
-        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+        InvalidInputError: If ``robot`` is neither a :class:`FiveBarGeometry` nor a
+            five-bar :class:`~pinfivebar.Robot`.
     """
-    if not isinstance(geometry, FiveBarGeometry):
+    if isinstance(robot, Robot):
+        return robot_mjcf(robot)
+    if not isinstance(robot, FiveBarGeometry):
         raise InvalidInputError(
-            f"geometry must be a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()), "
-            f"got {type(geometry).__name__}")
+            f"write_mjcf takes a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()) "
+            f"or a loaded five-bar Robot (pinfivebar.load_robot(path)), got "
+            f"{type(robot).__name__}")
+    geometry = robot
     lengths = [geometry.proximal_left.length, geometry.distal_left.length,
                geometry.proximal_right.length, geometry.distal_right.length]
     radius = 0.02 * sum(lengths) / 4.0
-    efforts = [_f(geometry.motor_effort_limit if m is None or m.torque_limit is None
-                  or math.isinf(m.torque_limit) else m.torque_limit)
-               for m in (geometry.motors or (None, None))]
+    efforts = [_f(motor_effort_limit(geometry, m)) for m in (geometry.motors or (None, None))]
     legs = zip(SIDES, geometry.motor_positions, (geometry.proximal_left, geometry.proximal_right),
                (geometry.distal_left, geometry.distal_right), MOTOR_JOINTS, PASSIVE_JOINTS,
                CLOSURE_FRAMES, strict=True)
@@ -187,20 +200,21 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
     )
 
 
-def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
-    """Write the MJCF of a five-bar to ``path`` atomically.
+def write_mjcf(robot: FiveBarGeometry | Robot, path: str | os.PathLike) -> Path:
+    """Write the MJCF of a five-bar to ``path`` atomically (see :func:`mjcf_string`).
 
     Args:
-        geometry: The five-bar.
+        robot: The five-bar: its geometry, or a loaded five-bar :class:`~pinfivebar.Robot`.
         path: Destination file (``.xml``).
 
     Returns:
         The path.
 
     Raises:
-        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+        InvalidInputError: If ``robot`` is neither a :class:`FiveBarGeometry` nor a
+            five-bar :class:`~pinfivebar.Robot` (nothing is written).
     """
-    return atomic_write_text(path, mjcf_string(geometry))
+    return atomic_write_text(path, mjcf_string(robot))
 
 
 def load_mjcf(

@@ -10,7 +10,10 @@ example-parallel-robots::
     type: [3d]
     name_mot: [motor_left, motor_right]
 
-plus one pinfivebar key, ``gravity``, that other readers ignore.
+plus pinfivebar's keys, ``gravity`` and ``motors``, that other readers ignore. A motor's
+viscous and Coulomb friction are also the motor joint's ``<dynamics damping friction>``
+in the URDF, and its finite torque limit the joint's effort limit, so that every URDF
+reader sees them (the rotor inertia has no URDF element: it is in the sidecar only).
 
 Joint angles: a motor angle is the proximal link's absolute angle from +x [rad]; a
 passive angle is the distal link's angle relative to its proximal link [rad].
@@ -18,12 +21,15 @@ passive angle is the distal link's angle relative to its proximal link [rad].
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .geometry import FiveBarGeometry, Link
+    from .motors import MotorModel
 
-__all__ = ["CLOSURE_FRAMES", "MOTOR_JOINTS", "PASSIVE_JOINTS", "sidecar_yaml", "urdf_xml"]
+__all__ = ["CLOSURE_FRAMES", "MOTOR_JOINTS", "PASSIVE_JOINTS", "motor_effort_limit", "sidecar_yaml",
+           "urdf_xml"]
 
 SIDES = ("left", "right")
 MOTOR_JOINTS = ("motor_left", "motor_right")
@@ -84,7 +90,10 @@ def urdf_xml(geometry: FiveBarGeometry) -> str:
 
     Returns:
         URDF text (two open chains, a ``tip_left`` / ``tip_right`` frame at each distal
-        tip, box visuals with colours, joint effort and velocity limits).
+        tip, box visuals with colours, joint effort and velocity limits; with motors, each
+        motor joint's ``<dynamics damping friction>`` (viscous and Coulomb friction) and
+        its motor's finite torque limit as the effort limit). The rotor inertia has no
+        URDF element: it is in the sidecar only.
     """
     width, thickness = _visual_sizes(geometry)
     (xl, _), (xr, _) = geometry.motor_positions
@@ -112,7 +121,9 @@ def urdf_xml(geometry: FiveBarGeometry) -> str:
         ("left", xl, geometry.proximal_left, geometry.distal_left, 0.0, 1.2),
         ("right", xr, geometry.proximal_right, geometry.distal_right, -1.2, 2.4),
     )
-    for side, x_motor, proximal, distal, z_prox, z_dist in legs:
+    motors = geometry.motors or (None, None)
+    for (side, x_motor, proximal, distal, z_prox, z_dist), motor in zip(legs, motors,
+                                                                        strict=True):
         limit = (f'<limit lower="{_f(-_JOINT_RANGE)}" upper="{_f(_JOINT_RANGE)}" '
                  f'effort="{{effort}}" velocity="{_f(geometry.motor_velocity_limit)}"/>')
         parts.append(_link_xml(f"proximal_{side}", proximal, z_prox * thickness, width, thickness))
@@ -123,7 +134,7 @@ def urdf_xml(geometry: FiveBarGeometry) -> str:
     <child link="proximal_{side}"/>
     <origin xyz="{_f(x_motor)} 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    {limit.format(effort=_f(geometry.motor_effort_limit))}
+    {limit.format(effort=_f(motor_effort_limit(geometry, motor)))}{_dynamics_xml(motor)}
   </joint>
   <joint name="passive_{side}" type="revolute">
     <parent link="proximal_{side}"/>
@@ -140,6 +151,29 @@ def urdf_xml(geometry: FiveBarGeometry) -> str:
 """)
     parts.append("</robot>\n")
     return "".join(parts)
+
+
+def motor_effort_limit(geometry: FiveBarGeometry, motor: MotorModel | None) -> float:
+    """A motor joint's effort limit [N m] in the URDF and MJCF.
+
+    Its motor's torque limit if finite, else the geometry's ``motor_effort_limit`` (a
+    URDF holds finite numbers; the sidecar's ``motors:`` entry carries a limit of inf).
+    """
+    if motor is None or motor.torque_limit is None or math.isinf(motor.torque_limit):
+        return geometry.motor_effort_limit
+    return motor.torque_limit
+
+
+def _dynamics_xml(motor: MotorModel | None) -> str:
+    """A motor joint's ``<dynamics damping friction>`` ("" without a motor).
+
+    Its motor's viscous and Coulomb friction, for every URDF reader (pinfivebar reads
+    them from the sidecar too).
+    """
+    if motor is None:
+        return ""
+    return (f'\n    <dynamics damping="{_f(motor.viscous_friction)}" '
+            f'friction="{_f(motor.coulomb_friction)}"/>')
 
 
 def sidecar_yaml(geometry: FiveBarGeometry) -> str:

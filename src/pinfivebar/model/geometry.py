@@ -104,7 +104,9 @@ class FiveBarGeometry:
         motor_velocity_limit: Speed limit of each joint in [rad/s], written to the URDF.
         name: Robot name written to the URDF.
         motors: The left and right motors (:class:`~pinfivebar.MotorModel`), written to
-            the sidecar's ``motors:`` entry and to the MJCF; None: ideal motors.
+            the sidecar's ``motors:`` entry, to the URDF (each motor joint's ``<dynamics
+            damping friction>`` and finite torque limit, for other URDF readers) and to the
+            MJCF; None: ideal motors.
     """
 
     base_separation: float
