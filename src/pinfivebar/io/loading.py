@@ -136,7 +136,8 @@ def load_robot(
 ) -> Robot:
     """Load a robot from a URDF and its loop-closure sidecar, or from an MJCF file.
 
-    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.io.mjcf.load_mjcf` (its
+    A path ending in ``.xml`` is read as MJCF by :func:`pinfivebar.io.mjcf.load_mjcf`, as
+    MuJoCo compiles it (MuJoCo must be installed: ``pip install "pinfivebar[mujoco]"``; its
     loop closure is a ``connect`` equality, its motors the actuated joints). The sidecar
     (Extended-URDF YAML: ``closed_loop``, ``type`` (``3d`` or ``6d``), ``name_mot``;
     pinfivebar also reads ``gravity``, ``effector`` (the endpoint frame of a general loop)
