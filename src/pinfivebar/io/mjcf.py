@@ -11,13 +11,12 @@ zero configuration). The motors carry ``<motor>`` actuators; gravity is in
 ``(1e-3 I, I, I)`` at the centre of mass on the link's x axis). A ``home`` keyframe
 holds an assembled configuration so that a MuJoCo simulation can start closed.
 
-Pinocchio's MJCF parser ignores ``<option gravity>`` and joint velocity limits, so
-:func:`load_mjcf` reads them from the file itself.
+:func:`load_mjcf` reads any MJCF with MuJoCo's meaning: MuJoCo compiles it and the
+Pinocchio model is built from the compiled model (:mod:`pinfivebar.io.mujoco_model`).
 """
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
@@ -27,19 +26,25 @@ import pinocchio as pin
 from .._io import atomic_write_text
 from .._validation import as_vector
 from ..exceptions import InvalidInputError, RobotFileError
-from ..model.description import CLOSURE_FRAMES, COLOURS, MOTOR_JOINTS, PASSIVE_JOINTS, SIDES
+from ..model.description import (
+    CLOSURE_FRAMES,
+    COLOURS,
+    MOTOR_JOINTS,
+    PASSIVE_JOINTS,
+    SIDES,
+    motor_effort_limit,
+)
 from ..model.geometry import FiveBarGeometry, Link
 from ..model.legs import Legs
 from ..model.settings import Settings
 from ..model.workspace import five_bar_solution
 from ..robot import Robot
+from .mjcf_robot import robot_mjcf
+from .mujoco_model import VELOCITY_LIMIT_KEY, compile_mjcf, pinocchio_tree
 from .validation import check_moving_bodies, parse_xml, require_file
 
 __all__ = ["load_mjcf", "mjcf_string", "write_mjcf"]
 
-#: Name of the MJCF <custom><numeric> holding the joints' speed limit [rad/s].
-VELOCITY_LIMIT_KEY = "pinfivebar_velocity_limit"
-_MUJOCO_DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
 def _f(x: float) -> str:
@@ -100,32 +105,38 @@ def _motor_attributes(geometry: FiveBarGeometry, k: int) -> str:
             f' frictionloss="{_f(motor.coulomb_friction)}"')
 
 
-def mjcf_string(geometry: FiveBarGeometry) -> str:
+def mjcf_string(robot: FiveBarGeometry | Robot) -> str:
     """Return the MJCF of a five-bar as text.
 
     Args:
-        geometry: The five-bar.
+        robot: The five-bar: its geometry, or a loaded five-bar :class:`~pinfivebar.Robot`
+            (from a URDF, an MJCF, or changed since), written from its Pinocchio model by
+            :func:`pinfivebar.io.mjcf_robot.robot_mjcf` (its joints' names, inertias,
+            limits, armature, damping, friction and gravity).
 
     Returns:
-        MJCF text with joints ``motor_left``, ``passive_left``, ``motor_right``,
-        ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop closure as a
-        ``connect`` equality and one motor actuator per motor joint; the geometry's
-        motors as the motor joints' ``armature`` (reflected inertia), ``damping``
-        (viscous friction) and ``frictionloss`` (Coulomb friction).
+        MJCF text. Of a geometry: joints ``motor_left``, ``passive_left``,
+        ``motor_right``, ``passive_right``, sites ``tip_left`` and ``tip_right``, the loop
+        closure as a ``connect`` equality and one motor actuator per motor joint; the
+        geometry's motors as the motor joints' ``armature`` (reflected inertia),
+        ``damping`` (viscous friction) and ``frictionloss`` (Coulomb friction).
 
     Raises:
-        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+        InvalidInputError: If ``robot`` is neither a :class:`FiveBarGeometry` nor a
+            five-bar :class:`~pinfivebar.Robot`.
     """
-    if not isinstance(geometry, FiveBarGeometry):
+    if isinstance(robot, Robot):
+        return robot_mjcf(robot)
+    if not isinstance(robot, FiveBarGeometry):
         raise InvalidInputError(
-            f"geometry must be a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()), "
-            f"got {type(geometry).__name__}")
+            f"write_mjcf takes a pinfivebar.FiveBarGeometry (e.g. FiveBarGeometry.tutorial()) "
+            f"or a loaded five-bar Robot (pinfivebar.load_robot(path)), got "
+            f"{type(robot).__name__}")
+    geometry = robot
     lengths = [geometry.proximal_left.length, geometry.distal_left.length,
                geometry.proximal_right.length, geometry.distal_right.length]
     radius = 0.02 * sum(lengths) / 4.0
-    efforts = [_f(geometry.motor_effort_limit if m is None or m.torque_limit is None
-                  or math.isinf(m.torque_limit) else m.torque_limit)
-               for m in (geometry.motors or (None, None))]
+    efforts = [_f(motor_effort_limit(geometry, m)) for m in (geometry.motors or (None, None))]
     legs = zip(SIDES, geometry.motor_positions, (geometry.proximal_left, geometry.proximal_right),
                (geometry.distal_left, geometry.distal_right), MOTOR_JOINTS, PASSIVE_JOINTS,
                CLOSURE_FRAMES, strict=True)
@@ -189,67 +200,21 @@ def mjcf_string(geometry: FiveBarGeometry) -> str:
     )
 
 
-def write_mjcf(geometry: FiveBarGeometry, path: str | os.PathLike) -> Path:
-    """Write the MJCF of a five-bar to ``path`` atomically.
+def write_mjcf(robot: FiveBarGeometry | Robot, path: str | os.PathLike) -> Path:
+    """Write the MJCF of a five-bar to ``path`` atomically (see :func:`mjcf_string`).
 
     Args:
-        geometry: The five-bar.
+        robot: The five-bar: its geometry, or a loaded five-bar :class:`~pinfivebar.Robot`.
         path: Destination file (``.xml``).
 
     Returns:
         The path.
 
     Raises:
-        InvalidInputError: If ``geometry`` is not a :class:`FiveBarGeometry`.
+        InvalidInputError: If ``robot`` is neither a :class:`FiveBarGeometry` nor a
+            five-bar :class:`~pinfivebar.Robot` (nothing is written).
     """
-    return atomic_write_text(path, mjcf_string(geometry))
-
-
-def _read_xml_extras(path: Path) -> tuple[list[str], np.ndarray, float | None]:
-    """Actuated joints, gravity [m/s^2] and the pinfivebar speed limit [rad/s] of an MJCF."""
-    root = parse_xml(path)
-    if root.tag != "mujoco":
-        raise RobotFileError(f"{path} is not an MJCF file: its root element is <{root.tag}>, "
-                             "expected <mujoco>")
-    actuated = [joint for el in root.iterfind("actuator/*") if (joint := el.get("joint"))]
-    gravity = np.array(_MUJOCO_DEFAULT_GRAVITY)
-    option = root.find("option")
-    text = None if option is None else option.get("gravity")
-    if text is not None:
-        try:
-            gravity = np.array([float(g) for g in text.split()])
-        except ValueError as exc:
-            raise RobotFileError(
-                f"{path}: <option gravity> must be 3 numbers, got {text!r}"
-            ) from exc
-        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
-            raise RobotFileError(
-                f"{path}: <option gravity> must be 3 finite numbers, got {text!r}")
-    speed = None
-    for numeric in root.iterfind("custom/numeric"):
-        if numeric.get("name") == VELOCITY_LIMIT_KEY:
-            try:
-                speed = float(numeric.get("data", ""))
-            except ValueError as exc:
-                raise RobotFileError(
-                    f"{path}: custom numeric {VELOCITY_LIMIT_KEY!r} must be a number, got "
-                    f"{numeric.get('data')!r}") from exc
-    return actuated, gravity, speed
-
-
-def _closure_frame(model: pin.Model, joint: int, placement: pin.SE3, name: str) -> str:
-    """Name of a frame on ``joint`` at ``placement``, added to the model if there is none."""
-    for frame in model.frames:
-        if frame.parentJoint == joint and frame.placement.isApprox(placement, 1e-12) \
-                and frame.type == pin.FrameType.OP_FRAME:
-            return frame.name
-    if model.existFrame(name):
-        raise RobotFileError(
-            f"cannot add closure frame {name!r}: a frame of that name exists elsewhere")
-    parent_frame = model.getFrameId(model.names[joint], pin.FrameType.JOINT)
-    model.addFrame(pin.Frame(name, joint, parent_frame, placement, pin.FrameType.OP_FRAME),
-                   False)
-    return name
+    return atomic_write_text(path, mjcf_string(robot))
 
 
 def load_mjcf(
@@ -261,14 +226,24 @@ def load_mjcf(
     backend: str = "auto",
     settings: Settings | None = None,
 ) -> Robot:
-    """Load a robot from an MJCF file with Pinocchio's parser.
+    """Load a robot from an MJCF file, with MuJoCo's meaning of the file.
+
+    MuJoCo compiles the file and pinfivebar builds the Pinocchio model of the tree from
+    the compiled model (:mod:`pinfivebar.io.mujoco_model`): its bodies (one root body
+    per chain under ``<worldbody>`` is fine), the inertias MuJoCo computes from the geoms,
+    joint damping, armature and friction loss, the torque limit of each actuated joint
+    (gear x ctrlrange, forcerange, actuatorfrcrange) and gravity from ``<option>``. The
+    tree configuration is MuJoCo's ``qpos``. MuJoCo must be installed
+    (``pip install "pinfivebar[mujoco]"``).
 
     The loop closure is the file's single ``connect`` equality (``site1``/``site2`` or
     ``body1``/``anchor`` form; in the latter, as in MuJoCo, the point on ``body2`` is
-    where the anchor lies at ``qpos = 0``); its two points become the closure frames
+    where the anchor lies at ``qpos0``); its two points become the closure frames
     (the sites' frames, or frames ``closure_a`` / ``closure_b`` added to the model).
     The motors are the joints driven by the file's actuators; a file without an
-    equality is a serial tree whose joints are all motors.
+    equality is a serial tree whose joints are all motors. MuJoCo has no speed limits:
+    the joints' are pinfivebar's ``<custom><numeric name="pinfivebar_velocity_limit">``
+    if the file has one (:func:`write_mjcf` writes it), else none (inf).
 
     Args:
         path: MJCF file.
@@ -282,49 +257,39 @@ def load_mjcf(
         The robot.
 
     Raises:
-        RobotFileError: On a missing or malformed file, more than one or an unsupported
-            equality, a closed loop without actuators, a moving body without mass or
-            with an inertia that is not positive definite, or a closure inconsistent
-            with the motors.
+        RobotFileError: On a missing or malformed file, one MuJoCo cannot compile (with
+            MuJoCo's reason), what pinfivebar cannot model (ball or free joints, springs,
+            gravity compensation, actuators not on joints, asymmetric torque ranges, an
+            equality other than one connect), a closed loop without actuators, a moving
+            body without mass or with an inertia that is not positive definite, or a
+            closure inconsistent with the motors.
         InvalidInputError: On a ``gravity`` that is not 3 finite numbers.
+        PinFiveBarError: If MuJoCo is not installed.
     """
     mjcf = Path(path)
     require_file(mjcf, "MJCF")
     if settings is not None and not isinstance(settings, Settings):
         raise InvalidInputError(
             f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
-    # The argument's gravity is checked before the file's is read: a bad one is the caller's.
+    # The argument's gravity is checked before the file is read: a bad one is the caller's.
     g = None if gravity is None else as_vector(gravity, 3, "gravity [m/s^2]")
-    actuated, file_gravity, speed = _read_xml_extras(mjcf)
-    try:
-        model, points, frames = pin.buildModelAndConstraintsFromMJCF(str(mjcf))
-    except (RuntimeError, ValueError) as exc:
-        raise RobotFileError(f"Pinocchio cannot read the MJCF {mjcf}: {exc}") from exc
-    if len(frames):
-        raise RobotFileError(
-            f"{mjcf}: weld equalities are not supported ({len(frames)} found); pinfivebar "
-            "closes a planar loop with one connect equality")
-    if len(points) > 1:
-        raise RobotFileError(
-            f"{mjcf}: pinfivebar handles robots with exactly one loop, got {len(points)} "
-            "connect equalities")
+    root = parse_xml(mjcf)
+    if root.tag != "mujoco":
+        raise RobotFileError(f"{mjcf} is not an MJCF file: its root element is <{root.tag}>, "
+                             "expected <mujoco>")
+    tree = pinocchio_tree(compile_mjcf(mjcf), mjcf)
+    model = tree.model
     check_moving_bodies(model, mjcf, (settings or Settings()).inertia_tolerance)
-    model.gravity = pin.Motion(file_gravity if g is None else g, np.zeros(3))
-    if speed is not None:
-        model.velocityLimit = np.full(model.nv, speed)
+    if g is not None:
+        model.gravity = pin.Motion(g, np.zeros(3))
     joints = [model.names[j] for j in range(1, model.njoints)]
-    if not points:
-        closure = None
+    if tree.closure_frames is None:
         motors = joints
+    elif not tree.motor_joints:
+        raise RobotFileError(
+            f"{mjcf}: a closed loop needs actuated joints, but the file has no actuator "
+            f"on a joint; joints: {joints}")
     else:
-        c = points[0]
-        closure = (_closure_frame(model, c.joint1_id, c.joint1_placement, "closure_a"),
-                   _closure_frame(model, c.joint2_id, c.joint2_placement, "closure_b"))
-        if not actuated:
-            raise RobotFileError(
-                f"{mjcf}: a closed loop needs actuated joints, but the file has no actuator "
-                f"on a joint; joints: {joints}")
-        motors = actuated
-    return Robot(model, motors, closure, source=mjcf, working_mode=working_mode,
-                 backend=backend, settings=settings,
-                 assembly_mode=assembly_mode)
+        motors = tree.motor_joints
+    return Robot(model, motors, tree.closure_frames, source=mjcf, working_mode=working_mode,
+                 backend=backend, settings=settings, assembly_mode=assembly_mode)
