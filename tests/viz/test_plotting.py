@@ -132,6 +132,14 @@ def sweep(statuses: dict[tuple[str, float], str], saturated: set[tuple[str, floa
     return SweepResult(tuple(rows), 100.0)
 
 
+def delayed_sweep(period: float = 0.01) -> SweepResult:
+    """Sampled runs with a delay: unstable from K = 0.06, errors 2e-3 / (k + 1)."""
+    rows = [SweepRow(controller, gain, period, "ok" if gain < 0.06 else "unstable", 2e-3,
+                     2e-3 / (k + 1), np.nan) for controller in ("feedback", "feedforward")
+            for k, gain in enumerate((0.02, 0.06, 0.1, 0.12))]
+    return SweepResult(tuple(rows), 100.0)
+
+
 def test_gain_sweep_names_rates_and_marks_bad_runs():
     bad = {("feedback", 0.01, 0.1): "unstable", ("feedback", 0.01, 0.12): "diverged",
            ("feedforward", 0.01, 0.12): "diverged"}
@@ -166,7 +174,8 @@ def test_coinciding_thresholds_both_show():
     """Prediction and simulation at the same K: both lines visible in the render."""
     fig = Figure(figsize=(8, 4), dpi=100, layout="constrained")
     ax = plot_gain_sweep(fig.add_subplot(), sweep({}, set()), predicted_threshold=0.08,
-                         simulated_threshold=0.08, delayed_threshold=0.04)
+                         simulated_threshold=0.08, delayed=delayed_sweep(),
+                         delayed_threshold=0.04)
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "100 Hz loop unstable above K = 0.0800 at the start pose (eigenvalues)" in texts
     assert "100 Hz loop threshold by simulation: K = 0.0800" in texts
@@ -183,3 +192,113 @@ def test_coinciding_thresholds_both_show():
     # Along the axes' height, the pale band shows beside the dashes and the dashes on it.
     assert pink.any(axis=1).mean() > 0.9, f"band in {pink.any(axis=1).mean():.0%} of rows"
     assert dark.any(axis=1).mean() > 0.4, f"dashes in {dark.any(axis=1).mean():.0%} of rows"
+
+
+def test_a_delayed_threshold_comes_with_the_delayed_runs():
+    """The one-sample-delay threshold is drawn beside the runs it belongs to, never alone.
+
+    It once stood alone at K = 0.0455 in the tutorial's figure, by 100 Hz runs fine up
+    to 0.095: a threshold of runs the figure did not show.
+    """
+    with pytest.raises(InvalidInputError, match=r"^a one-sample-delay threshold needs the "
+                       r"delayed runs it belongs to: pass delayed=gain_sweep\(\.\.\., "
+                       r"control_delay=1\), or no delayed_threshold$"):
+        plot_gain_sweep(Figure().add_subplot(), sweep({}, set()), delayed_threshold=0.04)
+    with pytest.raises(InvalidInputError, match=r"control periods \[0\.02\] s that the sweep "
+                       r"does not sample at \(its sampled periods: \[0\.01\] s\)"):
+        plot_gain_sweep(Figure().add_subplot(), sweep({}, set()), delayed=delayed_sweep(0.02))
+    runs = delayed_sweep()
+    ax = plot_gain_sweep(Figure(figsize=(11, 5)).add_subplot(), sweep({}, set()),
+                         delayed=runs, delayed_threshold=0.04)
+    lines = labelled(ax)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert texts[:6] == ["feedback, 1 kHz", "feedback, 100 Hz", "feedback, 100 Hz, one-sample delay",
+                         "feedforward, 1 kHz", "feedforward, 100 Hz",
+                         "feedforward, 100 Hz, one-sample delay"]
+    assert "100 Hz loop with a one-sample delay: K = 0.0400 (eigenvalues)" in texts
+    for name in ("feedback", "feedforward"):
+        line = lines[f"{name}, 100 Hz, one-sample delay"]
+        want = runs.select(name, 0.01)
+        np.testing.assert_array_equal(line.get_xdata(), [r.gain for r in want])
+        np.testing.assert_array_equal(line.get_ydata(), [r.max_error for r in want])
+        assert line.get_color() == lines[f"{name}, 1 kHz"].get_color()
+    # The delayed runs from K = 0.06 on are unstable: crossed out in their colour.
+    crossed = {(mcolors.to_hex(ln.get_color()), float(g), float(e)) for ln in ax.lines
+               if ln.get_marker() == "x" for g, e in zip(ln.get_xdata(), ln.get_ydata())}
+    for name in ("feedback", "feedforward"):
+        colour = mcolors.to_hex(lines[f"{name}, 1 kHz"].get_color())
+        assert {(colour, r.gain, r.max_error) for r in runs.select(name, 0.01)
+                if r.status != "ok"} <= crossed
+
+
+def test_gain_sweep_draws_other_sweeps_and_marks():
+    """A further sweep by name, in its controller's colour, and a marked gain."""
+    other = SweepResult((SweepRow("feedback", 0.02, 0.01, "ok", 1e-3, 3e-3, np.nan),
+                         SweepRow("feedback", 0.06, 0.01, "diverged", 1e-2, 0.2, 1.0)), 100.0)
+    ax = plot_gain_sweep(Figure(figsize=(11, 5)).add_subplot(), sweep({}, set()),
+                         others={"replayed {scheme}": other}, marks={"seen at K = 0.06": 0.06})
+    lines = labelled(ax)
+    line = lines["feedback, replayed {scheme}"]
+    np.testing.assert_array_equal(line.get_xdata(), [0.02, 0.06])
+    np.testing.assert_array_equal(line.get_ydata(), [3e-3, 0.2])
+    assert line.get_color() == lines["feedback, 1 kHz"].get_color()
+    assert not any(label.startswith("feedforward, replayed") for label in lines)
+    mark = lines["seen at K = 0.06"]
+    assert list(mark.get_xdata()) == [0.06, 0.06]
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "run diverged or unstable" in texts and "seen at K = 0.06" in texts
+
+
+def test_joint_angles_draw_each_runs_desired_angles(runs):
+    """Runs with different desired angles each show theirs, named; the same, one curve.
+
+    The figure once drew only the first run's desired angle, so a second run following
+    another reference looked off its own.
+    """
+    t = np.linspace(0.0, 2.0, 401)
+    other = fake_run(BIG, t)
+    other.q_desired = other.q_desired + np.radians(5.0)
+    other.q = other.q + np.radians(5.0)
+    ax = plot_joint_angles(Figure(figsize=(8, 5)).add_subplot(),
+                           {"feedback": runs["feedback"], "shifted": other,
+                            "feedforward": runs["feedforward"]})
+    top_l, top_r = ax.figure.axes[:2]
+    for j, (top, name) in enumerate(((top_l, "q_L"), (top_r, "q_R"))):
+        lines = labelled(top)
+        desired = {label: line for label, line in lines.items() if label.startswith("desired")}
+        assert set(desired) == {f"desired {name} (feedback, feedforward)",
+                                f"desired {name} (shifted)"}
+        np.testing.assert_allclose(desired[f"desired {name} (shifted)"].get_ydata(),
+                                   np.degrees(other.q_desired[:, j]))
+        np.testing.assert_allclose(desired[f"desired {name} (feedback, feedforward)"].get_ydata(),
+                                   np.degrees(runs["feedback"].q_desired[:, j]))
+        # Each desired curve in the colour of its first run.
+        assert desired[f"desired {name} (shifted)"].get_color() == lines["shifted"].get_color()
+        assert desired[f"desired {name} (feedback, feedforward)"].get_color() == \
+            lines["feedback"].get_color()
+        texts = [t.get_text() for t in top.get_legend().get_texts()]
+        assert f"desired {name} (shifted)" in texts
+    # The same desired angles for every run: one black curve, "desired q_L".
+    ax = plot_joint_angles(Figure(figsize=(8, 5)).add_subplot(), runs)
+    desired = [line for label, line in labelled(ax).items() if label.startswith("desired")]
+    assert [line.get_label() for line in desired] == ["desired q_L"]
+    assert mcolors.to_hex(desired[0].get_color()) == "#000000"
+
+
+def test_endpoint_figures_draw_each_runs_desired_path(runs):
+    """The endpoint figures follow the same rule for the desired path."""
+    t = np.linspace(0.0, 2.0, 401)
+    other = fake_run(BIG, t)
+    other.x_desired = other.x_desired + 0.01
+    results = {"feedback": runs["feedback"], "shifted": other}
+    path = plot_endpoint_path(Figure().add_subplot(), results)
+    desired = {label: line for label, line in labelled(path).items()
+               if label.startswith("desired")}
+    assert set(desired) == {"desired (feedback)", "desired (shifted)"}
+    np.testing.assert_allclose(desired["desired (shifted)"].get_xydata(), other.x_desired)
+    xy = plot_endpoint_xy(Figure().add_subplot(), results)
+    assert {label for label in labelled(xy) if label.startswith("desired")} == {
+        "desired x (feedback)", "desired y (feedback)", "desired x (shifted)",
+        "desired y (shifted)"}
+    same = plot_endpoint_path(Figure().add_subplot(), runs)
+    assert [label for label in labelled(same) if label.startswith("desired")] == ["desired"]

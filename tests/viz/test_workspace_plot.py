@@ -102,3 +102,44 @@ def test_panels_of_one_figure_share_colours():
             handles = dict(zip(legend_labels(ax), ax.get_legend().legend_handles, strict=True))
             colours.add(mcolors.to_hex(handles[kind].get_color()))
         assert len(colours) == 1, (kind, colours)
+
+
+def viridis_values(pixels: np.ndarray) -> np.ndarray:
+    """Each pixel's value on the viridis map (NaN where its colour is not on the map)."""
+    from matplotlib import colormaps
+
+    table = colormaps["viridis"](np.linspace(0.0, 1.0, 256))[:, :3]
+    distance = np.linalg.norm(pixels[:, None, :] - table[None, :, :], axis=-1)
+    nearest = distance.argmin(axis=1)
+    return np.where(distance[np.arange(len(pixels)), nearest] < 0.02, nearest / 255.0, np.nan)
+
+
+@pytest.mark.parametrize("geometry", [FiveBarGeometry.tutorial(), FiveBarGeometry.dextar()],
+                         ids=["tutorial", "dextar"])
+def test_reachable_legend_shows_the_colours_of_the_map(geometry):
+    """The legend's reachable entry shows the map's colours, from the least to the most
+    dexterous cell drawn, and no colour the region does not have.
+
+    It once showed one green patch (viridis at 0.75) for a region drawn in every colour
+    of the map from dark purple to yellow.
+    """
+    ax, image, _ = render(geometry)
+    handle = ax.get_legend().legend_handles[0]
+    assert ax.get_legend().get_texts()[0].get_text() == "reachable (+-, +)"
+    box = handle.get_window_extent()
+    # The entry's strip: from the first rectangle's left edge, the legend's handle length.
+    legend = ax.get_legend().get_window_extent()
+    rows = image.shape[0]
+    strip = image[int(rows - box.y1) + 1:int(rows - box.y0) - 1,
+                  int(box.x0) + 1:int(legend.x0 + 0.5 * (legend.x1 - legend.x0))]
+    shown = viridis_values(strip.reshape(-1, 3))
+    shown = np.unique(np.round(shown[np.isfinite(shown)], 2))
+    region = viridis_values(image[in_axes_not_legend(ax, image.shape[:2])])
+    region = np.unique(np.round(region[np.isfinite(region)], 2))
+    ws = compute_workspace(geometry, resolution=201)
+    dexterity = 1.0 / ws.condition_number[ws.reachable]
+    assert len(shown) >= 10, f"the entry shows {len(shown)} colours of the map: {shown}"
+    assert shown.min() <= np.nanmin(dexterity) + 0.05
+    assert shown.max() >= np.nanmax(dexterity) - 0.05
+    missing = sorted(set(shown) - set(region))
+    assert missing == [], f"colours in the legend that the region does not have: {missing}"

@@ -11,6 +11,9 @@ Everything specific to the tutorial, in one place:
   the Pinocchio model, with :class:`Quirks` switching each of its ingredients off;
 - :mod:`.onset`: where the replayed reach turns unstable (:func:`instability_onset`,
   :func:`onset_table`) and the feedforward errors against K (:func:`feedforward_errors`);
+- :mod:`.account`: the one account of the tutorial's instability that the console, the
+  summary, the gain-sweep figure and the docs give (:class:`InstabilityAccount`), from
+  the onset table's numbers;
 - :mod:`.replay_plots`: figures of the replay beside the accurate runs;
 - :mod:`.analytic` and :mod:`.symbolic`: the tutorial's handwritten alpha/beta/gamma
   model (:class:`TutorialModel`) and its sympy derivation, independent references that
@@ -22,6 +25,7 @@ The layer sits above ``viz`` and below ``apps``: it may use every layer below it
 only the command line imports it.
 """
 
+from .account import InstabilityAccount
 from .analytic import TutorialModel
 from .app import TutorialResult, run_tutorial
 from .onset import feedforward_errors, instability_onset, onset_table
@@ -30,6 +34,7 @@ from .worked_solution import FAITHFUL, Quirks, replay
 
 __all__ = [
     "FAITHFUL",
+    "InstabilityAccount",
     "Quirks",
     "TutorialModel",
     "TutorialResult",

@@ -2,12 +2,15 @@
 
 :func:`run_tutorial` simulates the minimum-jerk reach from (0.273, 0.273) m by
 (-0.2, -0.1) m in 2 s with the feedback (PD) and the feedforward controllers at the
-tutorial's gains (K = 0.02, k = 100), sweeps K, finds where the 100 Hz sampled loop
-goes unstable (by simulation and from the eigenvalues of the linearised sampled loop at
-the start pose) and writes the figures, ``summary.json``, the results and the scene;
-beside them the worked solution's replay (:mod:`pinfivebar.tutorial.replay_outputs`): its
-three figures, its overlay with the accurate runs, the onset table and the feedforward
-errors against K.
+tutorial's gains (K = 0.02, k = 100), sweeps K (at every 1 ms step, at 100 Hz, at 100 Hz
+with a one-sample delay, and the worked solution's scheme replayed), finds where the
+100 Hz sampled loop goes unstable (by simulation and from the eigenvalues of the
+linearised sampled loop at the start pose) and writes the figures, ``summary.json``, the
+results and the scene; beside them the worked solution's replay
+(:mod:`pinfivebar.tutorial.replay_outputs`): its three figures, its overlay with the
+accurate runs, the onset table and the feedforward errors against K. The console lines,
+the summary's explanation and the gain-sweep figure tell one account of the instability
+(:mod:`pinfivebar.tutorial.account`).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import os
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +33,7 @@ from ..simulation.loop import simulate
 from ..simulation.result import SimulationResult
 from ..simulation.sweep import SweepResult, first_unstable_gain, gain_sweep
 from ..simulation.thresholds import simulated_critical_gain
+from .account import InstabilityAccount, console_lines
 from .analytic import TutorialModel
 from .reach import (
     SAMPLED_PERIOD,
@@ -37,10 +42,13 @@ from .reach import (
     TUTORIAL_k,
     tutorial_reference,
 )
-from .replay_outputs import write_replay_outputs
+from .replay_outputs import replay_gain_sweep, write_replay_outputs
 
-__all__ = ["SWEEP_GAINS", "TUTORIAL_FORMAT", "TutorialResult", "run_tutorial",
-           "tutorial_outputs"]
+if TYPE_CHECKING:
+    import matplotlib.figure
+
+__all__ = ["SWEEP_GAINS", "TUTORIAL_FORMAT", "TutorialResult", "gain_sweep_figure",
+           "run_tutorial", "tutorial_outputs"]
 
 #: Format tag of the inputs the tutorial records in its ``summary.json``.
 TUTORIAL_FORMAT = "pinfivebar.tutorial/1"
@@ -66,9 +74,11 @@ class TutorialResult:
     Attributes:
         feedback: The reach under the PD controller.
         feedforward: The reach under the feedforward controller.
-        sweep: The gain sweep.
+        sweep: The gain sweep (at every step and at 100 Hz).
         summary: The numbers written to ``summary.json``.
         files: Name -> path of every file written.
+        delayed: The 100 Hz gain sweep with a one-sample control delay.
+        replayed: The worked solution's feedback run replayed at the swept gains.
     """
 
     feedback: SimulationResult
@@ -76,6 +86,12 @@ class TutorialResult:
     sweep: SweepResult
     summary: dict
     files: dict[str, Path]
+    delayed: SweepResult
+    replayed: SweepResult
+
+    def console_lines(self) -> tuple[str, ...]:
+        """What ``pinfivebar tutorial`` prints (:func:`~.account.console_lines`)."""
+        return console_lines(self.summary)
 
 
 def _save_figure(fig, path: Path) -> Path:
@@ -130,12 +146,7 @@ def run_tutorial(
     """
     import matplotlib.figure
 
-    from ..viz.plotting import (
-        plot_endpoint_path,
-        plot_endpoint_xy,
-        plot_gain_sweep,
-        plot_joint_angles,
-    )
+    from ..viz.plotting import plot_endpoint_path, plot_endpoint_xy, plot_joint_angles
 
     out = Path(out_dir)
     check_destination(out / "summary.json")  # a folder (or none yet), before the work
@@ -148,6 +159,10 @@ def run_tutorial(
     # unstable gain shows as growth, not as a cycle held by a 5 N m clip.
     sweep = gain_sweep(robot, ref, gains, k=TUTORIAL_k, control_periods=(None, SAMPLED_PERIOD),
                        executor=executor, progress=progress, saturate=False)
+    delayed = gain_sweep(robot, ref, gains, k=TUTORIAL_k, control_periods=(SAMPLED_PERIOD,),
+                         control_delay=1, executor=executor, progress=progress,
+                         saturate=False)
+    replayed = replay_gain_sweep(robot, tuple(gains))
     q0 = feedback.q[0]
     stab: dict[str, dict] = {}
     for delay in (0, 1):
@@ -178,7 +193,8 @@ def run_tutorial(
             "simulation": {**LOOP_DEFAULTS, "control_period": dt},
             "sweep": {"gains": [float(g) for g in gains], "k": TUTORIAL_k,
                       "control_periods_s": [0.0, SAMPLED_PERIOD], "saturate": False,
-                      "dt": dt},
+                      "dt": dt, "delayed": {"control_period_s": SAMPLED_PERIOD,
+                                            "control_delay": 1}},
             "versions": versions(),
         },
         "robot": str(robot.source),
@@ -193,17 +209,23 @@ def run_tutorial(
             "control_period_s": SAMPLED_PERIOD,
             "mass_matrix_eigenvalues_at_start_kg_m2": lam.tolist(),
             "smallest_diverging_K_in_reach_sweep": first_unstable_gain(sampled_rows),
+            "smallest_diverging_K_with_one_sample_delay": first_unstable_gain(
+                delayed.select("feedback", SAMPLED_PERIOD)),
             "thresholds": stab,
-            "explanation": (
-                "With zero-order hold the fast mode of inertia lambda_min is unstable when "
-                "Kd T / lambda_min > 2, i.e. K > 2 lambda_min / (k T); it is the start pose's "
-                "threshold, and the reach moves to poses of larger lambda_min. A one-sample "
-                "delay between sampling and applying the torque roughly halves it, bringing "
-                "it near the tutorial's observed K ~ 0.06."),
         },
         "validation": _validation_numbers(robot),
     }
     files: dict[str, Path] = {}
+    summary["worked_solution"], replay_files = write_replay_outputs(out, robot, results)
+    files.update(replay_files)
+    account = InstabilityAccount.from_summary(summary)
+    summary["sampled_loop"]["explanation"] = (
+        "With zero-order hold the fast mode of inertia lambda_min is unstable when "
+        "Kd T / lambda_min > 2, i.e. K > 2 lambda_min / (k T) at the start pose "
+        "(lambda_min / (k T) with a one-sample delay between sampling and applying the "
+        "torque). "
+        + account.text())
+    summary["instability"] = account.as_dict()
     figures = {
         "joint_angles": (plot_joint_angles, results),
         "endpoint_xy": (plot_endpoint_xy, results),
@@ -213,16 +235,10 @@ def run_tutorial(
         fig = matplotlib.figure.Figure(figsize=(7, 4.5), layout="constrained")
         plot(fig.add_subplot(), data)
         files[name] = _save_figure(fig, out / f"{name}.png")
-    fig = matplotlib.figure.Figure(figsize=(11, 5), layout="constrained")
-    plot_gain_sweep(fig.add_subplot(), sweep,
-                    predicted_threshold=stab["measured"]["predicted_threshold_K"],
-                    simulated_threshold=stab["measured"]["simulated_threshold_K"],
-                    delayed_threshold=stab["measured_one_sample_delay"]["predicted_threshold_K"])
-    files["gain_sweep"] = _save_figure(fig, out / "gain_sweep.png")
+    files["gain_sweep"] = _save_figure(
+        gain_sweep_figure(sweep, delayed, replayed, account), out / "gain_sweep.png")
     for name, res in results.items():
         files[f"{name}_result"] = res.save(out / f"{name}.npz")
-    summary["worked_solution"], replay_files = write_replay_outputs(out, robot, results)
-    files.update(replay_files)
     if scene:
         from ..viz.scene import export_scene
 
@@ -230,4 +246,23 @@ def run_tutorial(
                                       labels=["feedback", "feedforward"])
     summary["files"] = {k: v.name for k, v in files.items()}
     files["summary"] = atomic_write_json(out / "summary.json", summary)
-    return TutorialResult(feedback, feedforward, sweep, summary, files)
+    return TutorialResult(feedback, feedforward, sweep, summary, files, delayed, replayed)
+
+
+def gain_sweep_figure(sweep: SweepResult, delayed: SweepResult, replayed: SweepResult,
+                      account: InstabilityAccount) -> matplotlib.figure.Figure:
+    """The tutorial's ``gain_sweep.png`` as a Matplotlib figure.
+
+    Args:
+        sweep: The accurate runs, at every step and at 100 Hz.
+        delayed: The 100 Hz runs with a one-sample delay.
+        replayed: The worked solution's replay at the swept gains.
+        account: The account whose numbers the figure shows.
+    """
+    import matplotlib.figure
+
+    from .replay_plots import plot_tutorial_gain_sweep
+
+    fig = matplotlib.figure.Figure(figsize=(12, 5.5), layout="constrained")
+    plot_tutorial_gain_sweep(fig.add_subplot(), sweep, delayed, replayed, account)
+    return fig

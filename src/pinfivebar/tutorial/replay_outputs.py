@@ -19,6 +19,7 @@ import numpy as np
 from .._io import atomic_write, atomic_write_json, atomic_write_text
 from ..robot import Robot
 from ..simulation.result import SimulationResult
+from ..simulation.sweep import SweepResult, SweepRow
 from .onset import (
     CRITERIA,
     FEEDBACK_QUIRKS,
@@ -36,7 +37,7 @@ if TYPE_CHECKING:
 
 __all__ = ["FEEDFORWARD_GAINS", "ONSET_RTOL", "feedforward_errors_figure",
            "feedforward_explanation", "markdown_table", "onset_explanation", "onset_markdown",
-           "replay_figures", "tutorial_replays", "write_replay_outputs"]
+           "replay_figures", "replay_gain_sweep", "tutorial_replays", "write_replay_outputs"]
 
 #: Relative tolerance of the onset bisections that ``pinfivebar tutorial`` runs.
 ONSET_RTOL = 2e-3
@@ -156,6 +157,29 @@ def tutorial_replays(robot: Robot) -> dict[str, SimulationResult]:
     """The worked solution replayed at the tutorial's gains, both runs, by controller name."""
     return {name: replay(TUTORIAL_K, TUTORIAL_k, name, robot=robot, ts=SAMPLED_PERIOD)
             for name in CONTROLLERS}
+
+
+def replay_gain_sweep(robot: Robot, gains: tuple[float, ...], *, k: float = TUTORIAL_k,
+                      ts: float = SAMPLED_PERIOD) -> SweepResult:
+    """The worked solution's feedback run replayed at each gain, as the rows of a sweep.
+
+    Args:
+        robot: The robot.
+        gains: K values [N m/rad].
+        k: Derivative time constant [s].
+        ts: The replay's step [s] (the rows' control period).
+
+    Returns:
+        One :class:`~pinfivebar.simulation.sweep.SweepRow` per gain, controller
+        ``"feedback"``, with the replay's status and endpoint errors (no torque limit).
+    """
+    rows = []
+    for gain in gains:
+        run = replay(gain, k, "feedback", robot=robot, ts=ts)
+        err = run.tracking_error()
+        rows.append(SweepRow("feedback", float(gain), ts, run.status, err.rms, err.max,
+                             run.diverged_at, 0.0))
+    return SweepResult(tuple(rows), k)
 
 
 def replay_figures(replays: dict[str, SimulationResult],

@@ -19,9 +19,11 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from ..simulation.result import SimulationResult
+    from ..simulation.sweep import SweepResult
+    from .account import InstabilityAccount
     from .onset import FeedforwardErrors
 
-__all__ = ["plot_feedforward_errors", "plot_replay_against_accurate"]
+__all__ = ["plot_feedforward_errors", "plot_replay_against_accurate", "plot_tutorial_gain_sweep"]
 
 
 def _endpoint_error_mm(res: SimulationResult) -> np.ndarray:
@@ -110,4 +112,35 @@ def plot_feedforward_errors(ax: Axes, errors: FeedforwardErrors) -> Axes:
     ax.set_title("Feedforward controller: maximum endpoint error against K")
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize="x-small", loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
+    return ax
+
+
+def plot_tutorial_gain_sweep(ax: Axes, sweep: SweepResult, delayed: SweepResult,
+                             replayed: SweepResult, account: InstabilityAccount) -> Axes:
+    """The tutorial's gain sweep, telling the account of its instability.
+
+    :func:`~pinfivebar.viz.plotting.plot_gain_sweep` of the accurate runs (at every 1 ms
+    step and at 100 Hz), of the 100 Hz runs with a one-sample delay and of the worked
+    solution's scheme replayed, with the thresholds of the 100 Hz loop at the start pose
+    (eigenvalues and simulation, and with the delay) and the tutorial's K ~ 0.06, every
+    number from ``account``.
+
+    Args:
+        ax: Axes to draw on.
+        sweep: The accurate runs (:func:`~pinfivebar.simulation.sweep.gain_sweep`).
+        delayed: The 100 Hz runs with a one-sample control delay.
+        replayed: The worked solution's replay at the swept gains
+            (:func:`~pinfivebar.tutorial.replay_outputs.replay_gain_sweep`).
+        account: The account (:class:`~pinfivebar.tutorial.account.InstabilityAccount`).
+    """
+    from ..viz.plotting import plot_gain_sweep
+
+    name = (f"worked solution's scheme, replayed\n(oscillates from "
+            f"K = {account.replay_oscillation:.4f}, blows up from "
+            f"K = {account.replay_divergence:.4f})")
+    plot_gain_sweep(ax, sweep, predicted_threshold=account.threshold,
+                    simulated_threshold=account.simulated_threshold, delayed=delayed,
+                    delayed_threshold=account.delayed_threshold, others={name: replayed},
+                    marks={f"the tutorial: unstable 'around K = {account.observed:g}'":
+                           account.observed})
     return ax

@@ -42,7 +42,8 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
     2 curves (distal links aligned) dashed purple. Each coloured region is clipped to its
     boundary curve (its grid cells extended under the curve), so no background shows
     between a region and the curve drawn on its edge. The legend lists only what is
-    drawn.
+    drawn, in the colours drawn: the reachable region's entry is a strip of the colour map
+    from the least to the most dexterous cell of the region.
 
     Args:
         ax: Matplotlib axes to draw on.
@@ -68,6 +69,7 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
     with np.errstate(divide="ignore"):
         dexterity = 1.0 / ws.condition_number
     handles: list[Artist] = []
+    handler_map: dict[Artist, Any] = {}
     image = None
     # Each region: its cells, their values, the sign of the type 2 measure on its side.
     regions = ((ws.reachable, dexterity, sigma, "viridis", 1.0),
@@ -82,8 +84,12 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
         drawn.set_clip_path(_region_path(ws.x, ws.y, field), ax.transData)
         if k == 0:
             image = drawn
-            handles.append(Patch(color=drawn.cmap(0.75), label=f"reachable ({ws.working_mode}, "
-                                                                f"{ws.assembly_mode})"))
+            shown = values[inside & np.isfinite(values)]
+            entry, strip = _colour_map_entry(
+                drawn, float(np.min(shown)), float(np.max(shown)),
+                f"reachable ({ws.working_mode}, {ws.assembly_mode})")
+            handles.append(entry)
+            handler_map[entry] = strip
         else:
             handles.append(Patch(color=drawn.cmap(1.0 / vmax),
                                  label="other assembly mode only"))
@@ -111,7 +117,8 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
         ax.plot(*path[-1], "*", color="tab:orange", markersize=10, zorder=4)
         handles.append(Line2D([], [], color="tab:orange", marker="o",
                               label="reach path (start o, goal *)"))
-    ax.legend(handles=handles, loc="lower left", fontsize="small", framealpha=0.9)
+    ax.legend(handles=handles, handler_map=handler_map, loc="lower left", fontsize="small",
+              framealpha=0.9)
     ax.set_xlim(ws.x[0], ws.x[-1])
     ax.set_ylim(ws.y[0], ws.y[-1])
     ax.set_aspect("equal")
@@ -121,6 +128,30 @@ def plot_workspace(ax: Axes, workspace: Workspace, *, path: np.ndarray | None = 
                  f"workspace, working mode {ws.working_mode!r}, assembly mode "
                  f"{ws.assembly_mode!r}")
     return ax
+
+
+def _colour_map_entry(image: Any, low: float, high: float, label: str,
+                      steps: int = 24) -> tuple[Artist, Any]:
+    """A legend entry showing an image's colours from ``low`` to ``high``: (handle, handler).
+
+    The handle is a patch in the colour of the middle value (what a reader of the legend's
+    handles sees); the handler draws the entry as ``steps`` abutting rectangles, the image's
+    colour map at values evenly spaced from ``low`` to ``high``.
+    """
+    from matplotlib.legend_handler import HandlerBase
+    from matplotlib.patches import Patch, Rectangle
+
+    colours = [image.cmap(image.norm(v)) for v in np.linspace(low, high, steps)]
+
+    class _Strip(HandlerBase):
+        def create_artists(self, legend, orig_handle, xdescent, ydescent, width, height,
+                           fontsize, trans):  # noqa: D102 (matplotlib's hook)
+            step = width / steps
+            return [Rectangle((-xdescent + i * step, -ydescent), step, height, facecolor=c,
+                              edgecolor="none", transform=trans) for i, c in enumerate(colours)]
+
+    handle = Patch(color=image.cmap(image.norm(0.5 * (low + high))), label=label)
+    return handle, _Strip()
 
 
 def _extended(values: np.ndarray, cells: int = 2) -> np.ndarray:
