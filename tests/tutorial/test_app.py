@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ FILES = ("joint_angles.png", "endpoint_xy.png", "endpoint_path.png", "gain_sweep
          "replay_endpoint_xy.png", "replay_endpoint_path.png", "replay_vs_accurate.png",
          "feedforward_errors.png", "onset_table.json", "onset_table.md")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+REPO = Path(__file__).resolve().parents[2]
 
 
 def tutorial_ik_deg(x, y, length=0.2):
@@ -191,3 +193,100 @@ def test_feedforward_errors_explain_the_second_observation(tutorial_run):
     assert replayed["feedback"]["status"] == replayed["feedforward"]["status"] == "ok"
     assert replayed["feedforward"]["max_endpoint_error_m"] == pytest.approx(
         ff["replay"][ff["gains"].index(0.02)])
+
+
+def normalised(text: str) -> str:
+    """The text with every run of whitespace one space (Markdown's line wrapping undone)."""
+    return " ".join(text.split())
+
+
+def test_one_account_everywhere(tutorial_run):
+    """Console, summary, figure, README and docs tell the account of the same numbers.
+
+    The tutorial's K ~ 0.06 lies between the replayed scheme's oscillation and blow-up
+    onsets; the accurate 100 Hz loop's threshold is about twice as high; the worked
+    solution's lagged speed update acts as a one-sample delay (the replay's onset where
+    the delayed loop's are). Once the console led with the 100 Hz threshold, the figure
+    showed a delayed threshold without delayed runs, and summary.json called 0.0455
+    "near the tutorial's observed K ~ 0.06".
+    """
+    from pinfivebar.tutorial.account import OBSERVED_K, InstabilityAccount, onset_rows
+    from pinfivebar.tutorial.app import gain_sweep_figure
+    from pinfivebar.tutorial.replay_outputs import markdown_table, onset_explanation
+
+    out, result = tutorial_run
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {r["key"]: r for r in summary["worked_solution"]["onset_table"]["rows"]}
+    thresholds = summary["sampled_loop"]["thresholds"]
+    osc = {key: r["oscillation_K"] for key, r in rows.items()}
+    # The story the numbers tell, from the table itself.
+    assert osc["replay"] < OBSERVED_K < rows["replay"]["divergence_K"]
+    assert osc["eigenvalues_delay"] / osc["eigenvalues"] == pytest.approx(0.5, rel=0.01)
+    assert osc["eigenvalues_delay"] < osc["replay"] < osc["simulate_delay"] * 1.01
+    # The account's numbers are the table's and the thresholds'.
+    numbers = summary["instability"]
+    assert numbers["observed_between_onsets"] is True and numbers["lag_is_a_delay"] is True
+    assert (numbers["replay_oscillation"], numbers["replay_divergence"]) == (
+        osc["replay"], rows["replay"]["divergence_K"])
+    assert numbers["replay_without_lag"] == osc["replay_without_speed_lag"]
+    assert numbers["threshold"] == pytest.approx(thresholds["measured"]["predicted_threshold_K"],
+                                                 rel=1e-9)
+    assert numbers["delayed_threshold"] == pytest.approx(
+        thresholds["measured_one_sample_delay"]["predicted_threshold_K"], rel=1e-9)
+    assert numbers["simulated_threshold"] == thresholds["measured"]["simulated_threshold_K"]
+    assert (numbers["reach_oscillation"], numbers["delayed_reach_oscillation"]) == (
+        osc["simulate"], osc["simulate_delay"])
+    text = numbers["text"]
+    for value in (osc["replay"], rows["replay"]["divergence_K"], osc["eigenvalues"],
+                  osc["simulate"], osc["eigenvalues_delay"], osc["simulate_delay"]):
+        assert f"K = {value:.3g}" in text, value
+    assert text.startswith("The tutorial's K ~ 0.06 belongs to its worked solution's own "
+                           "scheme")
+    assert text in summary["sampled_loop"]["explanation"]
+    assert "near the tutorial's observed" not in summary["sampled_loop"]["explanation"]
+    # The console leads with the tutorial's K, and gives the same numbers.
+    lines = result.console_lines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("the tutorial's K ~ 0.06"))
+    accurate = next(i for i, line in enumerate(lines)
+                    if line.startswith("the accurate 100 Hz loop is unstable above"))
+    assert first < accurate
+    assert (f"oscillates from K = {osc['replay']:.4f} and blows up from "
+            f"K = {rows['replay']['divergence_K']:.4f}") in lines[first]
+    assert (f"unstable above K = {osc['eigenvalues_delay']:.4f} (eigenvalues)"
+            in lines[first + 1])
+    assert (f"unstable above K = {osc['eigenvalues']:.4f} (eigenvalues), "
+            f"{thresholds['measured']['simulated_threshold_K']:.4f} (simulation)"
+            in lines[accurate])
+    # The figure: the delayed runs beside the delayed threshold, the replay, the 0.06.
+    account = InstabilityAccount.from_summary(summary)
+    ax = gain_sweep_figure(result.sweep, result.delayed, result.replayed, account).axes[0]
+    labels = {line.get_label(): line for line in ax.lines}
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"100 Hz loop with a one-sample delay: K = {osc['eigenvalues_delay']:.4f} " \
+           "(eigenvalues)" in texts
+    assert f"100 Hz loop unstable above K = {osc['eigenvalues']:.4f} at the start pose " \
+           "(eigenvalues)" in texts
+    for name in ("feedback", "feedforward"):
+        delayed = labels[f"{name}, 100 Hz, one-sample delay"]
+        assert list(delayed.get_xdata()) == [r.gain for r in result.delayed.select(name, 0.01)]
+    replayed = next(line for label, line in labels.items()
+                    if label.startswith("feedback, worked solution's scheme, replayed"))
+    assert f"oscillates from K = {osc['replay']:.4f}" in replayed.get_label()
+    assert list(replayed.get_xdata()) == [0.01, 0.02, 0.05]
+    assert list(labels["the tutorial: unstable 'around K = 0.06'"].get_xdata()) == [0.06] * 2
+    # The replayed sweep agrees with the bisection: ok below the onset, bad above it.
+    for row in result.replayed.rows:
+        assert (row.status != "ok") == (row.gain >= osc["replay"]), row
+        assert (row.status == "diverged") == (row.gain >= rows["replay"]["divergence_K"]), row
+    # README and the docs' explanation carry the account, the table and its explanation.
+    table = onset_rows(summary["worked_solution"]["onset_table"]["rows"])
+    readme = normalised((REPO / "README.md").read_text(encoding="utf-8"))
+    page = normalised((REPO / "docs" / "explanations" / "sampled-loop-stability.md"
+                       ).read_text(encoding="utf-8"))
+    for where, text_in in (("README.md", readme), ("sampled-loop-stability.md", page)):
+        assert normalised(account.text()) in text_in, (
+            f"{where} does not carry the account; it should read:\n{account.text()}")
+    assert markdown_table(table) in (REPO / "README.md").read_text(encoding="utf-8"), (
+        f"README.md's onset table is stale; it should read:\n{markdown_table(table)}")
+    assert normalised(onset_explanation(table)) in readme, (
+        f"README.md's onset explanation is stale; it should read:\n{onset_explanation(table)}")
