@@ -13,6 +13,7 @@ import pytest
 
 from pinfivebar import SimulationResult, default_robot_path
 from pinfivebar.apps.cli import main
+from pinfivebar.tutorial.account import console_lines
 from pinfivebar.tutorial.app import tutorial_outputs
 
 pytestmark = pytest.mark.usefixtures("backend")  # every test here loads a robot
@@ -200,11 +201,14 @@ def test_tutorial(tmp_path, capsys):
     fb, ff = summary["controllers"]["feedback"], summary["controllers"]["feedforward"]
     assert ff["max_endpoint_error_m"] < fb["max_endpoint_error_m"]
     stdout = capsys.readouterr().out
-    assert "start angles: 60.16 deg, 29.84 deg" in stdout
-    assert "100 Hz loop unstable above K = " in stdout
+    # The console is the tutorial's account (tutorial.account.console_lines), then the files.
+    assert stdout == "\n".join([*console_lines(summary),
+                                f"wrote {len(summary['files']) + 1} files to {out}", ""])
+    assert stdout.startswith("start angles: 60.16 deg, 29.84 deg\n")
+    assert stdout.index("the tutorial's K ~ 0.06 lies between the onsets") < stdout.index(
+        "the accurate 100 Hz loop is unstable above K = ")
     replayed = summary["worked_solution"]["replay"]["feedback"]["max_endpoint_error_m"]
     assert f"worked solution replayed, feedback: max error {replayed * 1e3:.4f} mm" in stdout
-    assert "  its feedback loop oscillates from K = " in stdout
     # Its inputs are recorded: the embedded robot by its files' hashes, reach, gains, sweep.
     inputs = summary["inputs"]
     urdf = default_robot_path()
