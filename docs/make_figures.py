@@ -9,8 +9,11 @@ Usage::
 Each figure comes from one function below, on the tutorial robot and the tutorial's reach
 (K = 0.02, k = 100): the joint angles and the endpoint path under both controllers, the
 gain sweep as the worked solution ran it (motors without torque limits, so that the
-unstable 100 Hz runs diverge instead of being held in a limit cycle by the clipping) with
-the thresholds of the 100 Hz loop, the workspaces of the tutorial parallelogram (with the
+unstable 100 Hz runs diverge instead of being held in a limit cycle by the clipping) --
+at every step, at 100 Hz, at 100 Hz with a one-sample delay and the worked solution's
+scheme replayed, with the thresholds of the 100 Hz loop and the tutorial's K ~ 0.06, as
+``pinfivebar tutorial`` draws it (:func:`pinfivebar.tutorial.app.gain_sweep_figure`) --
+the workspaces of the tutorial parallelogram (with the
 reach) and of the DexTAR-style five-bar, the worked solution's replay over the accurate
 runs and the feedforward errors against K (:mod:`pinfivebar.tutorial.worked_solution`), and the
 MeshCat scene of both runs (a screenshot in headless Chromium, which drawing it needs;
@@ -53,22 +56,27 @@ import numpy as np
 
 import pinfivebar as pf
 from pinfivebar._io import atomic_write
-from pinfivebar.control.stability import critical_gain
 from pinfivebar.simulation.sweep import gain_sweep
 from pinfivebar.simulation.thresholds import simulated_critical_gain
-from pinfivebar.tutorial import feedforward_errors, tutorial_reference
-from pinfivebar.tutorial.app import SWEEP_GAINS
+from pinfivebar.tutorial import (
+    InstabilityAccount,
+    feedforward_errors,
+    onset_table,
+    tutorial_reference,
+)
+from pinfivebar.tutorial.app import SWEEP_GAINS, gain_sweep_figure
 from pinfivebar.tutorial.reach import TUTORIAL_K, TUTORIAL_k
 from pinfivebar.tutorial.replay_outputs import (
+    ONSET_RTOL,
     feedforward_errors_figure,
     replay_figures,
+    replay_gain_sweep,
     tutorial_replays,
 )
 from pinfivebar.planning import ADEPT_CYCLE, pick_and_place
 from pinfivebar.planning.feasibility import check_feasible
 from pinfivebar.viz.plotting import (
     plot_endpoint_path,
-    plot_gain_sweep,
     plot_joint_angles,
     plot_limits,
 )
@@ -88,7 +96,7 @@ SCENE_SIZE = (1024, 640)  # window of the scene screenshot [px]
 
 
 class Data:
-    """What the figures show, computed once: the runs, the sweep, the thresholds."""
+    """What the figures show, computed once: the runs, the sweeps, the account."""
 
     def __init__(self) -> None:
         self.robot = pf.load_robot()
@@ -102,12 +110,15 @@ class Data:
         q0 = self.robot.inverse_kinematics(self.reference.start)
         self.sweep = gain_sweep(self.robot, self.reference, SWEEP_GAINS, k=TUTORIAL_k,
                                 control_periods=(None, PERIOD), saturate=False)
-        self.thresholds = {
-            "predicted_threshold": critical_gain(self.robot, q0, PERIOD, TUTORIAL_k),
-            "simulated_threshold": simulated_critical_gain(self.robot, q0, PERIOD, TUTORIAL_k,
-                                                           low=0.005, high=0.5),
-            "delayed_threshold": critical_gain(self.robot, q0, PERIOD, TUTORIAL_k, delay=1),
-        }
+        self.delayed = gain_sweep(self.robot, self.reference, SWEEP_GAINS, k=TUTORIAL_k,
+                                  control_periods=(PERIOD,), control_delay=1, saturate=False)
+        self.replayed = replay_gain_sweep(self.robot, SWEEP_GAINS)
+        self.account = InstabilityAccount.from_rows(
+            onset_table(self.robot, k=TUTORIAL_k, ts=PERIOD, rtol=ONSET_RTOL),
+            simulated_threshold=simulated_critical_gain(self.robot, q0, PERIOD, TUTORIAL_k,
+                                                        low=0.005, high=0.5),
+            delayed_simulated_threshold=simulated_critical_gain(
+                self.robot, q0, PERIOD, TUTORIAL_k, low=0.005, high=0.5, delay=1))
         # The fastest cycle (docs/how-to/fastest-cycle.md): the lab's DexTAR-like robot.
         self.folder = tempfile.TemporaryDirectory()
         self.lab = pf.load_robot(lab_geometry().write_urdf(Path(self.folder.name) / "lab.urdf")
@@ -153,12 +164,11 @@ def endpoint_path(data: Data):
     return fig
 
 
-def gain_sweep_figure(data: Data):
-    """The gain sweep and the 100 Hz loop's thresholds."""
-    fig = _figure((11.0, 5.0))
-    ax = plot_gain_sweep(fig.add_subplot(), data.sweep, **data.thresholds)
-    ax.set_title("Gain sweep of the reach, motors without torque limits (as in the worked "
-                 "solution)")
+def gain_sweep_plot(data: Data):
+    """The gain sweep, delayed and replayed runs, the thresholds: the tutorial's figure."""
+    fig = gain_sweep_figure(data.sweep, data.delayed, data.replayed, data.account)
+    fig.axes[0].set_title("Gain sweep of the reach, motors without torque limits (as in the "
+                          "worked solution)")
     return fig
 
 
@@ -240,7 +250,7 @@ def scene_page(data: Data, folder: Path) -> Path:
 FIGURES: dict[str, Callable] = {
     "joint_angles": joint_angles,
     "endpoint_path": endpoint_path,
-    "gain_sweep": gain_sweep_figure,
+    "gain_sweep": gain_sweep_plot,
     "workspace_tutorial": workspace_tutorial,
     "workspace_dextar": workspace_dextar,
     "replay_vs_accurate": replay_vs_accurate,
