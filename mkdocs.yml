@@ -2,8 +2,7 @@
 # `mkdocs build --strict` (the site in site/). tests/test_docs_site.py builds it.
 site_name: pinfivebar
 site_description: Model, simulate and control planar five-bar and parallelogram robots on Pinocchio.
-repo_url: https://github.com/pinfivebar/pinfivebar
-edit_uri: ""
+# No repo_url: the project has no public repository to link to.
 docs_dir: docs
 strict: true
 
@@ -22,6 +21,8 @@ watch:
 
 theme:
   name: material
+  # The site works offline: no web fonts (the system's), and the maths renderer bundled.
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -69,9 +70,11 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
+# MathJax 3.2.2, bundled (docs/javascripts/mathjax/: its tex-mml-chtml component, the fonts
+# it loads and its licence), so that the maths renders without a network.
 extra_javascript:
   - javascripts/mathjax.js
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-mml-chtml.js
 
 plugins:
   - search

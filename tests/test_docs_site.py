@@ -17,6 +17,7 @@ import contextlib
 import io
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -136,3 +137,82 @@ def test_page_code_runs_and_prints_what_the_page_shows(page, tmp_path, monkeypat
             exec(compile(code, f"{page}, block {number}", "exec"), namespace)
         if expected is not None:
             assert printed.getvalue() == expected, f"{page}, block {number}"
+
+
+def mkdocs_config() -> dict:
+    """mkdocs.yml as a dict."""
+    import yaml
+
+    return yaml.safe_load((REPO / "mkdocs.yml").read_text(encoding="utf-8"))
+
+
+def test_no_link_to_a_repository_that_does_not_exist():
+    """The site links to no repository: the project has none public (it once linked to
+    github.com/pinfivebar/pinfivebar, which does not exist)."""
+    config = mkdocs_config()
+    assert "repo_url" not in config and "repo_name" not in config and "edit_uri" not in config
+
+
+#: A remote address: what an offline page cannot load.
+REMOTE = re.compile(r"^(?:[a-z][a-z0-9+.-]*:)?//", re.I)
+
+
+def test_the_maths_renderer_is_bundled():
+    """Every script and stylesheet of the site is a file of docs/, the MathJax bundle with
+    every font it loads, and the theme asks for no web fonts: the maths renders offline.
+
+    The pages once loaded MathJax from a CDN, so that offline they showed raw TeX.
+    """
+    config = mkdocs_config()
+    assets = [*config.get("extra_javascript", []), *config.get("extra_css", [])]
+    assets = [a if isinstance(a, str) else a["path"] for a in assets]
+    assert [a for a in assets if REMOTE.match(a)] == []
+    assert [a for a in assets if not (DOCS / a).is_file()] == []
+    bundle = DOCS / "javascripts" / "mathjax" / "tex-mml-chtml.js"
+    assert "javascripts/mathjax/tex-mml-chtml.js" in assets
+    fonts = sorted(set(re.findall(r"MathJax_[A-Za-z0-9-]+\.woff", bundle.read_text(
+        encoding="utf-8"))))
+    assert len(fonts) > 10
+    folder = bundle.parent / "output" / "chtml" / "fonts" / "woff-v2"
+    assert [f for f in fonts if not (folder / f).is_file()] == []
+    assert (bundle.parent / "LICENSE").is_file()
+    assert config["theme"].get("font") is False
+    jupyter = next(p["mkdocs-jupyter"] for p in config["plugins"]
+                   if isinstance(p, dict) and "mkdocs-jupyter" in p)
+    assert not REMOTE.match(jupyter.get("custom_mathjax_url", ""))
+
+
+@pytest.mark.slow
+def test_pages_load_nothing_from_the_network(site):
+    """No built page has a script, stylesheet or font from another host."""
+    remote = re.compile(r"<(?:script|link|img)\b[^>]*\b(?:src|href)=\"((?:https?:)?//[^\"]+)\"")
+    found = {}
+    for page in site.rglob("*.html"):
+        text = page.read_text(encoding="utf-8")
+        # Links to other sites are fine (<a href>); resources the page loads are not.
+        loads = [url for url in remote.findall(text)
+                 if not re.search(r"rel=\"(?:canonical|alternate)\"", text[
+                     max(0, text.find(url) - 200):text.find(url)])]
+        if loads:
+            found[page.relative_to(site).as_posix()] = sorted(set(loads))
+    assert found == {}
+
+
+@pytest.mark.slow
+def test_maths_renders_without_a_network(site, tmp_path):
+    """In headless Chromium with every host unreachable, MathJax typesets a page's maths."""
+    chromium = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
+                     if shutil.which(n)), None)
+    if chromium is None:
+        pytest.skip("no Chromium")
+    for source in ("explanations/sampled-loop-stability.md", "walkthrough.ipynb"):
+        page = built_page(site, source)
+        done = subprocess.run(
+            [chromium, "--headless", "--no-sandbox", "--disable-gpu",
+             "--disable-background-networking", "--host-resolver-rules=MAP * ~NOTFOUND",
+             f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=15000",
+             "--dump-dom", page.resolve().as_uri()],
+            capture_output=True, text=True, timeout=180)
+        dom = done.stdout
+        typeset = dom.count("<mjx-container")
+        assert typeset >= 5, f"{source}: {typeset} formulas typeset\n{done.stderr[-2000:]}"
