@@ -302,3 +302,15 @@ def test_endpoint_figures_draw_each_runs_desired_path(runs):
         "desired y (shifted)"}
     same = plot_endpoint_path(Figure().add_subplot(), runs)
     assert [label for label in labelled(same) if label.startswith("desired")] == ["desired"]
+
+
+def test_a_run_that_stopped_early_shares_the_desired_curve(runs):
+    """A run cut short on the same reference (a diverged one) adds no desired curve."""
+    short = fake_run(BIG, np.linspace(0.0, 2.0, 401))
+    for name in ("t", "q", "q_desired", "x", "x_desired"):
+        setattr(short, name, getattr(short, name)[:150])
+    ax = plot_joint_angles(Figure(figsize=(8, 5)).add_subplot(),
+                           {"stopped": short, "feedback": runs["feedback"]})
+    desired = [line for label, line in labelled(ax).items() if label.startswith("desired")]
+    assert [line.get_label() for line in desired] == ["desired q_L"]
+    assert len(desired[0].get_xdata()) == 401  # the full run's, not the first one's

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, NamedTuple
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -58,33 +59,45 @@ def _motor_names(n: int) -> list[str]:
     return ["q_L", "q_R"] if n == 2 else [f"q_{j + 1}" for j in range(n)]
 
 
-class _Desired(NamedTuple):
-    """Runs sharing one desired curve: their labels, their indices, the first of them."""
+@dataclass
+class _Desired:
+    """Runs sharing one desired curve: their labels and indices, and the longest of them."""
 
     labels: list[str]
     indices: list[int]
     result: Any
 
 
+def _same_desired(a: Any, b: Any, field: str) -> bool:
+    """Whether two runs follow one desired curve: the same ``field`` at their common times.
+
+    A run that stopped early (diverged) follows the curve of a full run it agrees with up
+    to its end.
+    """
+    ta, tb = np.asarray(a.t), np.asarray(b.t)
+    va, vb = np.asarray(getattr(a, field)), np.asarray(getattr(b, field))
+    n = min(len(ta), len(tb))
+    return (va.shape[1:] == vb.shape[1:] and n > 0
+            and np.allclose(ta[:n], tb[:n], rtol=0.0, atol=_SAME_DESIRED)
+            and np.allclose(va[:n], vb[:n], rtol=0.0, atol=_SAME_DESIRED, equal_nan=True))
+
+
 def _desired_groups(results: Mapping[str, SimulationResult], field: str) -> list[_Desired]:
     """The runs grouped by their desired ``field`` (``q_desired``, ``x_desired``), in order.
 
-    Two runs share a group when their times and desired values agree to
-    :data:`_SAME_DESIRED` at every sample.
+    Two runs share a group when their desired values agree to :data:`_SAME_DESIRED` at
+    every sample they share (:func:`_same_desired`); the group draws its longest run's.
     """
     groups: list[_Desired] = []
     for i, (label, res) in enumerate(results.items()):
-        t, values = np.asarray(res.t), np.asarray(getattr(res, field))
-        for group in groups:
-            t0, v0 = np.asarray(group.result.t), np.asarray(getattr(group.result, field))
-            if t.shape == t0.shape and values.shape == v0.shape and np.allclose(
-                    t, t0, rtol=0.0, atol=_SAME_DESIRED) and np.allclose(
-                    values, v0, rtol=0.0, atol=_SAME_DESIRED, equal_nan=True):
-                group.labels.append(label)
-                group.indices.append(i)
-                break
-        else:
+        group = next((g for g in groups if _same_desired(g.result, res, field)), None)
+        if group is None:
             groups.append(_Desired([label], [i], res))
+            continue
+        group.labels.append(label)
+        group.indices.append(i)
+        if len(res.t) > len(group.result.t):
+            group.result = res
     return groups
 
 
