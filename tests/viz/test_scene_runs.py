@@ -283,3 +283,25 @@ def test_browser_frames_both_runs_at_any_aspect(tutorial_scene, tmp_path, size):
         border = np.concatenate([mask[:2].ravel(), mask[-2:].ravel(), mask[:, :2].ravel(),
                                  mask[:, -2:].ravel()])
         assert not border.any(), f"the {name} touches the image border (cut off)"
+
+
+def test_path_that_turns_back_has_no_nan(robot, tmp_path):
+    """A run that goes out and back on one line (a pick-and-place lift) draws finite bands.
+
+    Issue 26: the band's tangent was the central difference, zero where the path turns
+    back, and the page got NaN vertices (with a RuntimeWarning).
+    """
+    import warnings
+
+    a, b = [0.273, 0.273], [0.273, 0.223]
+    reference = pinfivebar.minimum_jerk_path([a, b, a], [0.4, 0.4])
+    result = pinfivebar.simulate(robot, pinfivebar.FeedforwardPDController(reference, 0.02, 2.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        page = export_scene(robot, tmp_path / "retrace.html", results=[result]).read_text()
+    bands = [c for c in decode_commands(page) if c["type"] == "set_object"
+             and "index" in c["object"]["geometries"][0].get("data", {})]
+    assert bands, "the paths' bands"
+    for command in bands:
+        vertices = line_points(command)
+        assert len(vertices) > 10 and np.all(np.isfinite(vertices))

@@ -279,8 +279,15 @@ def _band(points: np.ndarray, width: float, colour: int) -> Any | None:
     points = points[np.concatenate([[True], step > 1e-9 * max(1.0, float(step.sum()))])]
     if len(points) < 2:
         return None
-    tangent = np.gradient(points[:, :2], axis=0)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    # The mean of the unit steps before and after each point; where they cancel (a path
+    # that turns back on itself, as a pick-and-place goes up and down) the step after.
+    step_xy = np.diff(points[:, :2], axis=0)
+    unit = step_xy / np.linalg.norm(step_xy, axis=1, keepdims=True)
+    after = np.vstack([unit, unit[-1:]])
+    before = np.vstack([unit[:1], unit])
+    tangent = after + before
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    tangent = np.where(norm > 1e-6, tangent / np.maximum(norm, 1e-300), after)
     side = np.column_stack([-tangent[:, 1], tangent[:, 0], np.zeros(len(points))])
     vertices = np.empty((2 * len(points), 3))
     vertices[0::2] = points + 0.5 * width * side
