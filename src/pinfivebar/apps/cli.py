@@ -6,7 +6,9 @@ named family (:mod:`pinfivebar.apps.robots`) and the inputs are resolved and rec
 :mod:`pinfivebar.apps.inputs`. ``tutorial``, ``simulate``, ``sweep`` and ``plan`` write
 into an output folder, which must be new, empty or hold only files the run rewrites
 (``--force`` deletes earlier pinfivebar outputs). The first three write there a strict
-``summary.json`` of every input; ``simulate --from summary.json`` repeats a run. ``plan``
+``summary.json`` of every input; ``simulate --from summary.json`` repeats a run and
+``sweep --from summary.json`` a sweep. ``--end-time`` sets a run's length apart from the
+reach's ``--duration``, to watch the settling after it. ``plan``
 writes the time-optimal timed path (:func:`~pinfivebar.planning.time_optimal`) through
 the points given as ``timed_path.json``, its inputs in the file's ``info``, and the
 figure of its torques and speeds against the limits; ``simulate --path timed_path.json``
@@ -22,6 +24,15 @@ status and its reason; ``plan --simulate`` exits with code 1 (:data:`RUN_NOT_OK_
 when its check run's status is not ``"ok"`` (saturated, unstable or diverged), likewise.
 A path that no motion fits (gravity alone above a torque limit, say) is an error of the
 package's family (:class:`~pinfivebar.exceptions.InfeasibleError`): one line, exit 2.
+
+``sweep`` writes what it ran whatever its eigenvalue prediction found: the predicted
+threshold of each swept controller's sampled loop at the reach's start
+(:func:`~pinfivebar.simulation.sweep.predicted_threshold`), or, where the search finds
+none in its range, why (the loop is unstable for every K, with a k that leaves a stable
+range to try, or stable up to the search's bound), printed and recorded in
+``sweep.json`` and ``summary.json`` (``"predictions"``, the threshold null); the exit
+code stays 0. It sweeps K for the PD family and, on its own, computed torque's natural
+frequency omega_n [rad/s] (kp = omega_n^2, kd = 2 omega_n).
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ from typing import NoReturn, cast
 
 import numpy as np
 
+from ..control.controllers import CONTROLLERS
 from ..control.reference import Reference
 from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.provenance import (
@@ -56,8 +68,11 @@ from .cli_options import (
     add_robot_options,
 )
 from .inputs import (
+    CT_SWEEP_FREQUENCIES,
     SIMULATE_FORMAT,
+    SWEEP_FORMAT,
     prepare_output_folder,
+    read_recorded_inputs,
     read_simulate_inputs,
     resolve_gains,
     simulate_kwargs,
@@ -130,27 +145,41 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--path", type=Path, default=None, metavar="FILE",
                    help="follow the timed path saved by pinfivebar plan in FILE "
                         "(timed_path.json) instead of a minimum-jerk reach; not with "
-                        "--start/--goal; --duration is then the run's length, by default the "
-                        "path's (default: none, the reach)")
+                        "--start/--goal; --end-time (or --duration, its older spelling here) "
+                        "is then the run's length, by default the path's (default: none, "
+                        "the reach)")
     add_controller_options(p)
     add_loop_options(p)
     add_output_options(p)
 
     p = sub.add_parser("sweep", help="gain sweep of a reach",
                        description="Max endpoint error against K for controllers of the PD "
-                                   "family, continuous and sampled; writes sweep.json, "
-                                   "gain_sweep.png and summary.json.")
+                                   "family (or against the natural frequency of computed "
+                                   "torque), continuous and sampled, with the sampled loop's "
+                                   "predicted threshold; writes sweep.json, gain_sweep.png "
+                                   "and summary.json (every input: the sweep repeats from "
+                                   "it).")
+    p.add_argument("--from", dest="from_", type=Path, default=None, metavar="SUMMARY",
+                   help="repeat the sweep recorded in a sweep summary.json; options given "
+                        "beside it replace the recorded ones (a --robot also the recorded "
+                        "gravity, modes and reach; --controllers of the other kind, PD or "
+                        "computed torque, also the recorded gains and k) (default: none)")
     add_robot_options(p)
     add_reach_options(p)
     g = p.add_argument_group("controllers and gains")
-    g.add_argument("--controllers", nargs="+", choices=PD_FAMILY, default=None,
-                   metavar="NAME", help=f"controllers to sweep, among {', '.join(PD_FAMILY)} "
-                                        "(default: feedback feedforward)")
+    g.add_argument("--controllers", nargs="+", choices=sorted(CONTROLLERS), default=None,
+                   metavar="NAME",
+                   help=f"controllers to sweep, among {', '.join(PD_FAMILY)}, or "
+                        "computed-torque on its own (default: feedback feedforward)")
+    w = CT_SWEEP_FREQUENCIES
     g.add_argument("--gains", type=float, nargs="+", default=None, metavar="K",
-                   help="values of K [N m/rad], kp = K, kd = k K (default: 0.01 to 0.12 "
-                        "by 0.005)")
+                   help="values of K [N m/rad], kp = K, kd = k K; for computed-torque "
+                        "natural frequencies omega_n [rad/s], kp = omega_n^2 [1/s^2], kd = "
+                        "2 omega_n [1/s] (critically damped) (default: 0.01 to 0.12 by "
+                        f"0.005; computed-torque: {w[0]:g} to {w[-1]:g} by {w[1] - w[0]:g})")
     g.add_argument("--k", type=float, default=None, dest="k", metavar="k",
-                   help=f"derivative time constant k = kd / kp [s] (default: {TUTORIAL_k:g})")
+                   help="derivative time constant k = kd / kp [s] of the PD family "
+                        f"(default: {TUTORIAL_k:g})")
     add_loop_options(p, sweep=True)
     g = p.add_argument_group("run")
     g.add_argument("--serial", action="store_true",
@@ -191,14 +220,15 @@ def _parser() -> argparse.ArgumentParser:
 #: Files ``simulate`` and ``sweep`` write in their output folder (beside a family's robot).
 SIMULATE_FILES = ("result.npz", "summary.json", "joint_angles.png", "endpoint_path.png")
 SWEEP_FILES = ("sweep.json", "gain_sweep.png", "summary.json")
+#: Options a sweep records (``"arguments"``) and ``sweep --from`` reads back.
+SWEEP_RECORDED = ("robot", "gravity", "working_mode", "assembly_mode", "start", "goal",
+                  "duration", "end_time", "controllers", "gains", "k", *LOOP_DEFAULTS)
 #: Files ``plan`` writes, and those it adds with ``--simulate``.
 PLAN_FILES = ("timed_path.json", "limits.png")
 PLAN_SIMULATE_FILES = ("result.npz", "joint_angles.png", "endpoint_path.png")
-#: Format tag of the inputs a sweep records in its ``summary.json``.
-SWEEP_FORMAT = "pinfivebar.sweep/1"
 #: Options a simulate run records (``"arguments"``) and ``--from`` reads back.
 RECORDED = ("robot", "gravity", "working_mode", "assembly_mode", "start", "goal", "path",
-            "duration", "controller", "kp", "kd", *LOOP_DEFAULTS)
+            "duration", "end_time", "controller", "kp", "kd", *LOOP_DEFAULTS)
 
 
 def _known_outputs() -> set[str]:
@@ -244,26 +274,7 @@ def _tutorial(args: argparse.Namespace) -> None:
     res = run_tutorial(args.out, robot=loaded.robot, scene=not args.no_scene, progress=True,
                        executor=SerialExecutor() if args.serial else None,
                        robot_info=robot_description(loaded))
-    s = res.summary
-    print(f"start angles: {s['start_angles_deg'][0]:.2f} deg, {s['start_angles_deg'][1]:.2f} deg")
-    for name, c in s["controllers"].items():
-        print(f"{name:12s} RMS error {c['rms_endpoint_error_m'] * 1e3:.4f} mm, "
-              f"max {c['max_endpoint_error_m'] * 1e3:.4f} mm")
-    th = s["sampled_loop"]["thresholds"]["measured"]
-    print(f"100 Hz loop unstable above K = {th['predicted_threshold_K']:.4f} (eigenvalues), "
-          f"{th['simulated_threshold_K']:.4f} (simulation)")
-    th1 = s["sampled_loop"]["thresholds"]["measured_one_sample_delay"]
-    print(f"  with a one-sample control delay: K = {th1['predicted_threshold_K']:.4f} "
-          f"(eigenvalues), {th1['simulated_threshold_K']:.4f} (simulation)")
-    ws = s["worked_solution"]
-    for name, c in ws["replay"].items():
-        print(f"worked solution replayed, {name}: max error "
-              f"{c['max_endpoint_error_m'] * 1e3:.4f} mm")
-    rows = {r["key"]: r for r in ws["onset_table"]["rows"]}
-    print(f"  its feedback loop oscillates from K = {rows['replay']['oscillation_K']:.4f}, "
-          f"blows up from K = {rows['replay']['divergence_K']:.4f}; without its lagged speed "
-          f"update from K = {rows['replay_without_speed_lag']['oscillation_K']:.4f} "
-          f"(onset_table.md)")
+    print(*res.console_lines(), sep="\n")
     print(f"wrote {len(res.files)} files to {args.out}")
 
 
@@ -288,8 +299,9 @@ def _apply_recorded(args: argparse.Namespace, arguments: dict) -> bool:
     A --robot given drops the recorded gravity, modes and reach or path (they were the
     other robot's); a --controller other than the recorded one, or any gain option, drops
     the recorded gains. A --path given drops the recorded reach, a --start or --goal the
-    recorded path; the duration of a recorded path run (the path's, unless given) goes
-    with its path.
+    recorded path; the duration and end time of a recorded path run (the path's, unless
+    given) go with its path. On a path run --end-time and --duration (its older
+    spelling) are one option: either given drops the other's recorded value.
     """
     robot_given = args.robot is not None
     gains_given = any(getattr(args, n) is not None for n in ("K", "k", "kp", "kd")) or (
@@ -302,15 +314,68 @@ def _apply_recorded(args: argparse.Namespace, arguments: dict) -> bool:
     if args.path is not None:
         skip |= {"start", "goal"}
         if recorded_path is None or Path(args.path).resolve() != Path(recorded_path):
-            skip.add("duration")
+            skip |= {"duration", "end_time"}
     if args.start is not None or args.goal is not None:
         skip.add("path")
     if "path" in skip and recorded_path is not None:
-        skip.add("duration")
-    for name in RECORDED:
+        skip |= {"duration", "end_time"}
+    if recorded_path is not None and "path" not in skip:  # the run's length, given anew
+        if args.end_time is not None:
+            skip.add("duration")
+        if args.duration is not None:
+            skip.add("end_time")
+    _fill(args, arguments, RECORDED, skip)
+    return robot_given
+
+
+def _fill(args: argparse.Namespace, arguments: dict, names: tuple[str, ...],
+          skip: set[str]) -> None:
+    """Set each option in ``names`` not given and not skipped to its recorded value."""
+    for name in names:
         if name not in skip and getattr(args, name) is None and arguments.get(name) is not None:
             setattr(args, name, arguments[name])
+
+
+def _is_computed_torque(controllers: list[str] | None) -> bool:
+    return controllers is not None and "computed-torque" in controllers
+
+
+def _apply_recorded_sweep(args: argparse.Namespace, arguments: dict) -> bool:
+    """Fill a sweep's options not given with those recorded; True if --robot was given.
+
+    A --robot given drops the recorded gravity, modes and reach; --controllers of the
+    other kind (computed torque against the PD family) drop the recorded gains and k.
+    """
+    robot_given = args.robot is not None
+    skip = {"gravity", "working_mode", "assembly_mode", "start", "goal"} if robot_given \
+        else set()
+    if args.controllers is not None and _is_computed_torque(args.controllers) != \
+            _is_computed_torque(arguments.get("controllers")):
+        skip |= {"gains", "k"}
+    _fill(args, arguments, SWEEP_RECORDED, skip)
     return robot_given
+
+
+def _check_recorded(prog: str, args: argparse.Namespace, recorded: dict | None, robot,
+                    robot_given: bool) -> None:
+    """The robot's files are the recorded ones; a note if other versions wrote the file."""
+    if recorded is None:
+        return
+    if not robot_given:
+        check_robot_files(robot, recorded["robot"]["files_sha256"], args.from_)
+    if recorded.get("versions") != versions():
+        print(f"{prog}: note: {args.from_} was written with "
+              f"{_versions_text(recorded.get('versions'))}; this run uses "
+              f"{_versions_text(versions())}", file=sys.stderr)
+
+
+def _end_time(args: argparse.Namespace) -> float | None:
+    """--end-time [s], checked (None: the reach's duration)."""
+    if args.end_time is None:
+        return None
+    from .._validation import as_positive_float
+
+    return as_positive_float(args.end_time, "--end-time [s]")
 
 
 def _versions_text(names: object) -> str:
@@ -378,33 +443,39 @@ def _simulate(args: argparse.Namespace) -> int:
     _prepare(args, SIMULATE_FILES)
     loaded = _robot(args, args.out)
     robot = loaded.robot
-    if recorded is not None and not robot_given:
-        check_robot_files(robot, recorded["robot"]["files_sha256"], args.from_)
-    if recorded is not None and recorded.get("versions") != versions():
-        print(f"pinfivebar simulate: note: {args.from_} was written with "
-              f"{_versions_text(recorded.get('versions'))}; this run uses "
-              f"{_versions_text(versions())}", file=sys.stderr)
+    _check_recorded("pinfivebar simulate", args, recorded, robot, robot_given)
     name = args.controller or "feedback"
     gains = resolve_gains(name, K=args.K, k=args.k, kp=args.kp, kd=args.kd)
     kwargs = simulate_kwargs(args, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None else args.dt)
     simulate_args, controller_args = split_loop(kwargs)
+    end_time = _end_time(args)
     ref: Reference
     if timed is None:
         start, goal, duration = _reach(args, loaded)
         ref = minimum_jerk(start, goal, duration)
         reach = {"start_m": start.tolist(), "goal_m": goal.tolist(),
                  "duration_s": float(duration)}
-        motion = {"start": start.tolist(), "goal": goal.tolist(), "path": None}
-        length = None  # until the reach ends, after `duration`
+        motion = {"start": start.tolist(), "goal": goal.tolist(), "path": None,
+                  "duration": float(duration)}
+        length = end_time  # None: until the reach ends, after `duration`
+        run_length = float(duration if end_time is None else end_time)
     else:
         ref = timed
-        duration = timed.duration if args.duration is None else args.duration
+        if end_time is not None and args.duration is not None and args.duration != end_time:
+            raise InvalidInputError(
+                f"with --path the run's length is --end-time (--duration is its older "
+                f"spelling): got --end-time {end_time:g} and --duration {args.duration:g}")
+        length = end_time if end_time is not None else args.duration
         unit = "m" if timed.space == "task" else "rad"
         reach = {f"start_{unit}": timed.path.start.tolist(),
                  f"goal_{unit}": timed.path.goal.tolist(), "duration_s": timed.duration}
         assert path_file is not None
-        motion = {"start": None, "goal": None, "path": str(path_file.resolve())}
-        length = duration
+        # The path's timing is its own: the run's length alone is an option (end_time).
+        motion = {"start": None, "goal": None, "path": str(path_file.resolve()),
+                  "duration": None}
+        end_time = length
+        length = timed.duration if length is None else length
+        run_length = float(length)
     res = simulate(robot, controller_class(name)(ref, gains["kp"], gains["kd"],
                                                  **controller_args),
                    duration=length, **simulate_args)
@@ -413,13 +484,14 @@ def _simulate(args: argparse.Namespace) -> int:
         "robot": loaded.family or str(Path(loaded.name).resolve()),
         "gravity": [float(g) for g in robot.model.gravity.linear],
         "working_mode": robot.working_mode, "assembly_mode": robot.assembly_mode,
-        **motion, "duration": float(duration),
+        **motion, "end_time": end_time,
         "controller": name, "kp": gains["kp"], "kd": gains["kd"],
         **kwargs, "torque_limit": None if limit is None else np.atleast_1d(limit).tolist()}
     inputs = {"format": SIMULATE_FORMAT, "arguments": arguments,
               "robot": robot_description(loaded), "reach": reach,
               **({} if timed is None else {"path": motion["path"], "path_sha256": digest}),
               "controller": {"name": name, **gains}, "simulation": kwargs,
+              "run": {"end_time_s": run_length},
               "from": None if args.from_ is None else str(args.from_),
               "versions": versions()}
     out = args.out
@@ -432,57 +504,173 @@ def _simulate(args: argparse.Namespace) -> int:
     return SATURATED_EXIT if res.status == "saturated" else 0
 
 
+#: What a sweep's gain is: for the PD family K, for computed torque omega_n.
+_SWEPT = {False: {"name": "K", "unit": "N m/rad", "meaning": "kp = K, kd = k K"},
+          True: {"name": "omega_n", "unit": "rad/s",
+                 "meaning": "kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]"}}
+
+
+def _sweep_predictions(robot, q0: np.ndarray, controllers: list[str], period: float,
+                       k: float, loop: dict) -> dict[str, dict]:
+    """Each swept controller's predicted threshold at q0 (:func:`predicted_threshold`)."""
+    from ..simulation.sweep import predicted_threshold
+
+    # With an encoder the controllers differentiate its readings (see add_loop_options).
+    estimate = loop["velocity_estimate"] if loop["encoder_counts"] is None \
+        else "backward_difference"
+    out = {}
+    for name in controllers:
+        ct = name == "computed-torque"
+        search = predicted_threshold(robot, q0, name, period, k=k, velocity_estimate=estimate,
+                                     control_delay=loop["control_delay"])
+        out[name] = {"found": search.found, "threshold": search.gain if search.found else None,
+                     "unit": _SWEPT[ct]["unit"], "gain": _SWEPT[ct]["name"],
+                     "stable_from": search.stable_from, "search_range": [search.gain_min,
+                                                                         search.gain_max],
+                     "message": search.message, "suggested_k": search.suggested_k,
+                     "q": q0.tolist(), "control_period": period, "velocity_estimate": estimate,
+                     "control_delay": loop["control_delay"],
+                     "gravity_compensated": not ct and name != "feedback"}
+    return out
+
+
+def _shared_threshold(predictions: dict[str, dict]) -> float | None:
+    """The threshold all swept controllers share (within 1e-3), or None."""
+    values = [p["threshold"] for p in predictions.values()]
+    if not values or any(v is None for v in values):
+        return None
+    first = values[0]
+    return first if all(abs(v - first) <= 1e-3 * abs(first) for v in values) else None
+
+
+def _prediction_lines(predictions: dict[str, dict], rate: str) -> list[str]:
+    """One line per distinct prediction, naming the controllers it is for."""
+    groups: dict[str, list[str]] = {}
+    for name, p in predictions.items():
+        if p["found"]:
+            text = (f"{rate} loop predicted unstable above {p['gain']} = {p['threshold']:.4f} "
+                    f"{p['unit']} at the start pose (eigenvalues)")
+        else:
+            hint = "" if not np.isfinite(p["suggested_k"]) else \
+                f" (try --k {p['suggested_k']:g})"
+            text = f"no predicted threshold: {p['message']}{hint}"
+        groups.setdefault(text, []).append(name)
+    return [f"{', '.join(names)}: {text}" for text, names in groups.items()]
+
+
 def _sweep(args: argparse.Namespace) -> None:
     import matplotlib.figure
 
     from .._io import atomic_write, atomic_write_json
     from ..control.planner import minimum_jerk
-    from ..control.stability import critical_gain
     from ..simulation.result import STATUSES
     from ..simulation.sweep import SerialExecutor, gain_sweep
     from ..viz.plotting import plot_gain_sweep
 
+    recorded = None if args.from_ is None else read_recorded_inputs(args.from_, SWEEP_FORMAT)
+    robot_given = recorded is not None and _apply_recorded_sweep(args, recorded["arguments"])
+    controllers = list(args.controllers or ("feedback", "feedforward"))
+    ct = _is_computed_torque(controllers)
+    if ct and len(set(controllers)) > 1:
+        raise InvalidInputError(
+            "computed-torque sweeps its natural frequency omega_n [rad/s], the PD family K "
+            "[N m/rad]: sweep computed-torque on its own")
+    if ct and args.k is not None:
+        raise InvalidInputError(
+            "--k is the PD family's k = kd / kp; computed-torque sweeps omega_n [rad/s], "
+            "critically damped (kp = omega_n^2, kd = 2 omega_n)")
     _prepare(args, SWEEP_FILES)
     loaded = _robot(args, args.out)
     robot = loaded.robot
+    _check_recorded("pinfivebar sweep", args, recorded, robot, robot_given)
     start, goal, duration = _reach(args, loaded)
+    end_time = _end_time(args)
     ref = minimum_jerk(start, goal, duration)
-    gains = list(args.gains or SWEEP_GAINS)
-    k = TUTORIAL_k if args.k is None else args.k
-    controllers = list(args.controllers or ("feedback", "feedforward"))
+    gains = [float(g) for g in (args.gains or (CT_SWEEP_FREQUENCIES if ct else SWEEP_GAINS))]
+    k = None if ct else float(TUTORIAL_k if args.k is None else args.k)
     period = SAMPLED_PERIOD if args.control_period is None else args.control_period
     loop = simulate_kwargs(args, cast(float, LOOP_DEFAULTS["dt"]) if args.dt is None else args.dt)
     loop.pop("control_period")
     sweep_args, controller_args = split_loop(loop)
-    sweep = gain_sweep(robot, ref, gains, k=k, controllers=controllers,
-                       control_periods=(None, period), progress=True,
+    sweep = gain_sweep(robot, ref, gains, k=TUTORIAL_k if k is None else k,
+                       controllers=controllers, control_periods=(None, period),
+                       duration=end_time, progress=True,
                        executor=SerialExecutor() if args.serial else None, **sweep_args,
                        **controller_args)
     q0 = robot.inverse_kinematics(start)
-    threshold = critical_gain(robot, q0, period, k, delay=loop["control_delay"])
+    predictions = _sweep_predictions(robot, q0, controllers, period,
+                                     TUTORIAL_k if k is None else k, loop)
+    threshold = _shared_threshold(predictions)
+    swept = _SWEPT[ct]
     out = args.out
-    fig = matplotlib.figure.Figure(figsize=(8, 5), layout="constrained")
-    plot_gain_sweep(fig.add_subplot(), sweep, predicted_threshold=threshold)
+    fig = matplotlib.figure.Figure(figsize=(9.5 if ct else 8, 5), layout="constrained")
+    ax = plot_gain_sweep(fig.add_subplot(), sweep, dt=loop["dt"],
+                         predicted_threshold=None if ct else threshold)
+    if ct:
+        _computed_torque_axes(ax, threshold, period)
     atomic_write(out / "gain_sweep.png", lambda tmp: fig.savefig(tmp, format="png"))
     rows = [r._asdict() for r in sweep.rows]
+    key = f"predicted_threshold_{swept['name']}"
     atomic_write_json(out / "sweep.json",
-                      {"k": k, "predicted_threshold_K": threshold, "rows": rows})
+                      {"k": k, "gain": swept, key: threshold, "predictions": predictions,
+                       "rows": rows})
     counts = {s: sum(r.status == s for r in sweep.rows) for s in STATUSES}
-    inputs = {"format": SWEEP_FORMAT, "robot": robot_description(loaded),
+    limit = loop["torque_limit"]
+    arguments = {
+        "robot": loaded.family or str(Path(loaded.name).resolve()),
+        "gravity": [float(g) for g in robot.model.gravity.linear],
+        "working_mode": robot.working_mode, "assembly_mode": robot.assembly_mode,
+        "start": start.tolist(), "goal": goal.tolist(), "duration": float(duration),
+        "end_time": end_time, "controllers": controllers, "gains": gains, "k": k,
+        **loop, "control_period": period,
+        "torque_limit": None if limit is None else np.atleast_1d(limit).tolist()}
+    units = ({"omega_n": "rad/s", "kp": "1/s^2", "kd": "1/s"} if ct
+             else {"K": "N m/rad", "k": "s"})
+    inputs = {"format": SWEEP_FORMAT, "arguments": arguments,
+              "robot": robot_description(loaded),
               "reach": {"start_m": start.tolist(), "goal_m": goal.tolist(),
                         "duration_s": float(duration)},
-              "controllers": controllers, "gains_K": gains, "k": k,
-              "units": {"K": "N m/rad", "k": "s"},
+              "run": {"end_time_s": float(duration if end_time is None else end_time)},
+              "controllers": controllers, f"gains_{swept['name']}": gains, "k": k,
+              "units": units,
               "simulation": {**loop, "control_periods": [0.0, period]},
+              "from": None if args.from_ is None else str(args.from_),
               "versions": versions()}
     files = ["sweep.json", "gain_sweep.png", *family_files(loaded.family or ""), "summary.json"]
     atomic_write_json(out / "summary.json",
-                      {"inputs": inputs, "runs": counts, "predicted_threshold_K": threshold,
-                       "files": files})
+                      {"inputs": inputs, "runs": counts, key: threshold,
+                       "predictions": predictions, "files": files})
     text = ", ".join(f"{n} {s}" for s, n in counts.items())
     saturated = max((r.saturated_fraction for r in sweep.rows), default=0.0)
     print(f"{len(rows)} runs ({text}; torque saturated at up to {saturated:.0%} of a "
-          f"run's samples); sampled loop predicted unstable above K = {threshold:.4f} -> {out}")
+          f"run's samples) -> {out}")
+    for line in _prediction_lines(predictions, _rate_text(period)):
+        print(line)
+
+
+def _rate_text(period: float) -> str:
+    """A controller period in words: 0.01 s -> "100 Hz"."""
+    rate = 1.0 / period
+    return f"{rate:.3g} Hz" if rate < 1000.0 else f"{rate / 1000.0:.3g} kHz"
+
+
+def _computed_torque_axes(ax, threshold: float | None, period: float) -> None:
+    """Label a computed-torque sweep's axis by omega_n and draw its predicted threshold.
+
+    :func:`~pinfivebar.viz.plotting.plot_gain_sweep` names the axis and the threshold
+    by K; a computed-torque sweep's gain is the natural frequency of its error dynamics.
+    """
+    ax.set_xlabel("omega_n [rad/s]  (kp = omega_n^2, kd = 2 omega_n)")
+    if threshold is None:
+        return
+    legend = ax.get_legend()
+    handles = list(legend.legend_handles)
+    labels = [t.get_text() for t in legend.get_texts()]
+    line = ax.axvline(threshold, color="crimson", lw=7.0, alpha=0.3, solid_capstyle="butt")
+    handles.append(line)
+    labels.append(f"{_rate_text(period)} loop unstable above omega_n = {threshold:.4g} rad/s "
+                  "(eigenvalues)")
+    ax.legend(handles, labels, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
 def _per_motor(values: list[float] | None, default: np.ndarray | None, n: int, option: str,

@@ -23,7 +23,8 @@ from .robots import FAMILIES
 __all__ = ["PD_FAMILY", "add_controller_options", "add_loop_options", "add_output_options",
            "add_plan_options", "add_reach_options", "add_robot_options"]
 
-#: The controllers whose gains are the tutorial's K and k (a sweep sweeps K).
+#: The controllers whose gains are the tutorial's K and k (a sweep sweeps K; of computed
+#: torque it sweeps the natural frequency, see :func:`~pinfivebar.simulation.sweep.gain_sweep`).
 PD_FAMILY = tuple(name for name in sorted(CONTROLLERS) if name != "computed-torque")
 
 
@@ -46,7 +47,7 @@ def add_robot_options(p: argparse.ArgumentParser) -> None:
 
 
 def add_reach_options(p: argparse.ArgumentParser) -> None:
-    """``--start``, ``--goal``, ``--duration``: the minimum-jerk reach of the endpoint."""
+    """``--start``, ``--goal``, ``--duration`` (the minimum-jerk reach) and ``--end-time``."""
     g = p.add_argument_group("reach (a minimum-jerk motion of the endpoint)")
     g.add_argument("--start", type=float, nargs=2, default=None, metavar=("X", "Y"),
                    help="start endpoint [m] (default: on the tutorial robot the tutorial's "
@@ -56,7 +57,11 @@ def add_reach_options(p: argparse.ArgumentParser) -> None:
                         "0.073 0.173; on another five-bar a point half a link away, the "
                         "reach staying clear of singularities)")
     g.add_argument("--duration", type=float, default=None,
-                   help="duration of the reach and of the run [s] (default: 2)")
+                   help="duration of the reach [s] (default: 2)")
+    g.add_argument("--end-time", type=float, default=None, metavar="T",
+                   help="length of the run [s], from the start of the reach: longer than "
+                        "--duration, it shows the settling after the reach (default: the "
+                        "reach's duration; with simulate --path, the path's)")
 
 
 def add_controller_options(p: argparse.ArgumentParser, *, default: str = "feedback") -> None:

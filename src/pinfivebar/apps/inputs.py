@@ -2,8 +2,10 @@
 
 Everything a run takes is resolved here into plain values and recorded in its
 ``summary.json`` (``"inputs"``), so that the run can be repeated from that file
-(``pinfivebar simulate --from summary.json``): the recorded ``"arguments"`` are the
-resolved values of the command line's options, read back as the defaults of a new run.
+(``pinfivebar simulate --from summary.json``, ``pinfivebar sweep --from summary.json``):
+the recorded ``"arguments"`` are the resolved values of the command line's options (None
+for an option whose default follows from others, such as ``end_time``, the reach's
+duration), read back as the defaults of a new run.
 """
 
 from __future__ import annotations
@@ -21,18 +23,24 @@ from ..exceptions import InvalidInputError, OutputPathError
 from ..io.provenance import LOOP_DEFAULTS
 from ..tutorial.reach import TUTORIAL_K, TUTORIAL_k
 
-__all__ = ["CT_NATURAL_FREQUENCY", "SIMULATE_FORMAT", "prepare_output_folder",
-           "read_simulate_inputs", "resolve_gains", "simulate_kwargs", "split_loop"]
+__all__ = ["CT_NATURAL_FREQUENCY", "CT_SWEEP_FREQUENCIES", "SIMULATE_FORMAT", "SWEEP_FORMAT",
+           "prepare_output_folder", "read_recorded_inputs", "read_simulate_inputs",
+           "resolve_gains", "simulate_kwargs", "split_loop"]
 
 #: Natural frequency omega_n [rad/s] of the computed-torque controller's default error
 #: dynamics, critically damped: kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]. An error
 #: settles in about 4 / omega_n = 0.2 s, ten times faster than the 2 s reach.
 CT_NATURAL_FREQUENCY = 20.0
+#: The natural frequencies omega_n [rad/s] ``sweep --controllers computed-torque`` runs by
+#: default: 10 to 150 rad/s by 10, across the 100 Hz loop's threshold omega_n = 1 / T.
+CT_SWEEP_FREQUENCIES = tuple(10.0 * i for i in range(1, 16))
 #: The loop options that describe what the controller reads (see :func:`split_loop`).
 SENSOR_OPTIONS = ("velocity_estimate", "encoder_counts", "encoder_noise", "encoder_seed",
                   "velocity_cutoff")
 #: Format tag of the inputs a ``simulate`` run records (what ``--from`` reads).
 SIMULATE_FORMAT = "pinfivebar.simulate/1"
+#: Format tag of the inputs a ``sweep`` records (what ``sweep --from`` reads).
+SWEEP_FORMAT = "pinfivebar.sweep/1"
 
 
 def resolve_gains(controller: str, *, K: float | None = None, k: float | None = None,
@@ -145,6 +153,22 @@ def read_simulate_inputs(path: str | os.PathLike) -> dict:
         InvalidInputError: If the file cannot be read, is not JSON, or is not the summary
             of a ``simulate`` run (saying what it is when it is another run's).
     """
+    return read_recorded_inputs(path, SIMULATE_FORMAT)
+
+
+def read_recorded_inputs(path: str | os.PathLike, tag: str) -> dict:
+    """The ``"inputs"`` of format ``tag`` a run recorded in its ``summary.json``.
+
+    Args:
+        path: The ``summary.json``.
+        tag: The format expected, :data:`SIMULATE_FORMAT` or :data:`SWEEP_FORMAT`.
+
+    Raises:
+        InvalidInputError: If the file cannot be read, is not JSON, is not the summary of
+            a run of that command (saying what it is when it is another run's), or was
+            written before the command recorded its arguments.
+    """
+    command = tag.split(".")[1].split("/")[0]
     try:
         text = Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
@@ -156,17 +180,23 @@ def read_simulate_inputs(path: str | os.PathLike) -> dict:
     except ValueError as exc:
         raise InvalidInputError(f"--from {path} is not JSON: {exc}") from exc
     inputs = content.get("inputs") if isinstance(content, dict) else None
-    tag = inputs.get("format") if isinstance(inputs, dict) else None
+    found = inputs.get("format") if isinstance(inputs, dict) else None
     robot = inputs.get("robot") if isinstance(inputs, dict) else None
-    if tag != SIMULATE_FORMAT or not isinstance(inputs, dict) \
-            or not isinstance(inputs.get("arguments"), dict) \
-            or not isinstance(robot, dict) or not isinstance(robot.get("files_sha256"), dict):
-        what = (f"the summary of a pinfivebar {tag.split('.')[1].split('/')[0]} run"
-                if isinstance(tag, str) and tag.startswith("pinfivebar.") and "/" in tag
+    expected = (f"--from reads the summary.json of a {command} run (inputs of format "
+                f"{tag!r})")
+    if found != tag or not isinstance(inputs, dict):
+        what = (f"the summary of a pinfivebar {found.split('.')[1].split('/')[0]} run"
+                if isinstance(found, str) and found.startswith("pinfivebar.") and "/" in found
                 else "not a pinfivebar summary")
+        raise InvalidInputError(f"--from {path} is {what}; {expected}")
+    if not isinstance(robot, dict) or not isinstance(robot.get("files_sha256"), dict):
         raise InvalidInputError(
-            f"--from {path} is {what}; --from reads the summary.json of a simulate run "
-            f"(inputs of format {SIMULATE_FORMAT!r})")
+            f"--from {path} is an incomplete summary of a pinfivebar {command} run (its "
+            "robot's files are not recorded); " + expected)
+    if not isinstance(inputs.get("arguments"), dict):
+        raise InvalidInputError(
+            f"--from {path} is the summary of a pinfivebar {command} run written before "
+            f"{command} recorded its arguments: run it again to replay it")
     return inputs
 
 

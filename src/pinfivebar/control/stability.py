@@ -18,10 +18,22 @@ matrix lies inside the unit circle; with the tutorial's gains ``K_p = K``,
 
 The same threshold found by simulating the nonlinear loop is in
 :mod:`pinfivebar.simulation.thresholds`.
+
+A threshold is searched, never assumed: :func:`find_critical_gain` scans K geometrically
+over :data:`GAIN_SEARCH_RANGE` (twelve decades, from 1e-6 to 1e6 N m/rad) and bisects
+at the first instability above the lowest stable gain. It either finds the threshold or
+says, in its :class:`CriticalGainSearch`, that none lies in the range and why: stable
+up to the bound, or unstable everywhere -- typically a pose under gravity where the
+derivative gain ``k K`` breaks the loop before ``K`` is stiff enough to hold it, with a
+nearby ``k`` that leaves a stable range. :func:`critical_gain` returns the threshold or
+raises with that explanation. Computed torque, whose gains shape the error dynamics, has
+its own threshold in its natural frequency (:func:`computed_torque_critical_frequency`).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -34,12 +46,26 @@ if TYPE_CHECKING:
     from ..robot import Robot
 
 __all__ = [
+    "GAIN_SEARCH_RANGE",
+    "CriticalGainSearch",
     "SampledLoopStability",
+    "computed_torque_critical_frequency",
     "critical_gain",
+    "find_critical_frequency",
+    "find_critical_gain",
     "sampled_loop_stability",
 ]
 
 _ESTIMATES = ("measured", "backward_difference")
+#: The range of K [N m/rad] that :func:`find_critical_gain` scans by default, and of the
+#: natural frequency [rad/s] that :func:`computed_torque_critical_frequency` scans: a
+#: threshold outside it is reported as not found, never as ``inf``.
+GAIN_SEARCH_RANGE = (1e-6, 1e6)
+#: Gains scanned per decade (a ratio of 10 ** (1 / 15) = 1.166 between neighbours): a
+#: stable range narrower than that ratio can be missed.
+_STEPS_PER_DECADE = 15
+#: The values of k [s] :func:`find_critical_gain` tries for a hint when no K is stable.
+_HINT_RATIOS = tuple(m * 10.0 ** e for e in range(-4, 4) for m in (1.0, 2.0, 5.0))
 
 
 class SampledLoopStability(NamedTuple):
@@ -54,6 +80,32 @@ class SampledLoopStability(NamedTuple):
     eigenvalues: np.ndarray
     spectral_radius: float
     mass_matrix_eigenvalues: np.ndarray
+
+
+class CriticalGainSearch(NamedTuple):
+    """What a search for the sampled loop's stability threshold found.
+
+    Attributes:
+        found: Whether a threshold lies in the range searched.
+        gain: The threshold K [N m/rad]: the smallest unstable K above the lowest stable
+            range; NaN if not found.
+        stable_from: The smallest stable K seen [N m/rad]; NaN if none.
+        gain_min: Lower end of the range searched [N m/rad].
+        gain_max: Upper end of the range searched, its hard bound [N m/rad].
+        message: What was found, in words, with the numbers: the threshold, or why there
+            is none in the range (and, when no K is stable, a k that leaves a range).
+        suggested_k: When no K is stable, the k [s] nearest the one given (among 1, 2, 5
+            times a power of ten from 1e-4 to 5e3 s) with a stable range at least a
+            factor 4 wide; NaN otherwise or if none.
+    """
+
+    found: bool
+    gain: float
+    stable_from: float
+    gain_min: float
+    gain_max: float
+    message: str
+    suggested_k: float = float("nan")
 
 
 def _linearise(robot: Robot, q: np.ndarray, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -82,6 +134,74 @@ def _check_delay(delay: int) -> int:
     return int(delay)
 
 
+def _check_estimate(velocity_estimate: str) -> str:
+    if velocity_estimate not in _ESTIMATES:
+        raise InvalidInputError(
+            f"unknown velocity_estimate {velocity_estimate!r}; valid: {list(_ESTIMATES)}")
+    return velocity_estimate
+
+
+class _SampledPlant:
+    """A plant ``(A, B)`` discretised with zero-order hold over T: ``Phi``, ``Gamma``.
+
+    Computed once; :meth:`closed_loop` closes it with any feedback, so that a search
+    over gains costs one small eigenvalue problem per gain.
+    """
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, period: float) -> None:
+        n2, n = b.shape
+        m = np.zeros((n2 + n, n2 + n))
+        m[:n2, :n2] = a
+        m[:n2, n2:] = b
+        e = expm(m * period)
+        self.a, self.b, self.period, self.n = a, b, period, n
+        self.phi, self.gamma = e[:n2, :n2], e[:n2, n2:]
+
+    def closed_loop(self, kp: np.ndarray, kd: np.ndarray, velocity_estimate: str,
+                    delay: int, kv: np.ndarray | None = None) -> np.ndarray:
+        """Closed-loop matrix of ``c_k = -kp dq_k - kd dv_k_estimated - kv dv_k``.
+
+        ``kd`` acts on the speed estimate (measured, or the backward difference), ``kv``
+        (default none) always on the measured speed; all gains are (n, n) matrices.
+        """
+        n, period = self.n, self.period
+        kv = np.zeros((n, n)) if kv is None else kv
+        # Plant with the controller's memory: z_{k+1} = A z_k + B u_k, command c_k = -F z_k.
+        if velocity_estimate == "measured":
+            a_z, b_z = self.phi, self.gamma
+            f = np.hstack([kp, kd + kv])
+        else:
+            # z_k = (dq_k, dv_k, dq_{k-1}); c_k = -Kp dq_k - Kd (dq_k - dq_{k-1}) / T - Kv dv_k
+            a_z = np.zeros((3 * n, 3 * n))
+            a_z[: 2 * n, : 2 * n] = self.phi
+            a_z[2 * n:, :n] = np.eye(n)
+            b_z = np.vstack([self.gamma, np.zeros((n, n))])
+            f = np.hstack([kp + kd / period, kv, -kd / period])
+        nz = a_z.shape[0]
+        if delay == 0:
+            return a_z - b_z @ f
+        # w_k = (z_k, c_{k-1}, ..., c_{k-d}); the plant receives u_k = c_{k-d}.
+        closed = np.zeros((nz + delay * n, nz + delay * n))
+        closed[:nz, :nz] = a_z
+        closed[:nz, nz + (delay - 1) * n:] = b_z
+        closed[nz:nz + n, :nz] = -f
+        for j in range(1, delay):
+            closed[nz + j * n: nz + (j + 1) * n, nz + (j - 1) * n: nz + j * n] = np.eye(n)
+        return closed
+
+    def pd_radius(self, kp: float, kd: float, velocity_estimate: str, delay: int,
+                  stiffness: np.ndarray | None = None) -> float:
+        """Spectral radius of the loop closed with equal PD gains on every motor.
+
+        ``stiffness`` [N m/rad], an (n, n) matrix, is added to ``kp I`` (a law that also
+        cancels gravity's stiffness at the measured angles passes ``H A_q``).
+        """
+        eye = np.eye(self.n)
+        kp_m = kp * eye if stiffness is None else kp * eye + stiffness
+        closed = self.closed_loop(kp_m, kd * eye, velocity_estimate, delay)
+        return float(np.max(np.abs(np.linalg.eigvals(closed))))
+
+
 def sampled_loop_stability(robot: Robot, q: np.ndarray, kp: float | np.ndarray,
                            kd: float | np.ndarray, period: float,
                            velocity_estimate: str = "measured",
@@ -98,56 +218,89 @@ def sampled_loop_stability(robot: Robot, q: np.ndarray, kp: float | np.ndarray,
         delay: Periods between sampling and applying a command (as ``simulate``'s
             ``control_delay``).
     """
-    if velocity_estimate not in _ESTIMATES:
-        raise InvalidInputError(
-            f"unknown velocity_estimate {velocity_estimate!r}; valid: {list(_ESTIMATES)}")
+    _check_estimate(velocity_estimate)
     delay = _check_delay(delay)
     n = robot.n_motors
     q = as_vector(q, n, "q")
     period = as_positive_float(period, "period [s]")
     kp_m = np.diag(np.broadcast_to(np.asarray(kp, dtype=float), (n,)))
     kd_m = np.diag(np.broadcast_to(np.asarray(kd, dtype=float), (n,)))
-    a, b = _linearise(robot, q)
-    m = np.zeros((3 * n, 3 * n))
-    m[: 2 * n, : 2 * n] = a
-    m[: 2 * n, 2 * n:] = b
-    e = expm(m * period)
-    phi, gamma = e[: 2 * n, : 2 * n], e[: 2 * n, 2 * n:]
-    # Plant with the controller's memory: z_{k+1} = A z_k + B u_k, command c_k = -F z_k.
-    if velocity_estimate == "measured":
-        a_z, b_z = phi, gamma
-        f = np.hstack([kp_m, kd_m])
-    else:
-        # z_k = (dq_k, dv_k, dq_{k-1}); c_k = -Kp dq_k - Kd (dq_k - dq_{k-1}) / T
-        a_z = np.zeros((3 * n, 3 * n))
-        a_z[: 2 * n, : 2 * n] = phi
-        a_z[2 * n:, :n] = np.eye(n)
-        b_z = np.vstack([gamma, np.zeros((n, n))])
-        f = np.hstack([kp_m + kd_m / period, np.zeros((n, n)), -kd_m / period])
-    nz = a_z.shape[0]
-    if delay == 0:
-        closed = a_z - b_z @ f
-    else:
-        # w_k = (z_k, c_{k-1}, ..., c_{k-d}); the plant receives u_k = c_{k-d}.
-        closed = np.zeros((nz + delay * n, nz + delay * n))
-        closed[:nz, :nz] = a_z
-        closed[:nz, nz + (delay - 1) * n:] = b_z
-        closed[nz:nz + n, :nz] = -f
-        for j in range(1, delay):
-            closed[nz + j * n: nz + (j + 1) * n, nz + (j - 1) * n: nz + j * n] = np.eye(n)
-    eig = np.linalg.eigvals(closed)
+    plant = _SampledPlant(*_linearise(robot, q), period)
+    eig = np.linalg.eigvals(plant.closed_loop(kp_m, kd_m, velocity_estimate, delay))
     h_eig = np.linalg.eigvalsh(robot.mass_matrix(q))
     return SampledLoopStability(eig, float(np.max(np.abs(eig))), h_eig)
 
 
-def critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
-                  velocity_estimate: str = "measured", gain_max: float = 10.0,
-                  rtol: float = 1e-6, delay: int = 0) -> float:
-    """Smallest K (with Kp = K, Kd = k K) at which the stable sampled loop turns unstable.
+def _scan(unstable: Callable[[float], bool], low: float, high: float,
+          rtol: float) -> tuple[float, float]:
+    """(smallest stable gain, threshold) scanning [low, high] geometrically upwards.
 
-    The gains are scanned upwards from ``gain_max * 1e-4``; the threshold is the first
-    instability after the first stable gain (a pose that is unstable without feedback,
-    e.g. under gravity, needs some gain before it is stable at all).
+    The threshold is the first unstable gain after a stable one; both it and the lower
+    edge of that stable range (when the scan starts unstable) are refined by bisection
+    to ``rtol``. NaN where not found (no stable gain, or stable up to ``high``).
+    """
+    def bisect(lo: float, hi: float, unstable_above: bool) -> float:
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            if unstable(mid) == unstable_above:
+                hi = mid
+            else:
+                lo = mid
+        return hi if unstable_above else lo
+
+    count = max(2, math.ceil(math.log10(high / low) * _STEPS_PER_DECADE) + 1)
+    stable_from = previous = below = math.nan
+    for gain in np.geomspace(low, high, count):
+        gain = float(gain)
+        if not unstable(gain):
+            if math.isnan(stable_from):  # the lowest stable range's lower edge
+                stable_from = gain if math.isnan(below) else bisect(below, gain, False)
+            previous = gain
+        elif math.isnan(previous):
+            below = gain
+        else:
+            return stable_from, bisect(previous, gain, True)
+    return stable_from, math.nan
+
+
+def _check_range(gain_min: float, gain_max: float, unit: str) -> tuple[float, float]:
+    gain_min = as_positive_float(gain_min, f"gain_min [{unit}]")
+    gain_max = as_positive_float(gain_max, f"gain_max [{unit}]")
+    if not gain_max > gain_min:
+        raise InvalidInputError(
+            f"the search range needs gain_min < gain_max, got [{gain_min:g}, {gain_max:g}] "
+            f"{unit}")
+    return gain_min, gain_max
+
+
+def _rate(period: float) -> str:
+    rate = 1.0 / period
+    return f"{rate:.3g} Hz" if rate < 1000.0 else f"{rate / 1000.0:.3g} kHz"
+
+
+def find_critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
+                       velocity_estimate: str = "measured",
+                       gain_max: float = GAIN_SEARCH_RANGE[1], rtol: float = 1e-6,
+                       delay: int = 0, *, gain_min: float = GAIN_SEARCH_RANGE[0],
+                       gravity_compensated: bool = False,
+                       hint: bool = True) -> CriticalGainSearch:
+    r"""Search the smallest K (Kp = K, Kd = k K) at which the stable sampled loop turns unstable.
+
+    K is scanned upwards from ``gain_min`` to ``gain_max`` at 15 gains per decade; the
+    threshold is the first instability after the first stable gain (a pose that is
+    unstable without feedback, e.g. under gravity, needs some gain before it is stable
+    at all), bisected to ``rtol``. The plant is linearised and discretised once.
+
+    When no K in the range is stable, the message says why: at a pose under gravity the
+    proportional gain must exceed the gravity stiffness ``max(0, -min eig(dg/dq))``
+    while the derivative gain ``k K`` breaks the loop above the threshold of the plant
+    without that stiffness (about :math:`2 \lambda_{min}(H) / (k T)` with measured
+    speeds); if the second is below the first no K works with this k, and (``hint``)
+    the nearest k with a stable range is named.
+
+    A law that adds gravity ``g(q)`` at the measured angles (``pd+gravity``, and
+    ``feedforward``, whose model torque holds the bias at the actual state) cancels that
+    stiffness: ``gravity_compensated=True`` predicts its loop, which needs no floor.
 
     Args:
         robot: The robot.
@@ -155,38 +308,210 @@ def critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
         period: Controller period T [s].
         k: Ratio Kd / Kp [s] (the tutorial's k = 100).
         velocity_estimate: ``"measured"`` or ``"backward_difference"``.
-        gain_max: Upper end of the search [N m/rad].
+        gain_max: Upper end of the search, a hard bound [N m/rad] (default 1e6).
         rtol: Relative tolerance of the bisection.
         delay: Periods between sampling and applying a command.
+        gain_min: Lower end of the search [N m/rad] (default 1e-6).
+        gravity_compensated: The law adds ``g(q)`` at the measured angles.
+        hint: When no K is stable, look for a k that leaves a stable range.
 
     Returns:
-        The threshold K [N m/rad], or ``inf`` if the loop is stable up to ``gain_max``.
+        The :class:`CriticalGainSearch`.
 
     Raises:
-        InvalidInputError: If no gain in the search range makes the loop stable.
+        InvalidInputError: On a bad pose, period, estimate, delay, k or search range.
     """
-    def radius(gain: float) -> float:
-        return sampled_loop_stability(robot, q, gain, k * gain, period, velocity_estimate,
-                                      delay).spectral_radius
+    _check_estimate(velocity_estimate)
+    delay = _check_delay(delay)
+    q = as_vector(q, robot.n_motors, "q")
+    period = as_positive_float(period, "period [s]")
+    k = float(k)
+    if not (math.isfinite(k) and k >= 0.0):
+        raise InvalidInputError(f"k [s] must be finite and >= 0, got {k}")
+    gain_min, gain_max = _check_range(gain_min, gain_max, "N m/rad")
+    a, b = _linearise(robot, q)
+    plant = _SampledPlant(a, b, period)
+    n = robot.n_motors
+    h = robot.mass_matrix(q)
+    stiffness = -h @ a[n:, :n]  # dg/dq: gravity's stiffness at the pose [N m/rad]
+    cancel = -stiffness if gravity_compensated else None
 
-    grid = np.geomspace(gain_max * 1e-4, gain_max, 60)
-    stable_seen = None
-    for gain in grid:
-        unstable = radius(gain) > 1.0
-        if stable_seen is None:
-            if not unstable:
-                stable_seen = gain
-            continue
-        if unstable:
-            lo, hi = stable_seen, gain
-            while hi - lo > rtol * hi:
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if radius(mid) > 1.0 else (mid, hi)
-            return float(hi)
-        stable_seen = gain
-    if stable_seen is None:
-        raise InvalidInputError(
-            f"the sampled loop is unstable for every K in [{grid[0]:.3g}, {gain_max:.3g}] "
-            f"N m/rad (k = {k:g} s, T = {period:g} s) at q = {np.asarray(q).tolist()} rad: "
-            "no threshold to report")
-    return float("inf")
+    def threshold(p: _SampledPlant, ratio: float) -> tuple[float, float]:
+        return _scan(lambda g: p.pd_radius(g, ratio * g, velocity_estimate, delay,
+                                           cancel) > 1.0, gain_min, gain_max, rtol)
+
+    stable_from, gain = threshold(plant, k)
+    where = (f"k = {k:g} s, T = {period:g} s"
+             + (f", delay {delay} period{'s' if delay > 1 else ''}" if delay else "")
+             + (", backward-difference speed" if velocity_estimate != "measured" else "")
+             + (", gravity compensated" if gravity_compensated else "")
+             + f", at q = [{', '.join(f'{x:.4g}' for x in q)}] rad")
+    if math.isfinite(gain):
+        return CriticalGainSearch(
+            True, gain, stable_from, gain_min, gain_max,
+            f"the {_rate(period)} loop is unstable above K = {gain:.4g} N m/rad ({where})")
+    if math.isfinite(stable_from):
+        return CriticalGainSearch(
+            False, math.nan, stable_from, gain_min, gain_max,
+            f"the sampled loop is stable for every K from {stable_from:.3g} to {gain_max:.3g} "
+            f"N m/rad, the search's bound ({where}): no threshold below {gain_max:.3g} N m/rad")
+    message = (f"the sampled loop is unstable for every K in [{gain_min:.3g}, {gain_max:.3g}] "
+               f"N m/rad ({where}): no threshold to report")
+    floor = 0.0 if gravity_compensated else max(
+        0.0, -float(np.min(np.linalg.eigvalsh(0.5 * (stiffness + stiffness.T)))))
+    bare = a.copy()
+    bare[n:, :n] = 0.0  # the plant without gravity's stiffness: inertia and damping only
+    _, ceiling = threshold(_SampledPlant(bare, b, period), k)
+    if floor > 0.0 and math.isfinite(ceiling) and ceiling <= floor:
+        message += (f"; with k = {k:g} s the derivative gain k K alone destabilises the "
+                    f"{_rate(period)} loop above K = {ceiling:.3g} N m/rad, below the "
+                    f"K = {floor:.3g} N m/rad that gravity needs to hold the pose")
+    elif not math.isfinite(ceiling):
+        message += (f"; even without gravity no K in the range stabilises the "
+                    f"{_rate(period)} loop with k = {k:g} s")
+    suggested = math.nan
+    if hint:
+        scale = math.log10(k) if k > 0.0 else -math.inf
+        for ratio in sorted(_HINT_RATIOS, key=lambda r: (abs(math.log10(r) - scale), r)):
+            low, high = threshold(plant, ratio)
+            if math.isfinite(high) and high >= 4.0 * low:
+                suggested = ratio
+                message += (f"; with k = {ratio:g} s it is stable for K from {low:.3g} to "
+                            f"{high:.3g} N m/rad")
+                break
+    return CriticalGainSearch(False, math.nan, math.nan, gain_min, gain_max, message,
+                              suggested)
+
+
+def critical_gain(robot: Robot, q: np.ndarray, period: float, k: float = 100.0,
+                  velocity_estimate: str = "measured",
+                  gain_max: float = GAIN_SEARCH_RANGE[1], rtol: float = 1e-6,
+                  delay: int = 0, *, gain_min: float = GAIN_SEARCH_RANGE[0],
+                  gravity_compensated: bool = False) -> float:
+    """Smallest K (with Kp = K, Kd = k K) at which the stable sampled loop turns unstable.
+
+    The search of :func:`find_critical_gain`, over [``gain_min``, ``gain_max``]: the
+    threshold is found there or this raises, saying why; it is never ``inf``.
+
+    Args:
+        robot: The robot.
+        q: Rest pose, motor angles [rad].
+        period: Controller period T [s].
+        k: Ratio Kd / Kp [s] (the tutorial's k = 100).
+        velocity_estimate: ``"measured"`` or ``"backward_difference"``.
+        gain_max: Upper end of the search, a hard bound [N m/rad] (default 1e6).
+        rtol: Relative tolerance of the bisection.
+        delay: Periods between sampling and applying a command.
+        gain_min: Lower end of the search [N m/rad] (default 1e-6).
+        gravity_compensated: The law adds ``g(q)`` at the measured angles (see
+            :func:`find_critical_gain`).
+
+    Returns:
+        The threshold K [N m/rad].
+
+    Raises:
+        InvalidInputError: If the range holds no threshold (the loop is stable up to
+            ``gain_max``, or no gain in it makes the loop stable: the message says why
+            and names a k that works), or on bad arguments.
+    """
+    search = find_critical_gain(robot, q, period, k, velocity_estimate, gain_max, rtol, delay,
+                                gain_min=gain_min, gravity_compensated=gravity_compensated)
+    if not search.found:
+        raise InvalidInputError(search.message)
+    return search.gain
+
+
+def find_critical_frequency(robot: Robot, q: np.ndarray, period: float,
+                            velocity_estimate: str = "measured", delay: int = 0, *,
+                            rtol: float = 1e-6, omega_min: float = GAIN_SEARCH_RANGE[0],
+                            omega_max: float = GAIN_SEARCH_RANGE[1]) -> CriticalGainSearch:
+    r"""Search the natural frequency above which sampled computed torque is unstable at q.
+
+    Computed torque with the robot's model, ``tau = H(q) (a_d + kd e_dot + kp e) + b``,
+    with critically damped gains ``kp = omega_n^2`` [1/s^2], ``kd = 2 omega_n`` [1/s]
+    (as :func:`~pinfivebar.simulation.sweep.gain_sweep` sweeps it), linearised at rest
+    at q: the law cancels the plant's linearised stiffness and damping at each sample,
+    :math:`\delta\tau_k = -H [(\omega_n^2 I + A_q) \delta q_k + (2 \omega_n I + A_v)
+    \delta v_k]`, and the torque is held over T. On a plant whose own time constants are
+    long against T this is the sampled double integrator, unstable from
+    :math:`\omega_n = 1 / T` with measured speeds (``kd T = 2``). The speed estimate
+    applies to the ``kd`` term only (the model's terms read the measured speeds). The
+    scan is that of :func:`find_critical_gain`, over [``omega_min``, ``omega_max``].
+
+    Args:
+        robot: The robot.
+        q: Rest pose, motor angles [rad].
+        period: Controller period T [s].
+        velocity_estimate: ``"measured"`` or ``"backward_difference"``.
+        delay: Periods between sampling and applying a command.
+        rtol: Relative tolerance of the bisection.
+        omega_min: Lower end of the search [rad/s] (default 1e-6).
+        omega_max: Upper end of the search, a hard bound [rad/s] (default 1e6).
+
+    Returns:
+        The :class:`CriticalGainSearch`, its gains natural frequencies [rad/s].
+
+    Raises:
+        InvalidInputError: On a bad pose, period, estimate, delay or search range.
+    """
+    _check_estimate(velocity_estimate)
+    delay = _check_delay(delay)
+    n = robot.n_motors
+    q = as_vector(q, n, "q")
+    period = as_positive_float(period, "period [s]")
+    omega_min, omega_max = _check_range(omega_min, omega_max, "rad/s")
+    a, b = _linearise(robot, q)
+    plant = _SampledPlant(a, b, period)
+    h, a_q, a_v, eye = robot.mass_matrix(q), a[n:, :n], a[n:, n:], np.eye(n)
+
+    def unstable(omega: float) -> bool:
+        closed = plant.closed_loop(h @ (omega * omega * eye + a_q), 2.0 * omega * h,
+                                   velocity_estimate, delay, kv=h @ a_v)
+        return float(np.max(np.abs(np.linalg.eigvals(closed)))) > 1.0
+
+    stable_from, omega = _scan(unstable, omega_min, omega_max, rtol)
+    where = (f"T = {period:g} s"
+             + (f", delay {delay} period{'s' if delay > 1 else ''}" if delay else "")
+             + (", backward-difference speed" if velocity_estimate != "measured" else "")
+             + f", at q = [{', '.join(f'{x:.4g}' for x in q)}] rad")
+    if math.isfinite(omega):
+        message = (f"sampled computed torque at {_rate(period)} is unstable above omega_n = "
+                   f"{omega:.4g} rad/s ({where})")
+    elif math.isfinite(stable_from):
+        message = (f"sampled computed torque is stable for every omega_n from "
+                   f"{stable_from:.3g} to {omega_max:.3g} rad/s, the search's bound ({where}): "
+                   f"no threshold below {omega_max:.3g} rad/s")
+    else:
+        message = (f"sampled computed torque is unstable for every omega_n in "
+                   f"[{omega_min:.3g}, {omega_max:.3g}] rad/s ({where}): no threshold to report")
+    return CriticalGainSearch(math.isfinite(omega), omega, stable_from, omega_min, omega_max,
+                              message)
+
+
+def computed_torque_critical_frequency(robot: Robot, q: np.ndarray, period: float,
+                                       velocity_estimate: str = "measured", delay: int = 0,
+                                       *, rtol: float = 1e-6) -> float:
+    """Natural frequency omega_n above which sampled computed torque is unstable at rest at q.
+
+    The search of :func:`find_critical_frequency` (see there for the law and its
+    linearisation), over :data:`GAIN_SEARCH_RANGE` [rad/s].
+
+    Args:
+        robot: The robot.
+        q: Rest pose, motor angles [rad].
+        period: Controller period T [s].
+        velocity_estimate: ``"measured"`` or ``"backward_difference"``.
+        delay: Periods between sampling and applying a command.
+        rtol: Relative tolerance of the bisection.
+
+    Returns:
+        The threshold omega_n [rad/s] (kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]).
+
+    Raises:
+        InvalidInputError: If no threshold lies in the range searched (the message says
+            which way), or on bad arguments.
+    """
+    search = find_critical_frequency(robot, q, period, velocity_estimate, delay, rtol=rtol)
+    if not search.found:
+        raise InvalidInputError(search.message)
+    return search.gain

@@ -1,6 +1,9 @@
 """Batches of simulations: gain sweeps that scale out through any ``Executor``.
 
-A sweep is a list of independent jobs (controller, gain, controller period). Each job is
+A sweep is a list of independent jobs (controller, gain, controller period). The gain is
+the tutorial's K for the PD family (Kp = K [N m/rad], Kd = k K [N m s/rad]) and the natural
+frequency omega_n [rad/s] of the error dynamics for computed torque, critically damped
+(kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s]: :func:`controller_gains`). Each job is
 a small picklable description that carries the robot itself (pickled once per sweep, with
 its Pinocchio model: gravity, inertias, armature, modes, settings and backend), so a
 worker on another machine, without the robot's files, runs the very robot the caller
@@ -26,16 +29,26 @@ import numpy as np
 
 from .._validation import as_finite_float, as_positive_float
 from ..backends.protocol import INTEGRATORS
-from ..control.controllers import CONTROLLERS, VELOCITY_ESTIMATES, controller_class
+from ..control.controllers import (
+    CONTROLLERS,
+    VELOCITY_ESTIMATES,
+    ComputedTorqueController,
+    PDController,
+    controller_class,
+)
 from ..control.reference import Reference
+from ..control.stability import CriticalGainSearch, find_critical_frequency, find_critical_gain
 from ..exceptions import InvalidInputError
 from ..io.loading import load_robot
 from ..robot import Robot
 from .batch import thread_robot
 from .sensors import EncoderModel
 
-__all__ = ["SerialExecutor", "SweepResult", "SweepRow", "gain_sweep"]
+__all__ = ["SerialExecutor", "SweepResult", "SweepRow", "controller_gains", "gain_sweep",
+           "predicted_threshold"]
 
+#: The controller whose swept gain is a natural frequency [rad/s], not K [N m/rad].
+COMPUTED_TORQUE = ComputedTorqueController.name
 
 
 class SerialExecutor(Executor):
@@ -54,8 +67,10 @@ class SweepRow(NamedTuple):
     """One simulation of a sweep.
 
     Attributes:
-        controller: ``"feedback"`` or ``"feedforward"``.
-        gain: K [N m/rad] (Kp = K, Kd = k K).
+        controller: The controller's name (``"feedback"``, ``"feedforward"``,
+            ``"pd+gravity"`` or ``"computed-torque"``).
+        gain: K [N m/rad] (Kp = K, Kd = k K) for the PD family; for computed torque the
+            natural frequency omega_n [rad/s] (kp = omega_n^2, kd = 2 omega_n).
         control_period: Controller period [s]; 0 for control at every integration step.
         status: ``"ok"``, ``"unstable"`` (ran to the end in a sustained oscillation) or
             ``"diverged"`` (stopped early).
@@ -81,7 +96,7 @@ class SweepResult(NamedTuple):
 
     Attributes:
         rows: The rows.
-        k: Ratio Kd / Kp [s] used.
+        k: Ratio Kd / Kp [s] used by the PD family (not by computed torque).
     """
 
     rows: tuple[SweepRow, ...]
@@ -112,11 +127,29 @@ class _Job(NamedTuple):
     velocity_estimate: str = "measured"
 
 
+def controller_gains(controller: str, gain: float, k: float) -> tuple[float, float]:
+    """The (kp, kd) a sweep gives ``controller`` for one swept ``gain``.
+
+    Args:
+        controller: The controller's name.
+        gain: K [N m/rad] for the PD family; omega_n [rad/s] for computed torque.
+        k: Ratio Kd / Kp [s] of the PD family (unused by computed torque).
+
+    Returns:
+        ``(K, k K)`` [N m/rad, N m s/rad] for the PD family; ``(omega_n^2, 2 omega_n)``
+        [1/s^2, 1/s] for computed torque (critically damped error dynamics).
+    """
+    if controller == COMPUTED_TORQUE:
+        return gain * gain, 2.0 * gain
+    return gain, k * gain
+
+
 def _run(job: _Job) -> SweepRow:
     from .loop import simulate
 
     robot = thread_robot(job.robot_key, job.robot_blob)
-    controller = controller_class(job.controller)(job.reference, job.gain, job.k * job.gain,
+    kp, kd = controller_gains(job.controller, job.gain, job.k)
+    controller = controller_class(job.controller)(job.reference, kp, kd,
                                                   velocity_estimate=job.velocity_estimate)
     res = simulate(robot, controller, dt=job.dt, duration=job.duration,
                    control_period=job.control_period or None, saturate=job.saturate,
@@ -155,9 +188,13 @@ def gain_sweep(
             itself goes to the workers: its gravity, sidecar, modes and model changes
             are those of every run.
         reference: The path every controller follows.
-        gains: Values of K [N m/rad]; Kp = K and Kd = k K (the tutorial's form).
-        k: Ratio Kd / Kp [s].
-        controllers: Names among ``"feedback"`` and ``"feedforward"``.
+        gains: Values of K [N m/rad]; Kp = K and Kd = k K (the tutorial's form). For
+            computed torque, natural frequencies omega_n [rad/s] of its error dynamics,
+            critically damped: kp = omega_n^2 [1/s^2], kd = 2 omega_n [1/s].
+        k: Ratio Kd / Kp [s] of the PD family.
+        controllers: Names among :data:`~pinfivebar.control.controllers.CONTROLLERS`:
+            the PD family (``"feedback"``, ``"feedforward"``, ``"pd+gravity"``) or
+            ``"computed-torque"`` alone (its gains are frequencies, not K).
         control_periods: Controller periods [s]; None for every integration step.
         dt: Integration step [s].
         duration: Length of each run [s]; default the reference's.
@@ -186,8 +223,9 @@ def gain_sweep(
         The :class:`SweepResult`, rows in job order (identical whatever the executor).
 
     Raises:
-        InvalidInputError: On unknown controllers, negative gains, a bad k, dt or
-            duration, control delay, torque limit or integrator.
+        InvalidInputError: On unknown controllers, computed torque with the PD family,
+            negative gains, a bad k, dt or duration, control delay, torque limit or
+            integrator.
     """
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
@@ -215,6 +253,11 @@ def gain_sweep(
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown:
         raise InvalidInputError(f"unknown controllers {unknown}; valid: {sorted(CONTROLLERS)}")
+    if COMPUTED_TORQUE in controllers and len(set(controllers)) > 1:
+        others = sorted(set(controllers) - {COMPUTED_TORQUE})
+        raise InvalidInputError(
+            f"computed-torque's gains are natural frequencies omega_n [rad/s], those of "
+            f"{', '.join(others)} are K [N m/rad]: sweep computed-torque on its own")
     periods = [0.0 if p is None else as_positive_float(p, "control_period [s]")
                for p in control_periods]
     if isinstance(control_delay, bool) or not isinstance(control_delay, int | np.integer) \
@@ -262,6 +305,41 @@ def gain_sweep(
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
     return SweepResult(rows, float(k))
+
+
+def predicted_threshold(robot: Robot, q: np.ndarray, controller: str, control_period: float,
+                        *, k: float = 100.0, velocity_estimate: str = "measured",
+                        control_delay: int = 0) -> CriticalGainSearch:
+    """The eigenvalue prediction of a swept controller's sampled loop at rest at q.
+
+    Its gain is the one the sweep varies (:func:`controller_gains`): for ``feedback`` K
+    with kd = k K (:func:`~pinfivebar.control.stability.find_critical_gain`); for
+    ``feedforward`` and ``pd+gravity``, whose laws add gravity at the measured angles,
+    the same with gravity's stiffness cancelled (``gravity_compensated``); for computed
+    torque its natural frequency omega_n [rad/s]
+    (:func:`~pinfivebar.control.stability.find_critical_frequency`). The search finds
+    the threshold or says why there is none in its range; it never raises for that.
+
+    Args:
+        robot: The robot.
+        q: Rest pose, motor angles [rad] (a sweep's: the reach's start).
+        controller: The controller's name.
+        control_period: Controller period T [s].
+        k: Ratio Kd / Kp [s] of the PD family.
+        velocity_estimate: ``"measured"`` or ``"backward_difference"``.
+        control_delay: Periods between sampling and applying a command.
+
+    Returns:
+        The :class:`~pinfivebar.control.stability.CriticalGainSearch`.
+    """
+    if controller not in CONTROLLERS:
+        raise InvalidInputError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
+    if controller == COMPUTED_TORQUE:
+        return find_critical_frequency(robot, q, control_period, velocity_estimate,
+                                       control_delay)
+    return find_critical_gain(robot, q, control_period, k, velocity_estimate,
+                              delay=control_delay,
+                              gravity_compensated=controller != PDController.name)
 
 
 def first_unstable_gain(rows: list[SweepRow]) -> float:
