@@ -7,6 +7,7 @@ import importlib.util
 import json
 import math
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -228,3 +229,41 @@ def test_tutorial(tmp_path, capsys):
     written = sorted(p.name for p in out.iterdir())
     assert written == sorted([*summary["files"].values(), "summary.json"])
     assert written == sorted(tutorial_outputs(scene=False))
+
+
+def test_export_scene_of_several_results(tmp_path, capsys):
+    """``export-scene --result A B --labels ...`` draws both runs on one robot (issue 26).
+
+    The page is the one the API writes for the same results and labels on the robot
+    stored in the first result.
+    """
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "viz"))
+    from test_scene import decode_commands
+    from test_scene_runs import legend_text
+
+    from pinfivebar.io.record import RobotRecord
+    from pinfivebar.simulation.result import SimulationResult
+    from pinfivebar.viz.scene import export_scene
+
+    runs = []
+    for name in ("feedback", "feedforward"):
+        out = tmp_path / name
+        assert main(["simulate", "--out", str(out), "--duration", "0.4",
+                     "--controller", name]) == 0
+        runs.append(out / "result.npz")
+    page = tmp_path / "both.html"
+    assert main(["export-scene", "--result", *map(str, runs), "--labels", "fb", "ff",
+                 "--out", str(page)]) == 0
+    results = [SimulationResult.load(r) for r in runs]
+    robot = RobotRecord.from_json(results[0].robot_record).build(tmp_path / "robot")
+    expected = export_scene(robot, tmp_path / "api.html", results=results, labels=["fb", "ff"])
+    assert len(decode_commands(page.read_text())) == len(decode_commands(expected.read_text()))
+    legend = legend_text(page.read_text())
+    assert legend == legend_text(expected.read_text())
+    assert "fb" in legend and "ff" in legend
+    capsys.readouterr()
+    assert main(["export-scene", "--result", str(runs[0]), "--labels", "a", "b",
+                 "--out", str(tmp_path / "bad.html")]) == 2
+    assert "one label per --result: 2 labels for 1 results" in capsys.readouterr().err

@@ -203,8 +203,12 @@ def _parser() -> argparse.ArgumentParser:
                        description="Write a self-contained MeshCat HTML scene of a robot "
                                    "or of a saved simulation result (.npz).")
     add_robot_options(p)
-    p.add_argument("--result", type=Path, default=None,
-                   help="saved result .npz to animate (default: none, the robot at rest)")
+    p.add_argument("--result", type=Path, nargs="+", default=None, metavar="RESULT",
+                   help="saved result(s) .npz to animate; several are drawn on one robot, "
+                        "the first in full colour (default: none, the robot at rest)")
+    p.add_argument("--labels", nargs="+", default=None, metavar="LABEL",
+                   help="names of the results in the legend, one per --result (default: "
+                        "each result's controller)")
     add_output_options(p, folder=False)
 
     p = sub.add_parser("workspace", help="plot the workspace and singularity curves",
@@ -773,17 +777,36 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _export_scene(args: argparse.Namespace) -> None:
+    from ..io.record import RobotRecord
     from ..simulation.result import SimulationResult
     from ..viz.scene import export_scene
 
+    if args.labels is not None and (args.result is None or len(args.labels) != len(args.result)):
+        count = 0 if args.result is None else len(args.result)
+        raise InvalidInputError(
+            f"--labels needs one label per --result: {len(args.labels)} labels for {count} "
+            "results")
     with tempfile.TemporaryDirectory(prefix="pinfivebar-robot-") as folder:
         if args.result is None:
             path = export_scene(_robot(args, folder).robot, args.out)
-        else:
+        elif len(args.result) == 1 and args.labels is None:
             # Without --robot the result is drawn on the robot stored in it; a --robot is
             # checked against the result (its loop must close at the result's states).
             robot = None if args.robot is None else _robot(args, folder).robot
-            path = export_scene(SimulationResult.load(args.result), args.out, robot=robot)
+            path = export_scene(SimulationResult.load(args.result[0]), args.out, robot=robot)
+        else:
+            # Several runs on one robot: --robot, else the one stored in the first result
+            # (each result's loop must close on it).
+            results = [SimulationResult.load(r) for r in args.result]
+            if args.robot is not None:
+                robot = _robot(args, folder).robot
+            elif results[0].robot_record:
+                robot = RobotRecord.from_json(results[0].robot_record).build(folder)
+            else:
+                raise InvalidInputError(
+                    f"{args.result[0]} stores no robot (saved before results carried one): "
+                    "pass --robot")
+            path = export_scene(robot, args.out, results=results, labels=args.labels)
     print(f"wrote {path}")
 
 
