@@ -144,6 +144,7 @@ def test_limits_figure_is_a_png(planned):
 
 @pytest.mark.parametrize(("sim_limit", "status"), [(1.1 * LIMIT, "ok"),
                                                    (0.6 * LIMIT, "saturated")])
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_plan_simulate_checks_the_path_with_computed_torque(tmp_path, sim_limit, status):
     """--simulate follows the plan with computed torque, as ``simulate`` by hand does.
 
@@ -171,6 +172,7 @@ def test_plan_simulate_checks_the_path_with_computed_torque(tmp_path, sim_limit,
         assert (out / figure).read_bytes().startswith(PNG_SIGNATURE)
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_plan_with_payload_plans_for_the_loaded_robot(tmp_path):
     """--payload: the API's plan for ``with_payload``; the check run carries it too."""
     out = tmp_path / "plan"
@@ -208,6 +210,7 @@ def test_simulate_path_follows_the_saved_path_as_the_api(planned, tmp_path):
                                "duration_s": timed.duration}
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_simulate_from_repeats_a_path_run_exactly(planned, tmp_path):
     """``simulate --from`` a --path run's summary follows the same path: the same result."""
     file = planned[0] / "timed_path.json"

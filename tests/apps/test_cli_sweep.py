@@ -87,6 +87,7 @@ def vertical(tmp_path_factory):
     return robot, robot.inverse_kinematics(VERTICAL_START)
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_sweep_without_a_threshold_writes_its_runs_and_says_why(tmp_path, vertical):
     """Vertical robot, k = 100 s: exit 0, every file, the reason and a k to try.
 
@@ -143,6 +144,7 @@ def test_sweep_finds_the_threshold_above_the_old_bound(tmp_path, vertical):
     assert status[(PERIOD, gains[1])] in ("unstable", "diverged")
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_sweep_of_computed_torque_sweeps_its_natural_frequency(tmp_path):
     """``--controllers computed-torque``: each row is the run of kp = w^2, kd = 2 w.
 
@@ -221,6 +223,7 @@ SWEEP_ARGV = ("--robot", "dextar", "--start", "0.0", "-0.15", "--goal", "-0.02",
               "--serial")
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_sweep_from_its_summary_repeats_the_rows(tmp_path):
     """``sweep --from summary.json`` gives identical rows; options beside it win.
 
@@ -292,6 +295,7 @@ def test_sweep_from_refuses_other_summaries_and_changed_robots(tmp_path, capsys)
         f"the robot's file five.urdf is not the one of {first / 'summary.json'}: sha256 ")
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_simulate_end_time_runs_past_the_reach(tmp_path):
     """``simulate --end-time 3`` after the 2 s reach: 3 s of run, the goal held after 2 s.
 
@@ -327,6 +331,7 @@ def test_simulate_end_time_runs_past_the_reach(tmp_path):
     assert SimulationResult.load(follows / "result.npz").t[-1] == pytest.approx(0.4)
 
 
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_simulate_end_time_with_a_path(tmp_path, capsys):
     """With --path the run's length is --end-time (or --duration, its older spelling).
 

@@ -111,7 +111,7 @@ def test_verdict_agrees_with_brute_force(robot, duration):
         assert f"a factor {result.duration_factor:.4g} (uniform time scaling)" in str(result)
 
 
-@pytest.mark.parametrize("duration", [d for d in DURATIONS if d < 1.0])
+@pytest.mark.parametrize("duration", [0.6, 0.98])  # far from and near the boundary
 def test_duration_factor_is_the_smallest_that_fits(robot, duration):
     """Retimed by k the reach fits; by k (1 - 1e-5) or 0.99 k it does not (oracle)."""
     k = check_feasible(robot, reach(duration), torque_limit=LIMIT).duration_factor

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from scipy.sparse import coo_matrix
 
 import pinfivebar
 from pinfivebar import ComputedTorqueController, FiveBarGeometry, MotorModel, simulate
@@ -55,19 +56,24 @@ def _lp_duration(model, start, goal, limit, n=1500):
         a_rows.append(h @ dq)
         b_rows.append(h @ ddq + model.coriolis_forces(q, dq))
     a, b = np.array(a_rows), np.array(b_rows)
-    rows, rhs = [], []
+    rows, cols, vals, rhs = [], [], [], []
+    r = 0
     for i in range(n):
         for point in (i, i + 1):  # the interval's torque at both of its ends
             for k in range(2):
-                row = np.zeros(n + 1)
-                # a u_i + b x_point with u_i = (x_{i+1} - x_i) / (2 ds)
-                row[i] -= a[point, k] / (2 * ds)
-                row[i + 1] += a[point, k] / (2 * ds)
-                row[point] += b[point, k]
-                rows += [row, -row]
-                rhs += [limit, limit]
+                for sign in (1.0, -1.0):
+                    # sign * (a u_i + b x_point) <= limit, u_i = (x_{i+1} - x_i) / (2 ds)
+                    entries = {i: -a[point, k] / (2 * ds), i + 1: a[point, k] / (2 * ds)}
+                    entries[point] += b[point, k]
+                    for col, val in entries.items():
+                        rows.append(r)
+                        cols.append(col)
+                        vals.append(sign * val)
+                    rhs.append(limit)
+                    r += 1
+    matrix = coo_matrix((vals, (rows, cols)), shape=(r, n + 1)).tocsr()
     bounds = [(0.0, 0.0)] + [(0.0, None)] * (n - 1) + [(0.0, 0.0)]
-    res = linprog(-np.ones(n + 1), A_ub=np.array(rows), b_ub=np.array(rhs), bounds=bounds,
+    res = linprog(-np.ones(n + 1), A_ub=matrix, b_ub=np.array(rhs), bounds=bounds,
                   method="highs")
     assert res.status == 0, res.message
     sd = np.sqrt(np.maximum(res.x, 0.0))

@@ -116,6 +116,7 @@ def viridis_values(pixels: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("geometry", [FiveBarGeometry.tutorial(), FiveBarGeometry.dextar()],
                          ids=["tutorial", "dextar"])
+@pytest.mark.slow  # seconds of runs: in the slow half (.ci/run)
 def test_reachable_legend_shows_the_colours_of_the_map(geometry):
     """The legend's reachable entry shows the map's colours, from the least to the most
     dexterous cell drawn, and no colour the region does not have.
