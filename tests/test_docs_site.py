@@ -123,8 +123,14 @@ def test_figures_are_on_the_site(site):
     assert all((site / path).is_file() for path in shown)
 
 
+#: Pages whose code takes seconds (time-optimal planning on both backends): slow half.
+SLOW_PAGES = {"how-to/fastest-cycle.md"}
+
+
 @pytest.mark.usefixtures("backend")
-@pytest.mark.parametrize("page", PAGES_WITH_CODE)
+@pytest.mark.parametrize("page", [
+    pytest.param(page, marks=pytest.mark.slow) if page in SLOW_PAGES else page
+    for page in PAGES_WITH_CODE])
 def test_page_code_runs_and_prints_what_the_page_shows(page, tmp_path, monkeypatch):
     """Each Python block of a page runs, in order, and prints the output shown under it."""
     text = (DOCS / page).read_text(encoding="utf-8")

@@ -26,7 +26,7 @@ def _peak_torque(robot, reference) -> float:
 
 
 def test_cycle_within_limits_with_stops_at_pick_and_place(lab_robot):
-    cycle = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02)
+    cycle = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02, grid=40)
     assert cycle.cycle_time == pytest.approx(cycle.outbound.duration + cycle.inbound.duration)
     assert cycle.inbound.start_time == pytest.approx(cycle.outbound.end_time)
     ratio = _peak_torque(lab_robot, cycle)
@@ -56,8 +56,8 @@ def test_blend_search_beats_given_radii(lab_robot):
 
 
 def test_payload_on_the_outbound_leg(lab_robot):
-    empty = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02)
-    loaded = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02, payload=1.0)
+    empty = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02, grid=40)
+    loaded = pick_and_place(lab_robot, PICK, PLACE, HEIGHT, blend=0.02, payload=1.0, grid=40)
     assert loaded.outbound.duration > empty.outbound.duration
     assert loaded.inbound.duration == pytest.approx(empty.inbound.duration, rel=1e-9)
     assert _peak_torque(lab_robot.with_payload(1.0), loaded.outbound) <= 1 + 1e-6

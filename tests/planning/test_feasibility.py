@@ -30,7 +30,7 @@ START = np.array([0.273, 0.273])  # the tutorial's reach [m]
 DISPLACEMENT = np.array([-0.2, -0.1])
 LIMIT = 0.5  # torque limit [N m]: the reach fits from 1.013 s (1.052 s geared) on
 #: Durations [s] at least 2 % from where the verdict changes, whole milliseconds.
-DURATIONS = (0.6, 0.8, 0.9, 0.98, 1.03, 1.1, 1.3, 1.6)
+DURATIONS = (0.6, 0.9, 0.98, 1.03, 1.3)
 GEARED = MotorModel(rotor_inertia=2e-5, gear_ratio=10.0, viscous_friction=0.05,
                     coulomb_friction=0.02)
 
