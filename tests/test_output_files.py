@@ -380,3 +380,43 @@ if given is not None:
     @given(json_values)
     def test_json_text_is_strict_for_any_content(value):
         assert json.loads(json_text(value), parse_constant=refuse_json) == finite_or_none(value)
+
+
+def test_write_urdf_replaces_both_files_or_neither(tmp_path, monkeypatch):
+    """Issue 27: a sidecar that cannot be written left the user's URDF replaced."""
+    import os
+
+    from pinfivebar import FiveBarGeometry
+    from pinfivebar.exceptions import OutputPathError
+
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text("the user's URDF")
+    (tmp_path / "robot.yaml").mkdir()  # the sidecar's destination is a folder
+    with pytest.raises(OutputPathError, match="robot.yaml"):
+        FiveBarGeometry.tutorial().write_urdf(urdf)
+    assert urdf.read_text() == "the user's URDF"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.urdf", "robot.yaml"]
+
+    # A failure while renaming (the second rename): the first file is put back.
+    (tmp_path / "robot.yaml").rmdir()
+    (tmp_path / "robot.yaml").write_text("the user's sidecar")
+    real_replace, calls = os.replace, []
+
+    def failing_replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    with pytest.raises(OSError, match="No space left"):
+        FiveBarGeometry.tutorial().write_urdf(urdf)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert urdf.read_text() == "the user's URDF"
+    assert (tmp_path / "robot.yaml").read_text() == "the user's sidecar"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.urdf", "robot.yaml"]
+
+    # And when both can be written, both are replaced.
+    FiveBarGeometry.tutorial().write_urdf(urdf)
+    assert "<robot" in urdf.read_text() and "closed_loop" in (tmp_path / "robot.yaml").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.urdf", "robot.yaml"]

@@ -14,11 +14,12 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import stat
 import threading
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -116,6 +117,71 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
             f.write(text)
 
     return atomic_write(path, _write)
+
+
+def atomic_write_texts(files: Sequence[tuple[str | os.PathLike, str]]) -> list[Path]:
+    """Write several files as a set (UTF-8): all of them are replaced, or none.
+
+    Every destination is checked and every text written to a temporary file beside it
+    first; only then are the files renamed into place, each existing one kept in a
+    backup until all are in. A failure before the renames (a destination that cannot be
+    written, a full disk) replaces nothing; a failure during them puts the replaced files
+    back from their backups.
+
+    Args:
+        files: (destination, text) pairs.
+
+    Returns:
+        The destinations, as given.
+
+    Raises:
+        OutputPathError: If a destination cannot be written (see :func:`atomic_write`).
+        OSError: If a text cannot be written.
+    """
+    checked = [(*check_destination(path), text) for path, text in files]
+    with _removed_on_sigterm() as pending:
+        temps: list[str] = []
+        backups: list[str] = []  # hard links (or copies) of the files being replaced
+        replaced: list[tuple[str, Path]] = []  # (backup, target) of each file renamed in
+        try:
+            for dest, target, text in checked:
+                _make_folder(dest, target.parent)
+                tmp = os.path.join(target.parent,
+                                   f".{target.name[:120]}.{uuid.uuid4().hex[:12]}.tmp")
+                pending.add(tmp)
+                temps.append(tmp)
+                with open(tmp, "x", encoding="utf-8") as f:
+                    f.write(text)
+                umask = os.umask(0)
+                os.umask(umask)
+                os.chmod(tmp, 0o666 & ~umask)
+            for dest, target, _ in checked:
+                _check_replaceable(dest, target)
+            for tmp, (_, target, _) in zip(temps, checked, strict=True):
+                backup = ""
+                if os.path.lexists(target):
+                    backup = f"{tmp}.old"
+                    pending.add(backup)
+                    backups.append(backup)
+                    try:
+                        os.link(target, backup)
+                    except OSError:  # a file system without hard links
+                        shutil.copy2(target, backup)
+                os.replace(tmp, target)
+                replaced.append((backup, target))
+        except BaseException:
+            for backup, target in reversed(replaced):  # put the replaced files back
+                if backup:
+                    os.replace(backup, target)
+                else:
+                    os.unlink(target)  # it did not exist before
+            raise
+        finally:
+            for name in temps + backups:
+                if os.path.lexists(name):
+                    os.unlink(name)
+                pending.discard(name)
+    return [dest for dest, _, _ in checked]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

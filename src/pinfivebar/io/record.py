@@ -19,7 +19,7 @@ import weakref
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_texts
 from ..exceptions import PinFiveBarError, RobotFileError
 from ..model.settings import Settings
 from ..robot import Robot
@@ -154,10 +154,10 @@ class RobotRecord:
         """
         folder = Path(directory)
         path = folder / Path(self.file_name).name
-        atomic_write_text(path, self.file_text)
-        sidecar = None
-        if self.sidecar_text:
-            sidecar = atomic_write_text(folder / f"{path.stem}.yaml", self.sidecar_text)
+        sidecar = folder / f"{path.stem}.yaml" if self.sidecar_text else None
+        # The robot's files as a set: both replaced, or neither.
+        atomic_write_texts([(path, self.file_text)]
+                           + ([(sidecar, self.sidecar_text)] if sidecar is not None else []))
         known = {f.name for f in fields(Settings)}
         try:
             settings = Settings(**{k: v for k, v in self.settings.items() if k in known})

@@ -246,17 +246,21 @@ class FiveBarGeometry:
     def write_urdf(self, path: str | os.PathLike) -> Path:
         """Write the URDF to ``path`` and its sidecar beside it (same stem, ``.yaml``).
 
-        Both files are written atomically.
+        Both files are written as a set: both are replaced, or neither (a sidecar that
+        cannot be written leaves an existing URDF as it was).
 
         Args:
             path: Destination of the URDF file.
 
         Returns:
             The URDF path.
+
+        Raises:
+            OutputPathError: If either file cannot be written (nothing is replaced).
         """
-        from .._io import atomic_write_text
+        from .._io import atomic_write_texts
 
         urdf_path = Path(path)
-        atomic_write_text(urdf_path, self.urdf_string())
-        atomic_write_text(urdf_path.with_suffix(".yaml"), self.sidecar_string())
+        atomic_write_texts([(urdf_path, self.urdf_string()),
+                            (urdf_path.with_suffix(".yaml"), self.sidecar_string())])
         return urdf_path
