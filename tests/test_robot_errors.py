@@ -171,7 +171,8 @@ def test_motors_differ_from_free_motions(urdf, motors):
 @pytest.mark.usefixtures("backend")
 def test_urdf_without_sidecar_is_a_serial_tree(urdf):
     """No sidecar: every joint is a motor and loop-only methods say why they cannot run."""
-    robot = pinfivebar.load_robot(urdf)
+    with pytest.warns(UserWarning, match="has no sidecar"):
+        robot = pinfivebar.load_robot(urdf)
     assert not robot.is_closed and robot.n_motors == 4
     with pytest.raises(InvalidInputError, match="inverse_kinematics needs a robot with a loop "
                                                 "closure; 'fivebar' is a serial tree"):

@@ -80,6 +80,7 @@ def test_copied_urdf_without_sidecar_is_serial(pendulum, tmp_path):
     alone = tmp_path / "alone" / "dextar.urdf"
     alone.parent.mkdir()
     shutil.copy(urdf, alone)
-    robot = pinfivebar.load_robot(alone)
+    with pytest.warns(UserWarning, match="has no sidecar"):
+        robot = pinfivebar.load_robot(alone)
     assert not robot.is_closed
     assert robot.motor_joints == ("motor_left", "passive_left", "motor_right", "passive_right")

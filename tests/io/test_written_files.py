@@ -57,7 +57,8 @@ def test_pinocchio_reads_the_friction_without_the_sidecar(tmp_path):
     with_sidecar = pf.load_robot(urdf)
     assert with_sidecar.motors == (LEFT, RIGHT)
     urdf.with_suffix(".yaml").unlink()
-    alone = pf.load_robot(urdf)
+    with pytest.warns(UserWarning, match="has no sidecar"):
+        alone = pf.load_robot(urdf)
     assert not alone.is_closed
     for robot in (with_sidecar, alone):
         i = [int(robot.model.joints[robot.model.getJointId(n)].idx_v)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import difflib
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +28,18 @@ def default_robot_path() -> Path:
     return Path(__file__).resolve().parents[1] / "data" / "fivebar.urdf"
 
 
+#: The keys a sidecar may hold: the Extended-URDF convention's and pinfivebar's.
+SIDECAR_KEYS = ("closed_loop", "type", "name_mot", "gravity", "effector", "motors")
+#: The file names looked for beside a URDF, ``<stem>`` + each of these.
+SIDECAR_SUFFIXES = (".yaml", ".yml")
+
+
 def _read_sidecar(path: Path) -> dict:
     try:
         text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise RobotFileError(f"sidecar {path} is not UTF-8 text: {exc.reason} at byte "
+                             f"{exc.start}") from exc
     except OSError as exc:
         raise RobotFileError(f"cannot read sidecar {path}: {exc.strerror}") from exc
     try:
@@ -39,7 +50,41 @@ def _read_sidecar(path: Path) -> dict:
         raise RobotFileError(
             f"sidecar {path} must be a mapping with keys closed_loop, type, name_mot; got "
             f"{type(content).__name__}")
+    for key in content:
+        if key not in SIDECAR_KEYS:
+            close = difflib.get_close_matches(str(key), SIDECAR_KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            warnings.warn(f"sidecar {path}: unknown key {key!r}{hint}, ignored; the keys "
+                          f"pinfivebar reads: {list(SIDECAR_KEYS)}", UserWarning,
+                          stacklevel=4)
     return content
+
+
+def _find_sidecar(urdf: Path) -> Path | None:
+    """The sidecar beside a URDF (``<stem>.yaml`` or ``.yml``; beside a link's target too).
+
+    Raises:
+        RobotFileError: If such a name exists but is not a regular file (a directory).
+    """
+    places = [urdf]
+    if urdf.is_symlink():
+        places.append(Path(os.path.realpath(urdf)))
+    for place in places:
+        for suffix in SIDECAR_SUFFIXES:
+            candidate = place.with_suffix(suffix)
+            if candidate.is_file():
+                return candidate
+            if candidate.exists():
+                raise RobotFileError(
+                    f"the sidecar {candidate} beside {urdf} is not a file (a directory?): "
+                    "pass sidecar=... or remove it")
+    return None
+
+
+def _looks_closed(model: pin.Model) -> bool:
+    """True for a tree of two or more chains from the base with four or more joints."""
+    roots = sum(1 for j in range(1, model.njoints) if model.parents[j] == 0)
+    return roots >= 2 and model.njoints - 1 >= 4
 
 
 def _parse_sidecar(content: dict, path: Path
@@ -148,7 +193,11 @@ def load_robot(
     Args:
         path: URDF (or ``.xml`` MJCF) file; None loads the embedded default robot (the
             tutorial's).
-        sidecar: Sidecar file; None looks for ``<stem>.yaml`` beside the URDF.
+        sidecar: Sidecar file; None looks for ``<stem>.yaml`` (or ``.yml``) beside the URDF,
+            and beside the file it links to if it is a symbolic link. A URDF of two or more
+            chains with four or more joints and no sidecar loads as a tree with a
+            ``UserWarning``; unknown sidecar keys are warned about, with the closest
+            valid one.
         working_mode: Elbow signs for inverse kinematics, see :mod:`pinfivebar.model.modes`.
         assembly_mode: Side on which the distal links meet, see :mod:`pinfivebar.model.modes`.
         gravity: Gravity vector [m/s^2] overriding the sidecar's (default (0, 0, -9.81)).
@@ -187,8 +236,13 @@ def load_robot(
             f"settings must be a pinfivebar Settings, got {type(settings).__name__}")
     model = _build_model(urdf, settings or Settings())
     if sidecar is None:
-        candidate = urdf.with_suffix(".yaml")
-        sidecar_path = candidate if candidate.is_file() else None
+        sidecar_path = _find_sidecar(urdf)
+        if sidecar_path is None and _looks_closed(model):
+            warnings.warn(
+                f"{urdf} has no sidecar ({urdf.stem}.yaml or .yml beside it), so it loads as "
+                f"an open tree whose {model.njoints - 1} joints are all motors; a five-bar "
+                "needs its sidecar (closed_loop, type, name_mot): pass sidecar=...",
+                UserWarning, stacklevel=2)
     else:
         sidecar_path = Path(sidecar)
         if not sidecar_path.is_file():
