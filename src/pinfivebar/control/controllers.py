@@ -255,7 +255,9 @@ class Controller:
         self._law = None if kind is None else ModelLaw(
             kind, self._pd_offset, _law_reference(kind, self.samples.a, self.samples.xdd),
             self.kp, self.kd, type1_tolerance(robot.legs, robot.settings.singular_tolerance),
-            friction=self._law_friction)
+            # Only a robot with friction has any to compensate (no per-tick work otherwise).
+            friction=self._law_friction and bool(np.any(robot.model.damping)
+                                                 or np.any(robot.model.friction)))
 
     #: Whether a model-based law adds the joints' friction (see ModelLaw.friction).
     _law_friction = False

@@ -46,6 +46,7 @@ from .._validation import as_positive_float
 from ..control.controllers import reference_samples
 from ..control.reference import Reference, check_reference
 from ..exceptions import InvalidInputError
+from .limits import as_limit
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -160,8 +161,8 @@ def check_feasible(robot: Robot, reference: Reference, *, torque_limit=None,
     """
     check_reference(reference)
     n = robot.n_motors
-    tau_max = _limit(torque_limit, robot.effort_limit, n, "torque_limit", "N m")
-    v_max = _limit(speed_limit, robot.velocity_limit, n, "speed_limit", "rad/s")
+    tau_max = as_limit(torque_limit, n, "torque_limit", "N m", robot.effort_limit)
+    v_max = as_limit(speed_limit, n, "speed_limit", "rad/s", robot.velocity_limit)
     rate = as_positive_float(rate, "rate [Hz]")
     start, end = float(reference.start_time), float(reference.end_time)
     span = (end - start) * rate
@@ -173,7 +174,7 @@ def check_feasible(robot: Robot, reference: Reference, *, torque_limit=None,
     times = np.linspace(start, end, count)
     samples = reference_samples(robot, reference, times)
     q, v, a = (np.array(x, dtype=float) for x in (samples.q, samples.v, samples.a))
-    quad, lin, static = _torque_terms(robot, q, v, a)
+    quad, lin, static = _torque_terms(robot, times, q, v, a)
     tau = quad + lin + static
     torque_ratios = _ratio(tau, tau_max)
     speed_ratios = _ratio(v, v_max)
@@ -196,52 +197,22 @@ def check_feasible(robot: Robot, reference: Reference, *, torque_limit=None,
     return Feasibility(**result, reason=reason)
 
 
-def _limit(value: object, default: np.ndarray, n: int, name: str, unit: str) -> np.ndarray:
-    """A torque or speed limit as a vector of n numbers > 0 (inf allowed).
-
-    The robot's own limits (``value`` None) of 0 or less mean none, as in ``simulate``.
-    """
-    if value is None:
-        default = np.asarray(default, dtype=float)
-        return np.where(default > 0.0, default, np.inf)
-    valid = (f"{name} must be > 0 [{unit}] (inf: none), one number or one per motor "
-             f"({n}), got {value!r}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(valid) from exc
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,) or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
-        raise InvalidInputError(valid)
-    return arr
-
-
 def _ratio(values: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """|values| / limit per sample and motor, 0 where the limit is infinite."""
     finite = np.isfinite(limit)
     return np.where(finite, np.abs(values) / np.where(finite, limit, 1.0), 0.0)
 
 
-def _torque_terms(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _torque_terms(robot: Robot, times: np.ndarray, q: np.ndarray, v: np.ndarray,
+                  a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The terms A (inertial and velocity-product), B (viscous), C (gravity, Coulomb).
 
     tau = A + B + C is :meth:`Robot.motor_torque`; under t -> k t it is A/k^2 + B/k + C.
-    Friction is S^T (b S v + c sign(S v)): F(2 v) - F(v) is its viscous part at v and
-    2 F(v) - F(2 v) its Coulomb part.
+    They are :meth:`Robot.path_dynamics` along the samples with the path parameter the
+    time itself (s_dot = 1, s_ddot = 0): A = b, B = f, C = c, in one backend call.
     """
-    quad, lin, static = (np.empty_like(q) for _ in range(3))
-    zero = np.zeros(q.shape[1])
-    for i in range(len(q)):
-        full = robot.inverse_dynamics(q[i], v[i], a[i])
-        gravity = robot.inverse_dynamics(q[i], zero, zero)
-        once = robot.friction_torque(q[i], v[i])
-        twice = robot.friction_torque(q[i], 2.0 * v[i])
-        quad[i] = full - gravity
-        lin[i] = twice - once
-        static[i] = gravity + 2.0 * once - twice
-    return quad, lin, static
+    terms = robot.path_dynamics(times, q, v, a)
+    return terms.b, terms.f, terms.c
 
 
 def _first_exceeding(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -474,8 +474,8 @@ def _refine(s: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _ratios(robot: Robot, path: Path, s: np.ndarray, speed: np.ndarray,
             torque_limit: np.ndarray, speed_limit: np.ndarray, dense: np.ndarray,
-            clock: list[float]) -> tuple[float, float, np.ndarray]:
-    """Largest |tau|/limit and |q_dot|/limit of a profile at dense points; per interval."""
+            clock: list[float]) -> tuple[float, float]:
+    """Largest |tau|/limit and |q_dot|/limit of a profile at dense points."""
     x = np.interp(dense, s, speed**2)  # s_dot^2 is linear in s on each interval
     ds = np.diff(s)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -490,9 +490,7 @@ def _ratios(robot: Robot, path: Path, s: np.ndarray, speed: np.ndarray,
     tau = dyn.a * u[:, None] + dyn.b * x[:, None] + dyn.c + dyn.f * sd[:, None]
     torque = np.abs(tau) / torque_limit[None, :]
     speed_ratio = np.abs(grid.dq) * sd[:, None] / speed_limit[None, :]
-    per_interval = np.zeros(len(ds))
-    np.maximum.at(per_interval, interval, np.max(torque, axis=1))
-    return float(np.max(torque)), float(np.max(speed_ratio)), per_interval
+    return float(np.max(torque)), float(np.max(speed_ratio))
 
 
 def _grid(path: Path, s0: float, s1: float, n_grid: int) -> np.ndarray:
@@ -537,8 +535,8 @@ def _time_piece(robot: Robot, path: Path, s0: float, s1: float, n_grid: int,
         if speed is None:
             break
         fine_s, fine_speed = _refine(s, speed)
-        torque_ratio, speed_ratio, _ = _ratios(robot, path, fine_s, fine_speed, torque_limit,
-                                               speed_limit, _dense_points(s, speed), clock)
+        torque_ratio, speed_ratio = _ratios(robot, path, fine_s, fine_speed, torque_limit,
+                                            speed_limit, _dense_points(s, speed), clock)
         feasible = torque_ratio <= 1.0 + _SLACK and speed_ratio <= 1.0 + _SLACK
         if feasible:
             best = (fine_s, fine_speed, torque_ratio, speed_ratio)
@@ -624,10 +622,8 @@ def time_optimal(robot: Robot, path: Path, *, torque_limit=None, speed_limit=Non
     elif path.dim != n:
         raise InvalidInputError(
             f"a joint-space path for this robot must have {n} coordinates, got {path.dim}")
-    torques = as_limit(robot.effort_limit if torque_limit is None else torque_limit, n,
-                       "torque_limit [N m]")
-    speeds = as_limit(robot.velocity_limit if speed_limit is None else speed_limit, n,
-                      "speed_limit [rad/s]")
+    torques = as_limit(torque_limit, n, "torque_limit", "N m", robot.effort_limit)
+    speeds = as_limit(speed_limit, n, "speed_limit", "rad/s", robot.velocity_limit)
     if not np.all(np.isfinite(torques)) and not np.all(np.isfinite(speeds)) \
             and acceleration_limit is None:
         raise InvalidInputError(
@@ -635,7 +631,7 @@ def time_optimal(robot: Robot, path: Path, *, torque_limit=None, speed_limit=Non
             f"torque limits {torques.tolist()} N m and speed limits {speeds.tolist()} rad/s; "
             "pass torque_limit=... or speed_limit=...")
     accel = None if acceleration_limit is None else as_limit(
-        acceleration_limit, 2, "acceleration_limit [m/s^2]")
+        acceleration_limit, 2, "acceleration_limit", "m/s^2", per="axis")
     if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 10:
         raise InvalidInputError(f"grid must be an integer >= 10 (intervals), got {grid!r}")
     boundary = []
