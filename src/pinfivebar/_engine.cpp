@@ -846,28 +846,52 @@ void State::symmetric_mass() {
 }
 
 // Newton on the passive angles of y = (q, v) from the current ones (on cdata), then the passive
-// speeds v_p = -J_p^-1 J_a_m v_m. False on a non-finite residual, an exactly singular J_p or no
+// speeds v_p = -J_p^-1 J_a_m v_m. Near a type 2 singularity (|det J_p| < det_tolerance), where the
+// passive angles alone cannot close the loop, the minimum-norm step over every joint,
+// J_c^T (J_c J_c^T)^-1 r, and the same correction of the speeds (J_c keeps its rank there), as the
+// Python backend does. False on a non-finite residual, an exactly singular J_c J_c^T or no
 // convergence in projection_max_iterations residual evaluations (y is then unchanged).
 bool State::project(Eigen::VectorXd & y) {
   qw = y.head(nv);
   Eigen::Matrix2d jp;
   double det = 0.0;
   bool converged = false;
+  const auto min_norm = [this](const Eigen::Vector2d & r, Eigen::VectorXd & out) {
+    const double a = pjc.row(0).squaredNorm(), b = pjc.row(0).dot(pjc.row(1)), c = pjc.row(1).squaredNorm();
+    const double d = a * c - b * b;
+    if (!(std::abs(d) >= std::numeric_limits<double>::min())) return false;
+    const Eigen::Vector2d w((c * r[0] - b * r[1]) / d, (a * r[1] - b * r[0]) / d);
+    out = pjc.transpose() * w;
+    return true;
+  };
+  Eigen::VectorXd step;
   for (int it = 0; it < settings.projection_max_iterations && !converged; ++it) {
     pin::computeJointJacobians(model, cdata, qw);
     const Eigen::Vector3d r = closure_terms(*this, cdata, pja, pjb, pjc);
     jp = passive_block(pjc);
     det = jp.determinant();
-    if (!std::isfinite(r.norm()) || !(std::abs(det) >= std::numeric_limits<double>::min())) return false;
+    if (!std::isfinite(r.norm())) return false;
     converged = r.norm() <= settings.projection_tolerance;
-    if (!converged) newton_update(jp, det, r, qw);
+    if (converged) break;
+    if (std::abs(det) >= det_tolerance) {
+      newton_update(jp, det, r, qw);
+    } else {
+      if (!min_norm(r.head<2>(), step)) return false;
+      qw -= step;
+    }
   }
   if (!converged) return false;
-  Eigen::Vector2d w = Eigen::Vector2d::Zero();  // J_a_m v_m
-  for (const int k : motor_idx) w += pjc.col(k) * y[nv + k];
   y.head(nv) = qw;
-  y[nv + p0] = -(jp(1, 1) * w[0] - jp(0, 1) * w[1]) / det;
-  y[nv + p1] = -(jp(0, 0) * w[1] - jp(1, 0) * w[0]) / det;
+  if (std::abs(det) >= det_tolerance) {
+    Eigen::Vector2d w = Eigen::Vector2d::Zero();  // J_a_m v_m
+    for (const int k : motor_idx) w += pjc.col(k) * y[nv + k];
+    y[nv + p0] = -(jp(1, 1) * w[0] - jp(0, 1) * w[1]) / det;
+    y[nv + p1] = -(jp(0, 0) * w[1] - jp(1, 0) * w[0]) / det;
+  } else {
+    const Eigen::Vector2d jv = pjc * y.tail(nv);
+    if (!min_norm(jv, step)) return false;
+    y.tail(nv) -= step;
+  }
   return true;
 }
 

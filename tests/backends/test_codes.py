@@ -40,13 +40,13 @@ def test_engine_coulomb_deadband_is_pythons():
 def test_engine_status_codes_are_pythons():
     """The engine's outcomes are Status members of the same names and values.
 
-    The others (a fold, the tracking bound) are found by Python after a run.
+    The other (the tracking bound) is found by Python after a run.
     """
     from pinfivebar import _engine
 
     assert _engine.STATUS == {s.name: s.value for s in ENGINE_STATUSES}
     python_only = set(Status) - set(ENGINE_STATUSES)
-    assert python_only == {Status.TYPE2_FOLD, Status.TRACKING}
+    assert python_only == {Status.TRACKING}
     assert not {s.value for s in python_only} & set(_engine.STATUS.values())
 
 

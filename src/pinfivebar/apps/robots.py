@@ -39,6 +39,7 @@ FAMILIES: dict[str, Callable[[], FiveBarGeometry] | None] = {
     "dextar": FiveBarGeometry.dextar,
     "pantograph": FiveBarGeometry.pantograph,
     "vertical": FiveBarGeometry.vertical,
+    "bordalba": FiveBarGeometry.bordalba,
 }
 
 #: Smallest type 1 measure and type 2 measure (dimensionless sines, see

@@ -67,8 +67,7 @@ class Status(enum.IntEnum):
     NON_FINITE = 2
     PROJECTION = 3
     CONTROLLER = 4
-    TYPE2_FOLD = 5
-    TRACKING = 6
+    TRACKING = 6  # (5 was a fold through a type 2 singularity: now a recorded crossing)
 
     def reason(self, **values: object) -> str:
         """The sentence that explains this outcome, with its numbers filled in."""
@@ -87,8 +86,6 @@ _REASONS = {
     Status.PROJECTION: "the loop could not be closed: projection onto the loop did not "
                        "converge",
     Status.CONTROLLER: "the controller failed: {error}",
-    Status.TYPE2_FOLD: "the loop passed through a type 2 singularity into the other "
-                       "assembly mode at t = {time:.6g} s",
     Status.TRACKING: "the motor tracking error exceeded {max_error:.6g} rad",
 }
 

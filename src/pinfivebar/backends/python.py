@@ -293,25 +293,42 @@ class PythonBackend:
         """Project a drifting state y = (q, v) back onto the loop in place.
 
         Newton steps on the passive angles from the current ones (so the state stays on
-        its own branch of the loop), then the passive speeds that close the loop.
+        its own branch of the loop), then the passive speeds that close the loop. Near a
+        type 2 singularity (|det J_p| below ``topology.det_tolerance``), where the passive
+        angles alone cannot close the loop, the step is the minimum-norm one over every
+        joint, ``J_c^T (J_c J_c^T)^-1 r`` (J_c keeps its rank there), and so is the speed
+        correction.
         """
         nv, m, p = self._model.nv, self._m, self._p
         s = self._settings
+        det_tolerance = self._topology.det_tolerance
         q = y[:nv].copy()
         for _ in range(s.projection_max_iterations):
             residual, jc = self._closure_terms(q)
             jp = jc[:, p]
             det = _det2(jp)
             norm = float(np.linalg.norm(residual))
-            if not math.isfinite(norm) or abs(det) < _TINY:
+            if not math.isfinite(norm):
                 return False
             if norm <= s.projection_tolerance:
                 break
-            q[p] -= np.linalg.solve(jp, residual[:2])
+            if abs(det) >= det_tolerance:
+                q[p] -= np.linalg.solve(jp, residual[:2])
+            else:
+                step = _min_norm_step(jc, residual[:2])
+                if step is None:
+                    return False
+                q -= step
         else:
             return False
         y[:nv] = q
-        y[nv + p] = -np.linalg.solve(jp, jc[:, m] @ y[nv + m])
+        if abs(det) >= det_tolerance:
+            y[nv + p] = -np.linalg.solve(jp, jc[:, m] @ y[nv + m])
+        else:
+            step = _min_norm_step(jc, jc @ y[nv:])
+            if step is None:
+                return False
+            y[nv:] -= step
         return True
 
     def hold(self, states: np.ndarray, tips: np.ndarray, start: int, n_steps: int,
@@ -459,6 +476,18 @@ class PythonBackend:
         if closed and stop == len(states) - 1:
             _place_closure_frames(model, cdata, self._frame_ids, states, tips, stop)
         return Status.OK, stop
+
+
+def _min_norm_step(jc: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+    """``J_c^T (J_c J_c^T)^-1 r``: the smallest change of every joint that removes ``r``.
+
+    None if ``J_c J_c^T`` is exactly singular (the closure Jacobian lost its rank).
+    """
+    a, b, c = float(jc[0] @ jc[0]), float(jc[0] @ jc[1]), float(jc[1] @ jc[1])
+    det = a * c - b * b
+    if not abs(det) >= _TINY:
+        return None
+    return jc.T @ (np.array([c * r[0] - b * r[1], a * r[1] - b * r[0]]) / det)
 
 
 def _place_closure_frames(model: pin.Model, cdata: pin.Data, frame_ids: tuple[int, int],

@@ -27,6 +27,7 @@ from ..backends.protocol import LAWS, ModelLaw
 from ..exceptions import InvalidInputError
 from ..model.kinematics import PATH_SINGULARITY_TOLERANCE, five_bar_point, type1_tolerance
 from ..model.modes import check_working_mode
+from ..robot.closure import endpoints
 from ..robot.paths import task_to_joint
 from .reference import Reference, check_reference
 
@@ -75,6 +76,10 @@ class ReferenceSamples(NamedTuple):
         x: Desired endpoint [m], shape (N, 2) (NaN for a serial robot).
         xd: Desired endpoint velocity [m/s], shape (N, 2).
         xdd: Desired endpoint acceleration [m/s^2], shape (N, 2).
+        q_tree: Desired tree configurations [rad], shape (N, nq), of a tree-space
+            reference (shape (0, 0) otherwise).
+        v_tree: Desired tree speeds [rad/s], shape (N, nv) (or (0, 0)).
+        a_tree: Desired tree accelerations [rad/s^2], shape (N, nv) (or (0, 0)).
     """
 
     t: np.ndarray
@@ -84,6 +89,9 @@ class ReferenceSamples(NamedTuple):
     x: np.ndarray
     xd: np.ndarray
     xdd: np.ndarray
+    q_tree: np.ndarray = np.zeros((0, 0))
+    v_tree: np.ndarray = np.zeros((0, 0))
+    a_tree: np.ndarray = np.zeros((0, 0))
 
 
 #: The last samples of each robot's references, by (path, grid, tolerance, the robot's
@@ -141,6 +149,8 @@ def _sample(robot: Robot, reference: Reference, times: np.ndarray,
     s = type(s)(*(np.asarray(a, dtype=float) for a in s))
     if not all(np.all(np.isfinite(a)) for a in s):
         raise InvalidInputError("reference.sample(times) returned non-finite values")
+    if reference.space == "tree":
+        return _tree_samples(robot, times, s)
     if reference.space == "task":
         if not robot.is_closed:
             raise InvalidInputError(
@@ -160,6 +170,25 @@ def _sample(robot: Robot, reference: Reference, times: np.ndarray,
     if robot.is_closed:
         x = np.array([robot.endpoint(q) for q in s.position])
     return ReferenceSamples(times, s.position, s.velocity, s.acceleration, x, nan, nan.copy())
+
+
+def _tree_samples(robot: Robot, times: np.ndarray, s) -> ReferenceSamples:
+    """The samples of a tree-space reference: its motor columns, and its endpoint."""
+    nq = robot.model.nq
+    if s.position.shape[1] != nq or s.velocity.shape[1] != robot.model.nv:
+        raise InvalidInputError(
+            f"a tree-space reference for {robot.model.name!r} must give nq = {nq} angles and "
+            f"nv = {robot.model.nv} speeds and accelerations per time, got "
+            f"{s.position.shape[1]} and {s.velocity.shape[1]}")
+    m = robot.motor_v_idx
+    if robot.is_closed:
+        x = endpoints(robot.model, robot.data, robot.topology, s.position)
+    else:
+        x = np.full((len(times), 2), np.nan)
+    nan = np.full((len(times), 2), np.nan)
+    return ReferenceSamples(times, s.position[:, m], s.velocity[:, m], s.acceleration[:, m],
+                            np.array(x, dtype=float), nan, nan.copy(), s.position, s.velocity,
+                            s.acceleration)
 
 
 class Controller:
@@ -186,6 +215,11 @@ class Controller:
     #: when the motors leave it by more than ``max_error`` and judges saturation by the
     #: tracking error. A virtual environment (:mod:`pinfivebar.haptics`) tracks nothing.
     tracks = True
+    #: Whether the controller feeds back the whole tree state (every joint, passive ones
+    #: included): the simulator then calls :meth:`tree_torque` instead of :meth:`torque`.
+    #: Such a law stays defined through type 2 singularities, where motor coordinates
+    #: (the arguments of :meth:`torque`) do not determine the state.
+    reads_tree_state = False
 
     def __init__(self, reference: Reference, kp: float | np.ndarray,
                  kd: float | np.ndarray, *, velocity_estimate: str = "measured") -> None:
@@ -378,6 +412,10 @@ class Controller:
             x, xd, xdd = (np.asarray(a, dtype=float).tolist() for a in s)
         if self.reference.space == "joint":
             return x, xd, xdd, xdd
+        if self.reference.space == "tree":
+            m = robot.motor_v_idx.tolist()
+            return [x[i] for i in m], [xd[i] for i in m], [xdd[i] for i in m], \
+                [xdd[i] for i in m]
         legs = self._legs
         if legs is None:
             one = reference_samples(robot, self.reference, np.array([t]))
@@ -399,6 +437,15 @@ class Controller:
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Motor torques [N m] at time t [s] and motor state (q [rad], v [rad/s])."""
         raise NotImplementedError
+
+    def tree_torque(self, t: float, q_tree: np.ndarray, v_tree: np.ndarray) -> np.ndarray:
+        """Motor torques [N m] at t [s] from the tree state (q_tree [rad], v_tree [rad/s]).
+
+        Called instead of :meth:`torque` when :attr:`reads_tree_state` is True.
+        """
+        raise NotImplementedError(
+            f"controller {self.name!r} does not feed back the tree state "
+            f"(reads_tree_state is False): call torque(t, q, v)")
 
     def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(offsets, gain)`` if the law is ``tau_k = offsets[k] - gain @ (q, v)``, else None.
@@ -440,6 +487,15 @@ class PDController(Controller):
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._evaluate(t, q, v)
+
+    def tree_torque(self, t: float, q_tree: np.ndarray, v_tree: np.ndarray) -> np.ndarray:
+        """Motor torques [N m] at t [s] from the tree state (q_tree [rad], v_tree [rad/s]).
+
+        Called instead of :meth:`torque` when :attr:`reads_tree_state` is True.
+        """
+        raise NotImplementedError(
+            f"controller {self.name!r} does not feed back the tree state "
+            f"(reads_tree_state is False): call torque(t, q, v)")
 
     def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The law as ``tau_k = offsets[k] - gain @ (q, v)`` on the bound grid, if it is one.

@@ -24,11 +24,13 @@ import numpy as np
 
 from .._validation import as_finite_float, as_positive_float, as_vector
 from ..exceptions import InvalidInputError
-from .reference import REFERENCE_SPACES, TrajectorySample
+from .reference import TrajectorySample
 
 __all__ = ["MinimumJerkPath", "minimum_jerk", "minimum_jerk_path"]
 
-_SPACES = REFERENCE_SPACES
+#: A minimum-jerk polynomial runs in task or joint space (in tree space it would leave
+#: the loop between its ends: a tree motion is a planning.TreeTrajectory).
+_SPACES = ("task", "joint")
 
 
 def _profile(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,14 +2,16 @@
 
 A reference is any object with
 
-- ``space``: ``"task"`` (endpoint positions [m]) or ``"joint"`` (motor angles [rad]);
+- ``space``: ``"task"`` (endpoint positions [m]), ``"joint"`` (motor angles [rad]) or
+  ``"tree"`` (the angles of every joint of the tree, passive ones included [rad]: a
+  motion that may cross a type 2 singularity, where motor coordinates break down);
 - ``start_time`` and ``end_time`` [s]: the motion's span (before it the reference holds
   its start, after it its goal, or whatever it defines there);
 - ``sample(t)``: a :class:`TrajectorySample` of positions, velocities and accelerations
   at a scalar time (arrays of shape (n,)) or at an array of N times (shape (N, n)).
 
 :class:`~pinfivebar.MinimumJerkPath` implements it, and so do the timed paths of
-:mod:`pinfivebar.planning`; controllers accept any object that does
+:mod:`pinfivebar.planning` and its tree trajectories (``TreeTrajectory``); controllers accept any object that does
 (:func:`check_reference` says what is missing).
 """
 
@@ -25,7 +27,7 @@ from ..exceptions import InvalidInputError
 __all__ = ["REFERENCE_SPACES", "Reference", "TrajectorySample", "check_reference"]
 
 #: The spaces a reference may live in.
-REFERENCE_SPACES = ("task", "joint")
+REFERENCE_SPACES = ("task", "joint", "tree")
 
 
 class TrajectorySample(NamedTuple):
@@ -49,14 +51,15 @@ class Reference(Protocol):
     """What a controller follows (see the module docstring).
 
     Attributes:
-        space: ``"task"`` (endpoint [m]) or ``"joint"`` (motor angles [rad]).
+        space: ``"task"`` (endpoint [m]), ``"joint"`` (motor angles [rad]) or ``"tree"``
+            (every joint of the tree [rad]).
         start_time: Time at which the motion starts [s].
         end_time: Time at which it ends [s] (>= ``start_time``).
     """
 
     @property
     def space(self) -> str:
-        """``"task"`` or ``"joint"``."""
+        """``"task"``, ``"joint"`` or ``"tree"``."""
         ...
 
     @property

@@ -223,6 +223,33 @@ class FiveBarGeometry:
                    motor_effort_limit=0.2, name="pantograph")
 
     @classmethod
+    def bordalba(cls, viscous_friction: float = 0.0) -> FiveBarGeometry:
+        """The five-bar of Bordalba, Porta and Ros (IROS 2018), with its measured parameters.
+
+        Motors 0.12 m apart; proximal links 0.20 m, 1.2093 kg, centre of mass at 0.11 m,
+        Izz 7e-3 kg m^2; distal links 0.15 m, 0.8925 kg, centre of mass at 0.0746 m, Izz
+        2.3e-3 kg m^2; motors +-1.4 N m and 40 rad/s; lying flat. Its distal links are
+        shorter than its proximal ones, so it meets type 2 singularities inside its
+        workspace, which it crosses to change assembly mode. The optional 0.5 kg end load of
+        the paper is :meth:`Robot.with_payload(0.5) <pinfivebar.Robot.with_payload>`.
+
+        Args:
+            viscous_friction: Each motor's viscous friction [N m s/rad] (the paper
+                measured 0.0176); 0: ideal motors.
+        """
+        proximal = Link(0.20, 1.2093, 0.11, 7e-3)
+        distal = Link(0.15, 0.8925, 0.0746, 2.3e-3)
+        friction = _finite(viscous_friction, "viscous_friction [N m s/rad]")
+        if friction < 0.0:
+            raise GeometryError(f"viscous_friction [N m s/rad] must be >= 0, got {friction}")
+        motors = None
+        if friction > 0.0:
+            motor = MotorModel(viscous_friction=friction)
+            motors = (motor, motor)
+        return cls(0.12, proximal, distal, proximal, distal, motor_effort_limit=1.4,
+                   motor_velocity_limit=40.0, name="bordalba", motors=motors)
+
+    @classmethod
     def vertical(cls) -> FiveBarGeometry:
         """The DexTAR-style five-bar mounted vertically: gravity -9.81 m/s^2 along -y."""
         geometry = cls.dextar(gravity=(0.0, -_STANDARD_GRAVITY, 0.0))

@@ -14,6 +14,7 @@ from .feasibility import Feasibility, check_feasible
 from .files import load_timed_path, save_timed_path
 from .path import Path, PathSample
 from .time_optimal import TimedPath, TimingReport, time_optimal
+from .tree_trajectory import TreeTrajectory
 
 __all__ = [
     "ADEPT_CYCLE",
@@ -23,6 +24,7 @@ __all__ = [
     "PathSample",
     "TimedPath",
     "TimingReport",
+    "TreeTrajectory",
     "check_feasible",
     "load_timed_path",
     "pick_and_place",

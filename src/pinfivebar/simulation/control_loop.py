@@ -62,6 +62,12 @@ class ControlLoop:
             raise InvalidInputError(
                 f"controller must be a pinfivebar Controller, got {type(controller).__name__}")
         check_controller(controller)
+        if controller.reads_tree_state:
+            raise InvalidInputError(
+                f"controller {controller_label(controller)} feeds back the whole tree state "
+                f"(passive joints included), which a device loop reading its motors' angles "
+                f"does not have; valid: a controller of the motor state (PD, feedforward, "
+                f"computed torque, a virtual environment)")
         if sensor is not None and not isinstance(sensor, EncoderModel):
             raise InvalidInputError(
                 f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")

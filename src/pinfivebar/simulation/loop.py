@@ -43,7 +43,6 @@ from ..exceptions import InvalidInputError, PinFiveBarError
 from ..io.loading import load_robot
 from ..io.record import record_json
 from ..model.legs import ARRAYS
-from ..model.modes import check_assembly_mode
 from ..robot import Robot
 from ..robot.closure import endpoints
 from .controller_checks import (
@@ -54,7 +53,7 @@ from .controller_checks import (
     controller_turn,
 )
 from .oscillation import Growth, Oscillation, first_oscillation, growing_oscillation
-from .result import SimulationResult, saturation_reason
+from .result import Crossing, SimulationResult, saturation_reason
 from .sensors import EncoderModel
 
 __all__ = ["DEFAULT_MAX_SPEED", "EndpointForce", "default_max_speed", "simulate"]
@@ -252,6 +251,11 @@ def simulate(
         raise InvalidInputError(
             f"sensor must be None or a pinfivebar.EncoderModel, got {type(sensor).__name__}")
     force = _check_force(endpoint_force, robot, force_frame)
+    if sensor is not None and controller.reads_tree_state:
+        raise InvalidInputError(
+            f"controller {controller_label(controller)} feeds back the whole tree state "
+            f"(passive joints included), which encoders on the motors do not measure; "
+            f"valid: sensor=None with it")
     # One run at a time per controller: simulate binds it and keeps its cursor and
     # memory, so runs of one controller object on several threads take turns.
     with controller_turn(controller):
@@ -267,6 +271,7 @@ def simulate(
                 f"bind(robot, times); a Controller subclass that overrides bind must call "
                 f"super().bind")
         n = robot.n_motors
+        tree_start = ref.q_tree.size > 0 and q0 is None and v0 is None
         q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
         v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
         max_speed = (default_max_speed(robot) if max_speed is None
@@ -275,8 +280,12 @@ def simulate(
         run = _Run(robot, controller, ref, times, every, delay, lim, max_speed, integrator,
                    sensor, force)
         nq = robot.model.nq
-        run.states[0, :nq] = robot.full_configuration(q0)
-        run.states[0, nq:] = robot.full_velocity(q0, v0)
+        if tree_start:  # a tree-space reference starts at its own tree state (any side)
+            run.states[0, :nq] = ref.q_tree[0]
+            run.states[0, nq:] = ref.v_tree[0]
+        else:
+            run.states[0, :nq] = robot.full_configuration(q0)
+            run.states[0, nq:] = robot.full_velocity(q0, v0)
         status, valid, error = run.integrate()
         return _assemble(run, status, valid, error, dt, max_error)
 
@@ -380,7 +389,8 @@ class _Run:
         lim_tree = np.full(robot.model.nv, np.inf)
         if self.lim is not None:
             lim_tree[iq] = self.lim
-        per_tick = self.sensor is not None or self.force is not None
+        per_tick = (self.sensor is not None or self.force is not None
+                    or controller.reads_tree_state)
         law = None if per_tick else controller.model_law()  # the true state
         if law is not None:
             spec = LawRun(law, lim_tree, every, self.h, max2, self.integrator, self.delay)
@@ -408,6 +418,7 @@ class _Run:
             self.tau_cmd[0:valid:every] = law[:, iq]
             return status, valid, ""
         uses_model = robot.is_closed and getattr(controller, "uses_model", True)
+        tree_feedback = controller.reads_tree_state
         log: list[np.ndarray] = []
         zero = np.zeros(robot.n_motors)
         tau_tree = np.zeros(robot.model.nv)
@@ -421,7 +432,9 @@ class _Run:
         measured: list[np.ndarray] = []
         for i in range(0, n_steps, every):
             y = self.states[i]
-            if reader is None:
+            if tree_feedback:  # the whole tree's state, valid on both sides of a type 2
+                q_c, v_c = y[:nq], y[nq:]  # singularity (the motor chart is not)
+            elif reader is None:
                 q_c, v_c = y[iq], y[iv]
                 if uses_model:
                     robot.state.q_tree = y[:nq]
@@ -429,7 +442,8 @@ class _Run:
                 q_c, v_c = reader.read(y[iq])
                 measured.append(np.concatenate([q_c, v_c]))
             try:
-                out = controller.torque(t_list[i], q_c, v_c)
+                out = (controller.tree_torque(t_list[i], q_c, v_c) if tree_feedback
+                       else controller.torque(t_list[i], q_c, v_c))
             except PinFiveBarError as exc:  # e.g. the state reached a singularity
                 self._log(log)
                 if measured:
@@ -596,12 +610,10 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
              else endpoints(robot.model, robot.data, robot.topology, q_full[:stop]))
         dx, dy, dz = (tips[:, 0, k] - tips[:, 1, k] for k in range(3))
         residual = np.sqrt(dx * dx + dy * dy + dz * dz)
-        flip = _assembly_flip(robot, q_full[:stop])
-        if flip is not None:
-            reason = Status.TYPE2_FOLD.reason(time=times[flip])
-            stop = flip
+        crossings = assembly_crossings(robot, times[:stop], q_full[:stop])
     else:
         x, residual = np.full((stop, 2), np.nan), np.zeros(stop)
+        crossings = ()
     diverged = bool(reason)
     if unstable is not None and not diverged:
         reason = unstable.reason()
@@ -621,7 +633,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
         robot_record=record_json(robot), q_measured=q_meas[:stop], v_measured=v_meas[:stop],
-        endpoint_force=_held_forces(run, stop))
+        endpoint_force=_held_forces(run, stop), crossings=crossings)
     if not reason and tracks:  # ended, stable: "saturated" if its motors were held at their limits
         saturated = saturation_reason(result)  # and it missed its reference (result.py)
         if saturated:
@@ -648,28 +660,31 @@ def _columns(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return a[:, idx]
 
 
-def _assembly_flip(robot: Robot, q_full: np.ndarray) -> int | None:
-    """First sample whose distal links meet on the other side than the robot's assembly mode.
+def assembly_crossings(robot: Robot, times: np.ndarray, q_full: np.ndarray
+                       ) -> tuple[Crossing, ...]:
+    """The run's crossings of type 2 singularities, from one assembly mode to the other.
 
-    Passing through a type 2 singularity lets a five-bar fold into its other assembly
-    mode while the closure stays satisfied; the sign of (E_R - E_L) x (P - E_L), that of
-    sin(phi_R - phi_L) of the distal links' angles (``Legs.distal_cross``), tells.
+    A five-bar's assembly mode is the sign of sin(phi_R - phi_L) of its distal links'
+    angles (``Legs.distal_cross``); it changes only where the distal links align, a type
+    2 singularity, which the tree-coordinate dynamics pass through. Each change of sign
+    between two samples is one crossing, timed where the sine, linear between them, is
+    zero. A general loop has no closed-form legs: no crossings are recorded for it.
     """
     legs = robot.legs
-    if len(q_full) == 0 or legs is None:  # a general loop has no closed-form legs
-        return None
-    sigma = check_assembly_mode(robot.assembly_mode)
-    angle = legs.distal_angle(_columns(q_full, robot.motor_v_idx),
-                              _columns(q_full, robot.passive_v_idx), ARRAYS)
-    a_min, a_max = float(angle.min()), float(angle.max())
-    if math.floor(a_min / math.pi) == math.floor(a_max / math.pi):
-        # The usual case: sin(angle) keeps one sign, that of the middle angle, at every
-        # sample but those exactly at the multiple of pi below (sin 0, on neither side).
-        if not math.sin(0.5 * (a_min + a_max)) * sigma < 0.0:
-            return None
-        off_edge = angle != math.floor(a_min / math.pi) * math.pi
-        return max(1, int(np.argmax(off_edge))) if off_edge.any() else None
-    wrong = np.sin(angle) * sigma < 0.0
-    if not np.any(wrong):
-        return None
-    return max(1, int(np.argmax(wrong)))
+    if len(q_full) < 2 or legs is None:
+        return ()
+    sine = legs.distal_cross(_columns(q_full, robot.motor_v_idx),
+                             _columns(q_full, robot.passive_v_idx), ARRAYS)
+    side = np.sign(sine)
+    nonzero = np.flatnonzero(side)
+    if len(nonzero) < 2:
+        return ()
+    sides = side[nonzero]
+    changes = np.flatnonzero(sides[1:] != sides[:-1])
+    out = []
+    for k in changes.tolist():
+        i, j = int(nonzero[k]), int(nonzero[k + 1])  # samples on either side
+        w = float(sine[i] / (sine[i] - sine[j]))
+        out.append(Crossing(float(times[i] + w * (times[j] - times[i])),
+                            "+" if sides[k] > 0 else "-", "+" if sides[k + 1] > 0 else "-"))
+    return tuple(out)

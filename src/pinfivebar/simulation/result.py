@@ -13,7 +13,7 @@ import numpy as np
 from .._io import atomic_write
 from ..exceptions import InvalidInputError, RobotFileError
 
-__all__ = ["SimulationResult", "TrackingError", "saturation_reason"]
+__all__ = ["Crossing", "SimulationResult", "TrackingError", "saturation_reason"]
 
 #: Share of the samples at which some motor's torque must be clipped by its effort limit
 #: for a run to count as ``"saturated"`` (with a large error, see
@@ -57,6 +57,21 @@ class TrackingError(NamedTuple):
     def name(self) -> str:
         """What is measured, ``"endpoint"`` or ``"joint"`` (as in the summary's keys)."""
         return "endpoint" if self.space == "task" else "joint"
+
+
+class Crossing(NamedTuple):
+    """A crossing of a type 2 singularity: the loop passed into its other assembly mode.
+
+    Attributes:
+        time: When the distal links were aligned [s] (between two samples, linear).
+        before: The assembly mode before it, ``"+"`` or ``"-"``
+            (:data:`~pinfivebar.model.modes.ASSEMBLY_MODES`).
+        after: The assembly mode after it.
+    """
+
+    time: float
+    before: str
+    after: str
 
 
 @dataclass(frozen=True)
@@ -108,6 +123,12 @@ class SimulationResult:
         endpoint_force: The force from outside on the endpoint [N], shape (N, 2), held
             over each step (``simulate(..., endpoint_force=f)``), or the wrench on the
             ``force_frame`` [N, N m], shape (N, 6); shape (0, 2) without one.
+        crossings: The run's crossings of type 2 singularities (:class:`Crossing`), in
+            time order: the plant is integrated in tree coordinates, where the dynamics
+            stay regular there, so a crossing is recorded, not a failure. Motor
+            coordinates do not determine the state at a crossing: the motor-space terms
+            (H, the bias) are singular there. Empty for a general loop (no assembly
+            modes in closed form) and a serial robot.
     """
 
     t: np.ndarray
@@ -133,6 +154,7 @@ class SimulationResult:
     q_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     v_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     endpoint_force: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    crossings: tuple[Crossing, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -192,6 +214,10 @@ class SimulationResult:
                 under a regular file, or is not a path.
         """
         arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        # The crossings as (K, 3) numbers: time [s], mode before and after as +1 / -1.
+        arrays["crossings"] = np.array(
+            [(c.time, _SIGNS[c.before], _SIGNS[c.after]) for c in self.crossings],
+            dtype=float).reshape(-1, 3)
 
         def _write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
@@ -272,6 +298,10 @@ def saturation_reason(result: SimulationResult) -> str:
             f"{SATURATION_FRACTION:.0%}) and the run missed its reference: {errors} (the motors, "
             f"at their limits, could not follow it; planning.check_feasible tells whether a "
             f"reference fits the limits)")
+
+
+#: An assembly mode as the sign stored in a result file.
+_SIGNS = {"+": 1.0, "-": -1.0}
 
 
 def _read_npz(path: Path, names: list[str]) -> dict[str, np.ndarray]:
@@ -383,6 +413,15 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
                                          f"with N = {n_samples} (a run with an endpoint force "
                                          f"or a frame wrench) or (0, 2)")
         values["endpoint_force"] = value.astype(float, copy=False)
+    if "crossings" in raw:
+        value = raw["crossings"]
+        if (value.ndim != 2 or value.shape[1] != 3 or value.dtype.kind not in "iuf"
+                or not np.all(np.isfinite(value)) or not np.all(np.isin(value[:, 1:], (-1, 1)))):
+            raise fail("crossings", "an array of shape (K, 3): time [s], assembly mode before "
+                                    "and after as +1 or -1")
+        values["crossings"] = tuple(
+            Crossing(float(t), "+" if b > 0 else "-", "+" if a > 0 else "-")
+            for t, b, a in value.tolist())
     _check_finite(values, path)
     if values.get("robot_record"):
         _check_robot(values, path)

@@ -1,0 +1,163 @@
+r"""A trajectory of the whole tree: every joint's angle, speed and acceleration over time.
+
+Motor coordinates are a chart of a closed robot's state that breaks down at type 2
+singularities (:mod:`pinfivebar.robot.state`). A motion that crosses one, from one
+assembly mode to the other, is written in *tree* coordinates instead: the angles of all
+joints, passive ones included. :class:`TreeTrajectory` is such a motion, given at knots
+``t_k`` by the tree configuration ``q_k`` [rad], speeds ``v_k`` [rad/s] and accelerations
+``a_k`` [rad/s^2], and between knots by the quintic Hermite polynomial of each joint that
+matches position, speed and acceleration at both ends (so the trajectory is C2). It
+implements the reference protocol (:class:`~pinfivebar.control.Reference`) with
+``space = "tree"``: ``sample(t)`` returns arrays of shape (nq,) (or (N, nq)).
+
+The knots of a planned motion (:func:`~pinfivebar.planning.singularity_crossing`) lie on
+the loop; between knots the polynomial leaves it by the interpolation error (of order
+``h^6`` times the sixth derivative, nanometres at millisecond knots).
+
+Optionally it carries the motor torques of the plan at the knots (``torque``, linear
+between knots), the feed-forward a tree-state controller
+(:class:`~pinfivebar.control.LQRController`) adds to its feedback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.reference import TrajectorySample
+from ..exceptions import InvalidInputError
+
+__all__ = ["TreeTrajectory"]
+
+
+@dataclass(frozen=True)
+class TreeTrajectory:
+    """A tree-space reference through knots (see the module docstring).
+
+    Before the first knot it holds the first configuration at rest, after the last the
+    last one at rest.
+
+    Attributes:
+        times: Knot times [s], shape (K,), strictly increasing, K >= 2.
+        q: Tree configurations at the knots [rad], shape (K, nq).
+        v: Tree speeds [rad/s], shape (K, nq).
+        a: Tree accelerations [rad/s^2], shape (K, nq).
+        torque: Motor torques of the plan at the knots [N m], shape (K, n), or None.
+    """
+
+    times: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    torque: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        times = np.array(self.times, dtype=float)
+        if times.ndim != 1 or len(times) < 2 or not np.all(np.isfinite(times)) \
+                or np.any(np.diff(times) <= 0.0):
+            raise InvalidInputError(
+                f"times must be a finite, strictly increasing 1-D array of >= 2 knots [s], "
+                f"got {np.asarray(self.times).tolist()!r}"[:300])
+        arrays = {}
+        for name in ("q", "v", "a"):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.ndim != 2 or value.shape[0] != len(times) or value.shape[1] < 1:
+                raise InvalidInputError(
+                    f"{name} must have shape ({len(times)}, nq) (one row per knot), got "
+                    f"{value.shape}")
+            if not np.all(np.isfinite(value)):
+                raise InvalidInputError(f"{name} must be finite")
+            arrays[name] = value
+        if not arrays["q"].shape == arrays["v"].shape == arrays["a"].shape:
+            raise InvalidInputError(
+                f"q, v and a must have one shape, got {arrays['q'].shape}, "
+                f"{arrays['v'].shape}, {arrays['a'].shape}")
+        torque = None
+        if self.torque is not None:
+            torque = np.array(self.torque, dtype=float)
+            if torque.ndim != 2 or torque.shape[0] != len(times) \
+                    or not np.all(np.isfinite(torque)):
+                raise InvalidInputError(
+                    f"torque must be finite with shape ({len(times)}, n_motors) [N m], got "
+                    f"{torque.shape}")
+        for value in (times, *arrays.values(), *(() if torque is None else (torque,))):
+            value.setflags(write=False)
+        object.__setattr__(self, "times", times)
+        for name, value in arrays.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "torque", torque)
+
+    @property
+    def space(self) -> str:
+        """``"tree"``: positions are tree configurations [rad]."""
+        return "tree"
+
+    @property
+    def start_time(self) -> float:
+        """Time of the first knot [s]."""
+        return float(self.times[0])
+
+    @property
+    def end_time(self) -> float:
+        """Time of the last knot [s]."""
+        return float(self.times[-1])
+
+    @property
+    def duration(self) -> float:
+        """Length of the motion [s]."""
+        return self.end_time - self.start_time
+
+    def _segments(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray, np.ndarray]:
+        """Segment index, normalised time, segment length; and the before/after masks."""
+        times = self.times
+        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        h = times[k + 1] - times[k]
+        s = np.clip((t - times[k]) / h, 0.0, 1.0)
+        return k, s, h, t < times[0], t > times[-1]
+
+    def sample(self, t: float | np.ndarray) -> TrajectorySample:
+        """Tree positions [rad], speeds [rad/s] and accelerations [rad/s^2] at time(s) t [s]."""
+        scalar = np.ndim(t) == 0
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        k, s, h, before, after = self._segments(tt)
+        hh = h[:, None]
+        q0, q1 = self.q[k], self.q[k + 1]
+        v0, v1 = self.v[k] * hh, self.v[k + 1] * hh
+        a0, a1 = self.a[k] * hh * hh, self.a[k + 1] * hh * hh
+        # Quintic Hermite on [0, 1]: p(s) = sum c_j s^j with the end values and derivatives.
+        c0, c1, c2 = q0, v0, 0.5 * a0
+        d = q1 - q0
+        c3 = 10.0 * d - 6.0 * v0 - 4.0 * v1 - 1.5 * a0 + 0.5 * a1
+        c4 = -15.0 * d + 8.0 * v0 + 7.0 * v1 + 1.5 * a0 - a1
+        c5 = 6.0 * d - 3.0 * v0 - 3.0 * v1 - 0.5 * a0 + 0.5 * a1
+        x = s[:, None]
+        position = c0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5))))
+        velocity = (c1 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + x * 5.0 * c5)))) / hh
+        acceleration = (2.0 * c2 + x * (6.0 * c3 + x * (12.0 * c4 + x * 20.0 * c5))) / (hh * hh)
+        outside = before | after
+        if outside.any():  # held at rest at the first or last configuration
+            position[before] = self.q[0]
+            position[after] = self.q[-1]
+            velocity[outside] = 0.0
+            acceleration[outside] = 0.0
+        if scalar:
+            return TrajectorySample(position[0], velocity[0], acceleration[0])
+        return TrajectorySample(position, velocity, acceleration)
+
+    def feedforward(self, t: float | np.ndarray) -> np.ndarray:
+        """The plan's motor torques [N m] at time(s) t [s], linear between knots.
+
+        Raises:
+            InvalidInputError: If the trajectory carries no torques.
+        """
+        if self.torque is None:
+            raise InvalidInputError("this TreeTrajectory carries no torques (torque=None)")
+        scalar = np.ndim(t) == 0
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        k, s, _, before, after = self._segments(tt)
+        out = self.torque[k] + s[:, None] * (self.torque[k + 1] - self.torque[k])
+        out[before] = self.torque[0]
+        out[after] = self.torque[-1]
+        return out[0] if scalar else out
