@@ -35,7 +35,7 @@ SUBCOMMANDS = {
 
 
 MISSING_ROBOT = ("--robot 'missing.urdf': no such robot family or file; families: ['tutorial', "
-                 "'dextar', 'pantograph', 'vertical'], or the path of a URDF (its sidecar "
+                 "'dextar', 'pantograph', 'vertical', 'bordalba'], or the path of a URDF (its sidecar "
                  "beside it) or MJCF .xml file")
 
 

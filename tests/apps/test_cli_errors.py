@@ -120,7 +120,7 @@ def test_bad_arguments_give_one_line_and_exit_2(files, capsys, argv, message):
     assert files["folder"].is_dir() and files["file"].read_text() == "kept"
 
 
-FAMILY_LIST = "['tutorial', 'dextar', 'pantograph', 'vertical']"
+FAMILY_LIST = "['tutorial', 'dextar', 'pantograph', 'vertical', 'bordalba']"
 EXACT = [
     (["simulate", "--encoder-noise", "1e-4", "--velocity-cutoff", "30"],
      "--encoder-noise and --velocity-cutoff need --encoder-counts (the encoder's counts per "

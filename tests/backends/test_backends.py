@@ -295,15 +295,19 @@ def test_failed_projection_is_the_same_on_both_backends(tutorial_urdf):
 
 def test_type2_fold_is_the_same_on_both_backends(tmp_path):
     """A free fall of the vertical five-bar from near its type 2 singularity folds into
-    the other assembly mode: both backends report it at the same sample."""
+    the other assembly mode: both backends record the same crossings and the same run."""
     path = FiveBarGeometry.vertical().write_urdf(tmp_path / "v.urdf")
     results = []
     for robot in both(path):
         q0 = robot.inverse_kinematics(np.array([0.0, 0.2]))
-        hold = minimum_jerk(q0, q0, 3.0, space="joint")
+        hold = minimum_jerk(q0, q0, 0.6, space="joint")  # two crossings, then it is chaotic
         results.append(simulate(robot, PDController(hold, 0.0, 0.0), max_error=100.0))
     want, got = results
+    assert len(want.crossings) == 2
     assert (got.status, got.reason, len(got.t)) == (want.status, want.reason, len(want.t))
+    assert want.crossings and [c[1:] for c in got.crossings] == [c[1:] for c in want.crossings]
+    np.testing.assert_allclose([c.time for c in got.crossings],
+                               [c.time for c in want.crossings], rtol=0, atol=1e-9)
     np.testing.assert_allclose(got.q_full, want.q_full, rtol=0, atol=1e-11)
 
 

@@ -19,7 +19,7 @@ import pinfivebar
 from pinfivebar import FiveBarGeometry, GeometryError, Link
 
 JOINTS = {"motor_left", "passive_left", "motor_right", "passive_right"}
-FAMILIES = ["tutorial", "dextar", "pantograph", "vertical"]
+FAMILIES = ["tutorial", "dextar", "pantograph", "vertical", "bordalba"]
 
 
 # --------------------------------------------------------------------- values

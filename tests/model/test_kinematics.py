@@ -216,7 +216,7 @@ def test_closure_order_need_not_follow_the_tree(tmp_path):
 
 
 # ---------------------------------------------------------------- geometry families
-FAMILIES = ["tutorial", "dextar", "pantograph", "vertical"]
+FAMILIES = ["tutorial", "dextar", "pantograph", "vertical", "bordalba"]
 
 
 @pytest.mark.parametrize("family", FAMILIES)

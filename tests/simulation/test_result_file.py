@@ -344,9 +344,11 @@ def test_result_carries_its_robot_after_the_files_are_deleted(dextar_run, tmp_pa
     np.testing.assert_array_equal(rebuilt.model.gravity.linear, [0.0, -9.81, 0.0])
     assert (rebuilt.working_mode, rebuilt.assembly_mode) == ("+-", "+")
     assert rebuilt.settings == original.settings
-    # The result's states close the rebuilt robot's loop.
+    # The result's states close the rebuilt robot's loop (to the projection threshold,
+    # 1e-12 m, plus one step's drift: the weak PD lets the robot fall through its type 2
+    # singularities, where it moves fast).
     for q_full in result.q_full[:: max(1, len(result.t) // 20)]:
-        assert rebuilt.closure_residual(q_full) < 1e-12
+        assert rebuilt.closure_residual(q_full) < 1e-11
 
 
 def test_record_keeps_modes_and_an_explicit_sidecar(tmp_path):

@@ -11,7 +11,8 @@ A reference is any object with
   at a scalar time (arrays of shape (n,)) or at an array of N times (shape (N, n)).
 
 :class:`~pinfivebar.MinimumJerkPath` implements it, and so do the timed paths of
-:mod:`pinfivebar.planning` and its tree trajectories (``TreeTrajectory``); controllers accept any object that does
+:mod:`pinfivebar.planning` and its tree trajectories (``TreeTrajectory``); controllers
+accept any object that does
 (:func:`check_reference` says what is missing).
 """
 

@@ -52,7 +52,13 @@ from .controller_checks import (
     controller_label,
     controller_turn,
 )
-from .oscillation import Growth, Oscillation, first_oscillation, growing_oscillation
+from .oscillation import (
+    ROUNDOFF_FLOOR,
+    Growth,
+    Oscillation,
+    first_oscillation,
+    growing_oscillation,
+)
 from .result import Crossing, SimulationResult, saturation_reason
 from .sensors import EncoderModel
 
@@ -593,6 +599,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
                  run.sensor.command_noise(controller.kp, controller.kd, every * dt))
         if run.sensor is not None and run.lim is not None:  # chatter between the limits
             floor = np.minimum(floor, run.lim)              # is never explained by noise
+        floor = np.maximum(floor, ROUNDOFF_FLOOR)
         found = first_oscillation(times[ticks], run.tau_cmd[ticks], floor=floor)
         unstable = None if found is None else found[0]
         if unstable is None and not tracks:

@@ -35,7 +35,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["AMPLITUDE_RATIO", "FIRST_JUDGED_TICKS", "GROWTH_AMPLITUDE_RATIO",
-           "GROWTH_SUSTAIN_RATIO", "GROWTH_WINDOWS", "MIN_TICKS", "SUSTAIN_RATIO", "Growth",
+           "GROWTH_SUSTAIN_RATIO", "GROWTH_WINDOWS", "MIN_TICKS", "ROUNDOFF_FLOOR", "SUSTAIN_RATIO",
+           "Growth",
            "Oscillation", "command_oscillation", "first_oscillation", "growing_oscillation"]
 
 #: Tick-rate amplitude, relative to the largest command, from which a loop is unstable.
@@ -45,6 +46,10 @@ SUSTAIN_RATIO = 0.8
 #: Fraction of each half-window's second differences that must reach a quarter of the
 #: amplitude (the oscillation is there throughout, not in one jump).
 PRESENT_FRACTION = 0.5
+#: RMS second difference of a command [N m] below which it is round-off, never a loop's
+#: instability: a run whose commands are all ~1e-12 N m (a controller on a reference that
+#: needs no torque) would otherwise be judged relative to that round-off.
+ROUNDOFF_FLOOR = 1e-9
 #: Fewest ticks in the window (shorter runs are not judged).
 MIN_TICKS = 8
 #: Fewest ticks of a run's beginning judged by :func:`first_oscillation` (earlier windows
