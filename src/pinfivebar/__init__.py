@@ -101,6 +101,7 @@ from .control.controllers import (
     GravityCompensatedPDController,
     PDController,
 )
+from .control.lqr import LQRController
 from .control.planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .exceptions import (
     BackendError,
@@ -144,6 +145,7 @@ __all__ = [
     "IdentificationError",
     "InfeasibleError",
     "InvalidInputError",
+    "LQRController",
     "Link",
     "MemoryLimitError",
     "MinimumJerkPath",

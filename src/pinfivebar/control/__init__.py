@@ -1,7 +1,8 @@
 """Control: the reference protocol, the minimum-jerk planner, the controllers, the sampled loop.
 
 A controller is a small object with one method, ``torque(t, q, v)``, fed by a planned
-reference; :mod:`~pinfivebar.control.stability` predicts from the linearised sampled
+reference (:class:`LQRController` feeds back the tree state instead, through type 2
+singularities); :mod:`~pinfivebar.control.stability` predicts from the linearised sampled
 loop where a PD controller goes unstable (the same threshold found by simulation is in
 :mod:`pinfivebar.simulation.thresholds`; it imports SciPy, so it is not imported here).
 Control may import the layers below it -- model, backends, robot, io -- but never
@@ -16,6 +17,7 @@ from .controllers import (
     GravityCompensatedPDController,
     PDController,
 )
+from .lqr import LQRController
 from .planner import MinimumJerkPath, minimum_jerk, minimum_jerk_path
 from .reference import Reference, TrajectorySample, check_reference
 
@@ -24,6 +26,7 @@ __all__ = [
     "Controller",
     "FeedforwardPDController",
     "GravityCompensatedPDController",
+    "LQRController",
     "MinimumJerkPath",
     "PDController",
     "Reference",

@@ -460,39 +460,56 @@ def _numeric(value: object) -> bool:
     return True
 
 
+def _expm(blocks: np.ndarray) -> np.ndarray:
+    """exp of each square matrix of ``blocks`` (K, m, m): scaling and squaring, Taylor to 18.
+
+    Batched in NumPy (the blocks of a grid at once): with the norms scaled below 1/2 the
+    series' remainder is below 1e-22 relative, far under the linearisation's own error.
+    """
+    norm = float(np.abs(blocks).sum(axis=2).max(initial=0.0))
+    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    scaled = blocks / 2.0**squarings
+    out = np.broadcast_to(np.eye(blocks.shape[1]), blocks.shape).copy()
+    term = out.copy()
+    for j in range(1, 19):
+        term = term @ scaled / j
+        out += term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
 def _riccati(basis: np.ndarray, basis_dot: np.ndarray, a_mats: np.ndarray, b_mats: np.ndarray,
              q_weight: np.ndarray, r_weight: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """Discrete-time Riccati recursion of the ZOH on the grid; gains K_k (N, n, d)."""
-    from scipy.linalg import expm, solve_discrete_are
+    """Discrete-time Riccati recursion of the ZOH on the grid; gains K_k (N, n, d).
+
+    Step k holds the command over [t_k, t_k+1] (length ``steps[k]``; the last point uses
+    the last step) with the reduced dynamics of point k.
+    """
+    from scipy.linalg import solve_discrete_are
 
     count, _, d = basis.shape
     n = b_mats.shape[2]
+    h = np.r_[steps, steps[-1]][:, None, None]
+    t_t = np.swapaxes(basis, 1, 2)
+    a_z = t_t @ a_mats @ basis + np.swapaxes(basis_dot, 1, 2) @ basis
+    b_z = t_t @ b_mats
+    q_z = t_t @ q_weight @ basis
+    block = np.zeros((count, d + n, d + n))
+    block[:, :d, :d], block[:, :d, d:] = a_z * h, b_z * h
+    zoh = _expm(block)
+    a_d, b_d = zoh[:, :d, :d], zoh[:, :d, d:]
+    q_d, r_d = q_z * h, r_weight[None] * h
     gains = np.zeros((count, n, d))
-
-    def discrete(k: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        t_k = basis[k]
-        a_z = t_k.T @ a_mats[k] @ t_k + basis_dot[k].T @ t_k
-        b_z = t_k.T @ b_mats[k]
-        block = np.zeros((d + n, d + n))
-        block[:d, :d], block[:d, d:] = a_z * h, b_z * h
-        e = expm(block)
-        return e[:d, :d], e[:d, d:], t_k.T @ q_weight @ t_k
-
     last = count - 1
-    a_d, b_d, q_z = discrete(last, float(steps[-1]))
-    h = float(steps[-1])
-    try:
-        p = solve_discrete_are(a_d, b_d, q_z * h + 1e-12 * np.eye(d), r_weight * h)
+    try:  # the terminal cost: the last point's steady state, held
+        p = solve_discrete_are(a_d[last], b_d[last], q_d[last] + 1e-12 * np.eye(d), r_d[last])
     except (np.linalg.LinAlgError, ValueError):
-        p = q_z
-    gains[last] = np.linalg.solve(r_weight * h + b_d.T @ p @ b_d, b_d.T @ p @ a_d)
-    for k in range(last - 1, -1, -1):
-        h = float(steps[k])
-        a_d, b_d, q_z = discrete(k, h)
-        # The basis changes from T_k to T_{k+1} over the step: A_z carries T_dot^T T.
-        bp = b_d.T @ p
-        gain = np.linalg.solve(r_weight * h + bp @ b_d, bp @ a_d)
-        p = q_z * h + a_d.T @ p @ (a_d - b_d @ gain)
+        p = q_z[last]
+    for k in range(last, -1, -1):
+        bp = b_d[k].T @ p
+        gain = np.linalg.solve(r_d[k] + bp @ b_d[k], bp @ a_d[k])
+        p = q_d[k] + a_d[k].T @ p @ (a_d[k] - b_d[k] @ gain)
         p = 0.5 * (p + p.T)
         gains[k] = gain
     return gains
