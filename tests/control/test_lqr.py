@@ -51,6 +51,7 @@ class ConstrainedDynamics:
         return np.concatenate([x[nq:], a])
 
     def rk4(self, x: np.ndarray, tau: np.ndarray, h: float) -> np.ndarray:
+        """One classical RK4 step of h [s] under tree torques tau [N m]."""
         k1 = self.f(x, tau)
         k2 = self.f(x + 0.5 * h * k1, tau)
         k3 = self.f(x + 0.5 * h * k2, tau)
@@ -71,20 +72,22 @@ def fd_jacobian(fun, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:
 
 
 def distal_sine(q: np.ndarray) -> float:
-    """sin of the angle between the distal links (tree order: motor, passive, motor, passive)."""
+    """The sine of the angle between the distal links (tree order: motor, passive, x2)."""
     return float(np.sin((q[2] + q[3]) - (q[0] + q[1])))
 
 
 @pytest.fixture(scope="module")
 def urdf(tmp_path_factory):
+    """The bordalba five-bar's URDF."""
     return FiveBarGeometry.bordalba().write_urdf(tmp_path_factory.mktemp("lqr") / "b.urdf")
 
 
 @pytest.fixture(scope="module")
 def coast(urdf):
-    """A zero-torque coast through a type 2 singularity: (times, states, accelerations, singular state).
+    """A zero-torque coast through a type 2 singularity.
 
-    From the closed state with the endpoint at (0, 0.22) m moving up at 0.5 m/s, by RK4 on
+    Returns (times, states, accelerations, singular state, crossing time). From the
+    closed state with the endpoint at (0, 0.22) m moving up at 0.5 m/s, by RK4 on
     pin.constraintDynamics at 0.1 ms; the singular state is found by bisection on the
     step from the last sample before the distal links align.
     """
@@ -115,6 +118,7 @@ def coast(urdf):
 
 
 def knots(coast, start: int = 0) -> TreeTrajectory:
+    """The coast's samples every 1 ms as TreeTrajectory knots (torque: zero)."""
     times, states, accelerations = coast[:3]
     k = np.arange(start, len(times), KNOT_EVERY)
     return TreeTrajectory(times[k] - times[start], states[k, :4], states[k, 4:],
@@ -123,16 +127,19 @@ def knots(coast, start: int = 0) -> TreeTrajectory:
 
 @pytest.fixture(scope="module")
 def reference(coast) -> TreeTrajectory:
+    """The coast as a tree reference."""
     return knots(coast)
 
 
 @pytest.fixture(scope="module")
 def robot(urdf, backend):
+    """The bordalba robot on the test's backend."""
     return pinfivebar.load_robot(urdf, backend=backend)
 
 
 @pytest.fixture(scope="module")
 def dynamics(robot):
+    """The test's own constrained dynamics of the robot's tree."""
     return ConstrainedDynamics(robot.model, robot.topology.frame_ids)
 
 
@@ -147,8 +154,11 @@ def test_coast_crosses_a_type2_singularity(coast, robot):
 
 @pytest.mark.parametrize("where", ["regular", "type 2 singular"])
 def test_linearisation_matches_finite_differences(robot, dynamics, coast, where):
-    """A and B against central differences of pin.constraintDynamics (relative error < 1e-7;
-    measured ~3e-10 at the regular point, ~2e-10 at the singular one)."""
+    """A and B match central differences of pin.constraintDynamics.
+
+    Relative error < 1e-7 asserted; measured ~3e-10 at the regular point (t = 0.1 s), ~2e-10
+    at the singular one.
+    """
     states, singular = coast[1], coast[3]
     x = states[1000] if where == "regular" else singular
     big_a, big_b = constrained_linearisation(robot, x[:4], x[4:], TAU_PROBE)
@@ -186,6 +196,7 @@ def test_bases_turn_smoothly_along_the_reference(robot, reference):
 
 
 def tree_error(result, reference) -> np.ndarray:
+    """Largest joint error [rad] of the tree state at each sample."""
     return np.abs(result.q_full - reference.sample(result.t).position).max(axis=1)
 
 
@@ -197,7 +208,7 @@ def pulse(t0: float):
 
 
 def test_lqr_follows_the_coast_through_the_singularity(robot, reference):
-    """Unperturbed: the tree state stays on the reference (< 1e-6 rad), the crossing is recorded."""
+    """Unperturbed, the tree state stays on the reference (< 1e-6 rad) and crosses."""
     result = pinfivebar.simulate(robot, LQRController(reference), dt=1e-3)
     assert result.status == "ok", result.reason
     assert [(c.before, c.after) for c in result.crossings] == [("+", "-")]
@@ -206,9 +217,11 @@ def test_lqr_follows_the_coast_through_the_singularity(robot, reference):
 
 
 def test_lqr_rejects_a_push_just_before_the_crossing(robot, reference):
-    """A 5 N, 20 ms push at 0.48 s: the LQR brings the tree state back through the crossing
-    (measured max error ~1e-4 rad, peak ~0.1 N m); without feedback the push leaves the
-    reference by far more."""
+    """A 5 N, 20 ms push at 0.48 s is rejected through the crossing.
+
+    Measured max tree error ~1e-4 rad, peak ~0.1 N m; without feedback the push leaves the
+    reference by far more.
+    """
     result = pinfivebar.simulate(robot, LQRController(reference), dt=1e-3,
                                  endpoint_force=pulse(0.48))
     assert result.status == "ok", result.reason
@@ -223,10 +236,13 @@ def test_lqr_rejects_a_push_just_before_the_crossing(robot, reference):
 
 
 def test_computed_torque_at_the_singular_configuration_diverges(robot, dynamics, coast):
-    """Computed torque cannot invert H at the singularity: a reference starting there
-    ends 'diverged' at its first tick with the singularity error; the LQR runs it, and
-    rejects a push (unpushed, its commands are ~1e-12 N m of round-off, which the
-    simulator's oscillation check reads as 'unstable')."""
+    """Computed torque cannot invert H at the singularity; the LQR runs from there.
+
+    A reference starting at the singular state ends 'diverged' at its first tick with the
+    singularity error under computed torque. The LQR runs it and rejects a push
+    (unpushed, its commands are ~1e-12 N m of round-off, which the simulator's
+    oscillation check reads as 'unstable').
+    """
     times, states, accelerations, singular = coast[:4]
     i = int(np.searchsorted(times, coast[4]))
     k = np.arange(i, len(times), KNOT_EVERY)
@@ -252,9 +268,11 @@ def test_computed_torque_at_the_singular_configuration_diverges(robot, dynamics,
 
 
 def test_computed_torque_on_the_1ms_grid_misses_the_singularity(robot, reference):
-    """Reported as it is: on the 1 ms grid no tick lands within the type 2 tolerance of
-    the crossing (|det J_p| >= 3e-5 at the ticks), so computed torque's H stays invertible
-    there and the unperturbed coast (zero torque) runs 'ok'."""
+    """Reported as it is: computed torque runs the unperturbed coast 'ok' on a 1 ms grid.
+
+    No tick lands within the type 2 tolerance of the crossing (|det J_p| >= 3e-5 at the
+    ticks), so its H stays invertible there and the coast needs no torque.
+    """
     result = pinfivebar.simulate(robot, pinfivebar.ComputedTorqueController(reference, 400.0,
                                                                             40.0), dt=1e-3)
     dets = [abs(np.linalg.det(robot.closure_jacobian(q)[:, robot.passive_v_idx]))
@@ -264,6 +282,7 @@ def test_computed_torque_on_the_1ms_grid_misses_the_singularity(robot, reference
 
 
 def test_bad_inputs_are_refused(robot, reference):
+    """Non-tree references, malformed or non-definite weights and torque() are refused."""
     joint = pinfivebar.minimum_jerk(np.zeros(2), np.ones(2), 1.0, space="joint")
     with pytest.raises(InvalidInputError, match=re.escape(
             "LQRController needs a tree-space reference (space 'tree', e.g. a "

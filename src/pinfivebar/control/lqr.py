@@ -122,7 +122,7 @@ class _Loop:
 
     def _classical_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
                                ) -> tuple[np.ndarray, np.ndarray]:
-        """d c / dq and d c / dv (2, nv) of the frames' relative classical acceleration c.
+        """The derivatives dc/dq and dc/dv (2, nv) of the frames' relative classical acceleration c.
 
         Taken in each frame's LOCAL axes (Pinocchio's LOCAL derivatives) and rotated to the
         world: ``d(R x)/dq_j = R (dx/dq_j + omega_j x x)``, omega_j the local angular
@@ -348,7 +348,8 @@ class LQRController(Controller):
         Args:
             robot: A planar five-bar.
             times: The simulation grid [s] (increasing); the gains are computed there.
-            tolerance: Unused by a tree-space reference (kept for the signature).
+            tolerance: Singularity tolerance [-], unused by a tree-space reference (kept
+                for the signature).
 
         Raises:
             InvalidInputError: If the robot is not a planar five-bar, or Q or R does not
@@ -461,7 +462,7 @@ def _numeric(value: object) -> bool:
 
 
 def _expm(blocks: np.ndarray) -> np.ndarray:
-    """exp of each square matrix of ``blocks`` (K, m, m): scaling and squaring, Taylor to 18.
+    """The exponential of each matrix of ``blocks`` (K, m, m): scaling, squaring, Taylor 18.
 
     Batched in NumPy (the blocks of a grid at once): with the norms scaled below 1/2 the
     series' remainder is below 1e-22 relative, far under the linearisation's own error.
