@@ -162,6 +162,9 @@ class CompiledBackend:
         values = q_full.tolist()
         self.key = tuple([values[i] for i in self._motor_list])
 
+    def set_velocity(self, v_tree: np.ndarray) -> None:
+        """Nothing to take: the engine runs no loop with free joints (no general loop)."""
+
     def configuration(self) -> np.ndarray:  # noqa: D102
         return self._engine.configuration()
 

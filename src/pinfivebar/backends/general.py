@@ -1,23 +1,42 @@
 """The Python backend for a general single loop (:mod:`pinfivebar.model.loop`).
 
 The same protocol, stepper and integrators as :class:`~.python.PythonBackend`, whose
-five-bar pieces are replaced by their general forms:
+five-bar pieces are replaced by their general forms. The tree's joints are the motors
+``m``, the loop's free joints ``f`` (its unactuated free spins, when its mobility
+exceeds its motors: :func:`~pinfivebar.model.loop.free_motions`; often none) and the
+dependent joints ``d``, the other passive ones, which the closure solves:
 
 - the closure is solved numerically (:func:`~pinfivebar.model.loop.solve_loop`: Gauss--
-  Newton, damped when needed) from the previous closed configuration, walking the motors
-  to their target in steps of at most :data:`MOTOR_STEP` so that the loop stays on the
-  current assembly branch (if that walk fails, e.g. across a singularity, the walk is
-  made from the assembly found at load);
-- ``S = [I; -J_p^+ J_a]`` with ``J_p^+`` the pseudo-inverse of the passive columns of
-  the (3- or 6-row, possibly redundant) constraint Jacobian, from its SVD; the ratio of
-  its extreme singular values is the type 2 singularity measure;
-- ``H = S^T M S``, ``bias = S^T rnea(q, S v, a_0)`` with ``a_0 = -J_p^+ J_c_dot S v``
-  (the closure frames' classical accelerations, linear and for a weld angular);
-- stepping on ``pinocchio.constraintDynamics`` with a ``CONTACT_3D`` or ``CONTACT_6D``
-  constraint: the proximal solver (``Settings.prox_*``, ``mu > 0``, at least
-  :data:`WELD_MU` for a weld) handles the redundant rows of a 6D weld on a planar loop;
+  Newton, damped when needed) on the dependent joints, the motors and free joints held,
+  from the previous closed configuration, walking the motors to their target in steps
+  of at most :data:`MOTOR_STEP` so that the loop stays on the current assembly branch
+  (if that walk fails, e.g. across a singularity, the walk is made from the assembly
+  found at load);
+- the loop's chart is ``(q_m, q_f)``, with ``S_c = d q_tree / d(q_m, q_f) = [I; -J_d^+
+  J_mf]`` (nv, mobility), ``J_d^+`` the pseudo-inverse of the dependent columns of the
+  (3- or 6-row, possibly redundant) constraint Jacobian, from its SVD; the ratio of its
+  extreme singular values is the type 2 singularity measure. ``S = S_m``, its motor
+  columns, is the map of :meth:`~GeneralBackend.null_space` (the free joints held) and
+  ``S_f`` its free columns; the tree speed is ``S_m v + S_f v_f``, with the free speeds
+  ``v_f`` the state's (:meth:`~GeneralBackend.set_velocity`);
+- the motor terms are those of the motors with the free joints unactuated, exact: with
+  ``H_c = S_c^T M S_c`` in blocks ``(m, f)`` and ``K = H_ff^-1 H_fm``, the free
+  accelerations that a zero free-joint torque gives are eliminated through the
+  dynamically consistent map ``S_red = S_m - S_f K``: ``H = S_red^T M S_red = H_mm -
+  H_mf K``, ``bias = S_red^T rnea(q, v_tree, a_0)`` with ``a_0 = -J_d^+ J_c_dot v_tree``
+  on the dependent joints (the closure frames' classical accelerations, linear and for
+  a weld angular) and the friction ``S_red^T (b_f v_tree + c_f sign(v_tree))``, so that
+  ``tau = H a + bias (+ friction)`` holds for the true motion (the free spin's inertia
+  coupling and its speed's Coriolis terms included). Without free joints ``S_red = S``
+  and these are the usual ``S^T M S`` and ``S^T rnea``;
+- stepping on ``pinocchio.constraintDynamics`` in tree coordinates with a
+  ``CONTACT_3D`` or ``CONTACT_6D`` constraint: the motor torques act on the motor
+  joints, the free joints get none (only their friction); the proximal solver
+  (``Settings.prox_*``, ``mu > 0``, at least :data:`WELD_MU` for a weld) handles the
+  redundant rows of a 6D weld on a planar loop. The drift projection solves the
+  dependent joints and their speeds, keeping the motors' and the free joints';
 - the endpoint Jacobian and its derivative are those of the effector frame in the
-  mechanism's plane.
+  mechanism's plane (the free spin does not move the effector: checked at load).
 """
 
 from __future__ import annotations
@@ -29,6 +48,7 @@ import pinocchio as pin
 
 from ..exceptions import BackendError, SingularityError
 from ..model.loop import LoopModel, closure_terms, solve_loop
+from ..model.motors import coulomb_sign
 from ..model.settings import Settings
 from .protocol import Topology, closure_failure
 from .python import PythonBackend, motor_speed_map
@@ -97,6 +117,14 @@ class GeneralBackend(PythonBackend):
         self._q = self._anchor.copy()  # before any solve: the assembly found at load
         self._plane = loop.plane
         self._iterations = 5 * settings.closure_max_iterations
+        # Free joints f (held by the closure, like the motors) and dependent joints d.
+        self._f = np.array(loop.free_idx, dtype=int)
+        free = set(loop.free_idx)
+        self._d = np.array([i for i in topology.passive_idx if i not in free], dtype=int)
+        self._chart = np.concatenate([self._m, self._f])  # the loop's chart (q_m, q_f)
+        self._v_free = np.zeros(len(self._f))  # the free joints' speeds [rad/s]
+        self._sc: np.ndarray | None = None  # S_c at the current configuration
+        self._s_red: np.ndarray | None = None  # S_red = S_m - S_f K (free joints only)
 
     # ----------------------------------------------------------------- closure
     def _closure_terms(self, q_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -107,7 +135,11 @@ class GeneralBackend(PythonBackend):
     def _solve(self, q: np.ndarray, tolerance: float, iterations: int
                ) -> tuple[np.ndarray, float, np.ndarray]:
         return solve_loop(self._model, self._data, q, self._frame_ids,
-                          self._loop.contact, self._p, tolerance, iterations)
+                          self._loop.contact, self._d, tolerance, iterations)
+
+    def _forget(self) -> None:
+        super()._forget()
+        self._sc = self._s_red = None
 
     def close(self, guess: np.ndarray) -> None:
         """Close the loop at the motor angles of ``guess`` from the previous closed state.
@@ -159,30 +191,94 @@ class GeneralBackend(PythonBackend):
         """The current tree configuration [rad] (before any solve: the assembly at load)."""
         return self._q.copy()
 
+    def set_velocity(self, v_tree: np.ndarray) -> None:
+        """Take the free joints' speeds [rad/s] from the tree speeds ``v_tree`` (nv,).
+
+        The motor terms at motor speeds v read the tree speed ``S_m v + S_f v_f``; a loop
+        without free joints reads nothing here.
+        """
+        if len(self._f):
+            self._v_free = np.array(np.asarray(v_tree, dtype=float)[self._f])
+
     def _passive_inverse(self, jc: np.ndarray, q: np.ndarray, check: bool) -> np.ndarray:
-        """Pseudo-inverse of J_p from its SVD; a type 2 singularity raises if ``check``."""
-        u, sigma, vt = np.linalg.svd(jc[:, self._p], full_matrices=False)
+        """Pseudo-inverse of J_d from its SVD; a type 2 singularity raises if ``check``."""
+        u, sigma, vt = np.linalg.svd(jc[:, self._d], full_matrices=False)
         if check and sigma[-1] < self._topology.det_tolerance * sigma[0]:
             raise loop_singularity(q[self._m], sigma[-1] / sigma[0])
         return (vt.T / sigma) @ u.T
 
     def null_space(self) -> np.ndarray:
-        """S at the current configuration, shape (nv, n).
+        """S = S_m = d q_tree / d q_m (the free joints held) at the current configuration.
+
+        Shape (nv, n); ``J_c S = 0``.
 
         Raises:
-            SingularityError: If J_p is rank-deficient (type 2).
+            SingularityError: If J_d is rank-deficient (type 2).
         """
         if self._s is None:
             if self._jc is None:
                 self._jc = self._closure_terms(self._q)[1]
             self._jp_inv = self._passive_inverse(self._jc, self._q, True)
-            self._s = motor_speed_map(self._model.nv, self._m, self._p, self._jc, self._jp_inv)
+            self._sc = motor_speed_map(self._model.nv, self._chart, self._d, self._jc,
+                                       self._jp_inv)
+            self._s = self._sc[:, :self._n]
         return self._s
 
+    def chart_map(self) -> np.ndarray:
+        """``S_c = d q_tree / d(q_m, q_f)`` (nv, mobility): motors first, then free joints.
+
+        Raises:
+            SingularityError: If J_d is rank-deficient (type 2).
+        """
+        self.null_space()
+        assert self._sc is not None
+        return self._sc
+
+    def free_speed_map(self) -> np.ndarray:
+        """``S_f = d q_tree / d q_f`` (nv, n_free), the chart's free columns."""
+        return self.chart_map()[:, self._n:]
+
+    def _reduced_map(self) -> np.ndarray:
+        """``S_red = S_m - S_f H_ff^-1 H_fm`` (nv, n): the motors with the free joints unactuated."""
+        if self._s_red is None:
+            s = self.null_space()
+            if not len(self._f):
+                self._s_red = s
+            else:
+                sc, n = self.chart_map(), self._n
+                h_c = sc.T @ self._tree_mass() @ sc
+                gain = np.linalg.solve(h_c[n:, n:], h_c[n:, :n])
+                self._s_red = s - sc[:, n:] @ gain
+        return self._s_red
+
+    def mass_matrix(self) -> np.ndarray:
+        """H = S_red^T M S_red [kg m^2], shape (n, n) (``S^T M S`` without free joints)."""
+        if self._h is None:
+            s_red = self._reduced_map()
+            self._h = s_red.T @ self._tree_mass() @ s_red
+        return self._h.copy()
+
+    def _tree_velocity(self, v: np.ndarray) -> np.ndarray:
+        """The tree speed S_m v + S_f v_f [rad/s] at motor speeds v [rad/s]."""
+        v_tree = self.null_space() @ v
+        if len(self._f):
+            v_tree = v_tree + self.free_speed_map() @ self._v_free
+        return v_tree
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """The joints' friction ``S_red^T (b_f v_tree + c_f sign(v_tree))`` [N m]."""
+        v_tree = self._tree_velocity(v)
+        model = self._model
+        return self._reduced_map().T @ (np.asarray(model.damping) * v_tree
+                                        + np.asarray(model.friction) * coulomb_sign(v_tree))
+
     def _null_space_at(self, q_full: np.ndarray) -> np.ndarray:
-        """S at a tree configuration other than the current one (no caching), (nv, n)."""
+        """S_c at a tree configuration other than the current one (no caching).
+
+        Shape (nv, mobility): the chart's map, which the Coulomb friction step reads.
+        """
         jc = self._closure_terms(q_full)[1]
-        return motor_speed_map(self._model.nv, self._m, self._p, jc,
+        return motor_speed_map(self._model.nv, self._chart, self._d, jc,
                                self._passive_inverse(jc, q_full, False))
 
     def _drift(self, q: np.ndarray, v_tree: np.ndarray, a_tree: np.ndarray) -> np.ndarray:
@@ -200,10 +296,11 @@ class GeneralBackend(PythonBackend):
     def _bias(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bias torques (n,) [N m], the tree velocity S v and S (nv, n)."""
         s = self.null_space()
-        v_tree = s @ v
+        v_tree = self._tree_velocity(v)
         a_0 = np.zeros(self._model.nv)
-        a_0[self._p] = -self._jp_inv @ self._drift(self._q, v_tree, a_0)
-        return s.T @ pin.rnea(self._model, self._data, self._q, v_tree, a_0), v_tree, s
+        a_0[self._d] = -self._jp_inv @ self._drift(self._q, v_tree, a_0)
+        tau = pin.rnea(self._model, self._data, self._q, v_tree, a_0)
+        return self._reduced_map().T @ tau, v_tree, s
 
     def motor_dynamics(self, v: np.ndarray) -> tuple:
         """(H, bias, J, J_dot): J, J_dot of the effector in the mechanism's plane."""
@@ -219,18 +316,22 @@ class GeneralBackend(PythonBackend):
         djc = (pin.getFrameJacobianTimeVariation(model, data, fa, _LWA)
                - pin.getFrameJacobianTimeVariation(model, data, fb, _LWA))[:rows]
         s_dot = np.zeros_like(s)
-        s_dot[self._p] = -self._jp_inv @ (djc @ s)
+        s_dot[self._d] = -self._jp_inv @ (djc @ s)
         plane = self._plane.T
         return h, bias, plane @ je @ s, plane @ (dje @ s + je @ s_dot)
 
     # ----------------------------------------------------------------- stepping
     def _project(self, y: np.ndarray) -> bool:
-        """Project a drifting state y = (q, v) back onto the loop in place (own branch)."""
-        nv, m, p = self._model.nv, self._m, self._p
+        """Project a drifting state y = (q, v) back onto the loop in place (own branch).
+
+        The dependent joints and their speeds are solved; the motors' and the free
+        joints' (the chart's) are kept.
+        """
+        nv, c, d = self._model.nv, self._chart, self._d
         s = self._settings
         q, norm, jc = self._solve(y[:nv], s.projection_tolerance, s.projection_max_iterations)
         if not (math.isfinite(norm) and norm <= s.projection_tolerance):
             return False
         y[:nv] = q
-        y[nv + p] = -self._passive_inverse(jc, q, False) @ (jc[:, m] @ y[nv + m])
+        y[nv + d] = -self._passive_inverse(jc, q, False) @ (jc[:, c] @ y[nv + c])
         return True

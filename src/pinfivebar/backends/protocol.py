@@ -122,6 +122,16 @@ class Topology:
         """True if the tree has a loop closure."""
         return self.frame_ids is not None
 
+    @property
+    def free_idx(self) -> tuple[int, ...]:
+        """Velocity indices of a general loop's free joints (its unactuated free spins).
+
+        Passive joints (they are in ``passive_idx`` too) that complete the motors into
+        coordinates of the loop (:attr:`~pinfivebar.model.loop.LoopModel.free_idx`);
+        empty for a five-bar, a serial tree and a loop whose motors are coordinates.
+        """
+        return () if self.loop is None else self.loop.free_idx
+
 
 def _float_array(value: object, ndim: int, name: str) -> np.ndarray:
     """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (no copy if it is)."""
@@ -319,6 +329,17 @@ class Backend(MotorTerms, Protocol):
 
         Args:
             q_full: Tree configuration [rad], shape (nq,).
+        """
+        ...
+
+    def set_velocity(self, v_tree: np.ndarray) -> None:
+        """Take the speeds of a loop's free joints (its unactuated spins) from the tree's.
+
+        The motor terms at motor speeds v then use the tree speed ``S v + S_f v_f``
+        (:mod:`~.general`); a robot without free joints ignores the call.
+
+        Args:
+            v_tree: Tree speeds [rad/s], shape (nv,).
         """
         ...
 

@@ -88,6 +88,9 @@ class PythonBackend:
         self._m = np.array(topology.motor_idx, dtype=int)
         self._p = np.array(topology.passive_idx, dtype=int)
         self._n = len(self._m)
+        # The joints of the chart whose speeds the Coulomb friction step solves: the
+        # motors (a general loop adds its free joints, :mod:`.general`).
+        self._chart = self._m
         self._cms = pin.StdVec_RigidConstraintModel()
         self._cds = pin.StdVec_RigidConstraintData()
         frame_ids = topology.frame_ids
@@ -169,6 +172,12 @@ class PythonBackend:
         self._forget()
         self._q = np.array(q_full, dtype=float)
         self.key = tuple(self._q[self._m].tolist())
+
+    def set_velocity(self, v_tree: np.ndarray) -> None:
+        """Take the tree speeds a chart reads beyond the motors' (a loop's free joints).
+
+        A five-bar or a serial tree reads none: its motor speeds fix the tree's.
+        """
 
     def configuration(self) -> np.ndarray:
         """The current tree configuration [rad], shape (nq,).
@@ -352,6 +361,7 @@ class PythonBackend:
         for i in range(start, stop, run.every):
             q, v = states[i, m], states[i, nq + m]
             self.set_configuration(states[i, :nq])
+            self.set_velocity(states[i, nq:])
             try:
                 tau = law_torque(law.code, self, q, v, pd_off[i] - kp * q - kd * v,
                                  ref[i] if len(ref) else ref, law.jacobian_tolerance,
@@ -426,9 +436,10 @@ class PythonBackend:
                 tips[i, :3] = tip_a
                 tips[i, 3:] = tip_b
             if coulomb:  # held over the step, from the speeds one step ahead
-                tau_step[self._m] -= _coulomb_torque(
+                chart = self._chart
+                tau_step[chart] -= _coulomb_torque(
                     model, self._data, self._null_space_at(q0), self._coulomb_idx,
-                    self._coulomb, q0, v0[self._m] + h * a0[self._m], h)
+                    self._coulomb, q0, v0[chart] + h * a0[chart], h)
                 _copy(a0, fd(model, cdata, q0, v0, ft(v0), cms, cds, prox))
             if method:  # the Euler steps, rounded as the engine rounds them
                 if method == 1:

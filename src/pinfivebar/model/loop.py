@@ -17,13 +17,22 @@ model and checks it:
   configurations near it, each closed from a seeded random perturbation of the assembly
   with every joint free. A CAD assembly can sit at a singular pose (pinfivebar's own
   URDFs put ``q = 0`` at the fully stretched five-bar, where ``J_c`` loses a rank), and
-  there the rank would count one free motion too many. The mobility must equal the
-  declared motors, each of which must move the loop (its row of the null space of
+  there the rank would count one free motion too many. The mobility must be at least
+  the declared motors, each of which must move the loop (its row of the null space of
   ``J_c`` at a generic configuration is not zero), and which together must be
-  coordinates of the loop (that row block has full rank) at one of the generic
-  configurations drawn (a singular assembly can join two branches, such as a five-bar
-  whose legs coincide on a common base). A singular assembly is replaced by that
-  configuration, so that the robot starts where its motors drive the loop;
+  independent coordinates of the loop (that row block has full rank) at one of the
+  generic configurations drawn (a singular assembly can join two branches, such as a
+  five-bar whose legs coincide on a common base). A singular assembly is replaced by
+  that configuration, so that the robot starts where its motors drive the loop;
+- the loop's *free motions* (:func:`free_motions`), when its mobility exceeds its
+  motors: the motions left with the motors held. They must be free spins, which move
+  no joint of the loop (every joint origin keeps its place: a body turning on its own
+  axis, such as the tip body of Gepetto's ``5bar_linkage`` welded between two revolute
+  tip joints), must not move the effector (so the endpoint stays a function of the
+  motor angles) and must carry inertia (else their speed is undetermined). The *free
+  joints* are the passive joints that complete the motors into coordinates of the
+  loop, picked greedily in tree (velocity-index) order: a joint is taken when its row
+  of the null space of ``J_c`` raises the rank of the rows taken so far;
 - the mechanism's plane: normal ``n`` the first motor's axis (world z without a
   revolute motor), origin midway between the two joints that hang the loop from the
   base, first axis ``e_1`` the world x axis projected on the plane (the world y axis if
@@ -50,7 +59,7 @@ from .legs import revolute_axis
 from .settings import Settings
 
 __all__ = ["CONTACT_TYPES", "EFFECTOR_NAMES", "LoopModel", "analyse_loop", "closure_terms",
-           "generic_rank", "plane_axes", "solve_loop"]
+           "free_motions", "generic_rank", "plane_axes", "solve_loop"]
 
 #: The closure types of the Extended-URDF convention that pinfivebar reads.
 CONTACT_TYPES = ("3d", "6d")
@@ -63,6 +72,9 @@ GENERIC_SAMPLES = 4
 GENERIC_PERTURBATION = 0.3
 #: ``|J^T r| / (|J| |r|)`` below which the closure solve stops at a stationary point.
 STATIONARY = 1e-14
+#: Smallest eigenvalue of the free motions' mass matrix, relative to the largest of the
+#: loop's chart, below which a free motion carries no inertia (its speed undetermined).
+FREE_INERTIA = 1e-9
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -77,11 +89,16 @@ class LoopModel:
         origin: Origin of the mechanism's plane [m], 3 numbers.
         axes: Its two in-plane unit axes (3 numbers each).
         rank: Generic rank of the constraint Jacobian (:func:`generic_rank`).
-        mobility: Degree of mobility ``nv - rank``.
+        mobility: Degree of mobility ``nv - rank``: the motors plus the free joints.
         length_scale: Largest distance between two joints of the loop [m].
         assembly: The closed tree configuration found at load [rad]: near q = 0, or,
             if J_c is singular there, the generic closed configuration nearby where
             the motors were checked.
+        free_joints: Names of the free joints, the passive joints that complete the
+            motors into coordinates of the loop when its mobility exceeds its motors
+            (its unactuated free spins, see the module docstring), in tree order;
+            empty when the motors alone are coordinates.
+        free_idx: Their velocity indices in the tree.
     """
 
     contact: str
@@ -93,6 +110,8 @@ class LoopModel:
     mobility: int
     length_scale: float
     assembly: tuple[float, ...]
+    free_joints: tuple[str, ...] = ()
+    free_idx: tuple[int, ...] = ()
 
     @property
     def plane(self) -> np.ndarray:
@@ -306,8 +325,10 @@ def analyse_loop(model: pin.Model, motor_joints: tuple[str, ...], frame_ids: tup
 
     Raises:
         RobotFileError: On an unknown contact type or effector frame, a loop that does
-            not close, a mobility that differs from the declared motors, a motor that
-            cannot move the loop, or motors that are not coordinates of the loop.
+            not close, a mobility below the declared motors, a motor that cannot move the
+            loop, motors that are not independent coordinates of the loop, or extra free
+            motions that are not free spins, move the effector or carry no inertia
+            (:func:`free_motions`).
     """
     if contact not in CONTACT_TYPES:
         raise RobotFileError(
@@ -332,13 +353,8 @@ def analyse_loop(model: pin.Model, motor_joints: tuple[str, ...], frame_ids: tup
     samples = _closed_samples(model, data, q, jc, frame_ids, contact, settings, scale)
     rank, generic = generic_rank(samples)
     mobility = model.nv - rank
-    if mobility != len(motor_joints):
-        raise RobotFileError(
-            f"the closure leaves {mobility} free motions ({model.nv} joints minus {rank} "
-            f"independent closure equations) but {len(motor_joints)} motors are declared "
-            f"({list(motor_joints)}); they must be equal (the degree of mobility of the "
-            f"{contact} loop of joints {list(model.names[1:])}, from the rank of its "
-            f"constraint Jacobian at generic closed configurations)")
+    if mobility < len(motor_joints):
+        raise RobotFileError(_mobility_message(model, motor_joints, mobility, rank, contact))
     # The motors must be coordinates of the loop on some branch through the assembly (a
     # singular assembly can join branches, e.g. coincident legs on a common base).
     errors = []
@@ -349,11 +365,122 @@ def analyse_loop(model: pin.Model, motor_joints: tuple[str, ...], frame_ids: tup
         errors.append(error)
     else:
         raise errors[0]
+    free_idx: tuple[int, ...] = ()
+    if mobility > len(motor_joints):
+        free_idx = free_motions(model, data, sample.q, sample.jc, rank, motor_idx,
+                                effector_id, settings, scale,
+                                _mobility_message(model, motor_joints, mobility, rank, contact))
     if rank > _rank(jc, settings.rank_tolerance):  # a singular assembly: start generic
         q = sample.q
+    free_names = tuple(model.names[_joint_of(model, i)] for i in free_idx)
     return LoopModel(contact, (int(frame_ids[0]), int(frame_ids[1])), effector_id,
                      _point((base_a + base_b) / 2.0), (_point(e1), _point(e2)), rank, mobility,
-                     scale, tuple(map(float, q)))
+                     scale, tuple(map(float, q)), free_names, free_idx)
+
+
+def _mobility_message(model: pin.Model, motor_joints: tuple[str, ...], mobility: int,
+                      rank: int, contact: str) -> str:
+    """Why the loop's mobility and its motors do not fit (the count, with its joints)."""
+    return (f"the closure leaves {mobility} free motions ({model.nv} joints minus {rank} "
+            f"independent closure equations) but {len(motor_joints)} motors are declared "
+            f"({list(motor_joints)}); they must be equal (the degree of mobility of the "
+            f"{contact} loop of joints {list(model.names[1:])}, from the rank of its "
+            f"constraint Jacobian at generic closed configurations)")
+
+
+def _joint_of(model: pin.Model, idx_v: int) -> int:
+    """The joint whose velocity index is ``idx_v``."""
+    return next(j for j in range(1, model.njoints) if model.joints[j].idx_v == idx_v)
+
+
+def free_motions(model: pin.Model, data: pin.Data, q: np.ndarray, jc: np.ndarray, rank: int,
+                 motor_idx: tuple[int, ...], effector_id: int, settings: Settings,
+                 scale: float, count_message: str = "") -> tuple[int, ...]:
+    """The free joints of a loop whose mobility exceeds its motors (module docstring).
+
+    At a generic closed configuration q, with N a unit basis of the null space of J_c:
+    the motions left with the motors held (the null space of ``[J_c; E_motors]``) must
+    move no joint origin and not the effector, and must carry inertia; the free joints
+    are the passive joints, in tree order, each taken when its row of N raises the rank
+    of the motors' rows and those taken before.
+
+    Args:
+        model: Pinocchio model of the tree.
+        data: Its data (scratch).
+        q: A generic closed configuration [rad].
+        jc: The constraint Jacobian there.
+        rank: Its (generic) rank.
+        motor_idx: Velocity indices of the motors (independent coordinates: checked).
+        effector_id: The effector frame.
+        settings: ``rank_tolerance``.
+        scale: The loop's length scale [m].
+        count_message: The mobility count, first sentence of the error that the motions
+            are not free spins.
+
+    Returns:
+        The free joints' velocity indices, in tree order.
+
+    Raises:
+        RobotFileError: If the motions left with the motors held move a joint of the
+            loop or the effector, or carry no inertia.
+    """
+    nv, tol = model.nv, settings.rank_tolerance
+    held = np.vstack([jc, np.eye(nv)[list(motor_idx)]])
+    u, sigma, vt = np.linalg.svd(held)
+    kept = int(np.sum(sigma > tol * sigma[0]))
+    spins = vt[kept:].T  # (nv, mobility - motors), orthonormal
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    for j in range(1, model.njoints):
+        speed = pin.getJointJacobian(model, data, j, _LWA)[:3] @ spins
+        if float(np.max(np.abs(speed))) > tol * scale:
+            raise RobotFileError(
+                f"{count_message}; a loop with more free motions than motors loads only if "
+                f"the extra ones are free spins, which move no joint of the loop with the "
+                f"motors held (a tip body turning on its own axis), but with motors held "
+                f"the loop still moves joint {model.names[j]!r}")
+    moving = [f.name for k, f in enumerate(model.frames)
+              if float(np.max(np.abs(pin.getFrameJacobian(model, data, k, _LWA)[:3] @ spins)))
+              > tol * scale]
+    if model.frames[effector_id].name in moving:
+        still = [f.name for f in model.frames if f.name not in moving][1:]
+        raise RobotFileError(
+            f"effector frame {model.frames[effector_id].name!r} moves with the loop's free "
+            f"spin (it is off the spinning body's axis), so the endpoint is not a function "
+            f"of the motor angles; name an effector the free spin does not move in the "
+            f"sidecar (effector: ...); valid frames: {still}")
+    null = np.linalg.svd(jc)[2][rank:].T  # (nv, mobility)
+    chosen = list(motor_idx)
+    free: list[int] = []
+    for i in range(nv):
+        if i in chosen or len(chosen) == null.shape[1]:
+            continue
+        if np.linalg.matrix_rank(null[chosen + [i]], tol=tol) > len(chosen):
+            chosen.append(i)
+            free.append(i)
+    mass = pin.crba(model, data, q)
+    s = _chart_map(nv, np.array(chosen), jc)
+    h = s.T @ mass @ s
+    n = len(motor_idx)
+    h_free = np.linalg.eigvalsh(h[n:, n:])
+    largest = float(np.max(np.linalg.eigvalsh(h)))
+    if h_free[0] <= FREE_INERTIA * largest:
+        names = [model.names[_joint_of(model, i)] for i in free]
+        raise RobotFileError(
+            f"the free spin of joints {names} carries no inertia (smallest eigenvalue of its "
+            f"mass matrix {h_free[0]:.3g} kg m^2, below {FREE_INERTIA:g} times the loop's "
+            f"largest, {largest:.3g} kg m^2): its speed is undetermined; give the spinning "
+            f"body a rotational inertia about its axis, or declare the joint a motor")
+    return tuple(free)
+
+
+def _chart_map(nv: int, chart: np.ndarray, jc: np.ndarray) -> np.ndarray:
+    """``S = d q_tree / d q_chart`` (nv, len(chart)): the chart's joints free, the rest solved."""
+    rest = np.array([i for i in range(nv) if i not in set(chart.tolist())], dtype=int)
+    s = np.zeros((nv, len(chart)))
+    s[chart, np.arange(len(chart))] = 1.0
+    s[rest] = -np.linalg.pinv(jc[:, rest]) @ jc[:, chart]
+    return s
 
 
 def plane_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -375,9 +502,9 @@ def _motor_error(model: pin.Model, motor_joints: tuple[str, ...], motor_idx: tup
                  ) -> RobotFileError | None:
     """Why the motors are not coordinates of the loop at a pose of J_c, or None if they are.
 
-    Each motor must move the loop and together they must fix it.
+    Each motor must move the loop and together they must be independent coordinates
+    of it (with free joints, :func:`free_motions`, they fix all but the free spins).
     """
-    mobility = model.nv - rank
     null = np.linalg.svd(jc)[2][rank:].T  # (nv, mobility)
     rows = null[list(motor_idx)]
     for name, row in zip(motor_joints, rows, strict=True):
@@ -386,7 +513,7 @@ def _motor_error(model: pin.Model, motor_joints: tuple[str, ...], motor_idx: tup
                 f"motor {name!r} cannot move the loop: the {contact} closure locks it (its "
                 f"speed is zero in every motion of the loop); valid motors are joints the "
                 f"loop moves: {_moving_joints(model, null, settings)}")
-    if mobility and np.linalg.matrix_rank(rows, tol=settings.rank_tolerance) < mobility:
+    if motor_idx and np.linalg.matrix_rank(rows, tol=settings.rank_tolerance) < len(motor_idx):
         return RobotFileError(
             f"motors {list(motor_joints)} are not independent coordinates of the loop: "
             "fixing them does not fix the loop (the passive joints keep a free motion)")

@@ -41,6 +41,7 @@ import pinocchio as pin
 
 from .._validation import as_vector
 from ..backends import Backend, Topology, make_backend
+from ..backends.general import GeneralBackend
 from ..backends.topology import read_topology
 from ..exceptions import InvalidInputError, PinFiveBarError, RobotFileError
 from ..model.kinematics import solve_jacobian
@@ -346,10 +347,34 @@ class Robot:
     def mobility(self) -> int:
         """Degree of mobility: the tree's joints minus the rank of the constraint Jacobian.
 
-        It equals the number of motors (checked at load); for a tree, every joint.
+        The number of motors plus that of the :attr:`free_joints` (checked at load); for
+        a tree, every joint. The loop's chart is then ``(q_motor, q_free)``: the motor
+        angles with the free joints' angles, ``S_c = d q_tree / d(q_motor, q_free)`` of
+        shape (nv, mobility). The motor-coordinate methods keep the n motors as their
+        coordinates and carry the free joints in :attr:`state`: they close the loop at
+        motor angles q with the free joints held at the state's angles, take the free
+        speeds from ``state.v_tree``, and give the motors' exact dynamics with the free
+        joints unactuated, the free accelerations eliminated (:meth:`mass_matrix` is the
+        Schur complement ``H_mm - H_mf H_ff^-1 H_fm`` of ``S_c^T M S_c``;
+        :mod:`pinfivebar.backends.general`). A simulation integrates every joint in tree
+        coordinates, the free joints unactuated.
         """
         loop = self._topology.loop
         return self.n_motors if loop is None else loop.mobility
+
+    @property
+    def free_joints(self) -> tuple[str, ...]:
+        """Names of the loop's free joints: passive joints that carry its unactuated spins.
+
+        When a general loop has more free motions than motors (a tip body that turns on
+        its own axis between two revolute tip joints, as in Gepetto's ``5bar_linkage``),
+        the passive joints, picked in tree order, that complete the motors into
+        coordinates of the loop (:func:`pinfivebar.model.loop.free_motions`); their
+        angles and speeds are the state's (``state.q_tree``, ``state.v_tree``). Empty
+        otherwise.
+        """
+        loop = self._topology.loop
+        return () if loop is None else loop.free_joints
 
     @property
     def length_scale(self) -> float:
@@ -508,9 +533,20 @@ class Robot:
         return self._at(q).impl.null_space().copy()
 
     def full_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Tree velocity S(q) v [rad/s] for motor angles q [rad] and speeds v [rad/s]."""
+        """Tree velocity S(q) v [rad/s] for motor angles q [rad] and speeds v [rad/s].
+
+        With :attr:`free_joints`, ``S v + S_f v_f``: the free joints keep the speeds of
+        ``state.v_tree``.
+        """
         v = self._vector(v, "v")
-        return self.null_space(q) @ v
+        parts = self._at(q)
+        v_tree = parts.impl.null_space() @ v
+        free = list(self._topology.free_idx)
+        if free:
+            impl = parts.impl
+            assert isinstance(impl, GeneralBackend)  # only a general loop has free joints
+            v_tree = v_tree + impl.free_speed_map() @ parts.state.v_tree[free]
+        return v_tree
 
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -559,7 +595,10 @@ class Robot:
             q: Motor angles [rad], shape (n,).
             v: Motor speeds [rad/s], shape (n,).
         """
-        return friction_torque(self.model, self.null_space(q), self._vector(v, "v"))
+        v = self._vector(v, "v")
+        if self._topology.free_idx:  # the free joints' friction too (backends.general)
+            return self._at(q).impl.friction_torque(v)
+        return friction_torque(self.model, self.null_space(q), v)
 
     def motor_torque(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Torques the motors apply for accelerations ``a`` at a sliding state [N m].

@@ -82,6 +82,8 @@ class Kinematics:
         # A general loop is closed by walking the motors from the configuration the
         # backend holds (its current assembly), not from a closed-form guess.
         self._walks = topology.loop is not None
+        # A loop with free joints: the motor terms read their speeds off the state.
+        self._free = list(topology.free_idx)
 
     # ----------------------------------------------------------------- the chart
     def at(self, q: np.ndarray) -> None:
@@ -90,7 +92,8 @@ class Kinematics:
         At the state's own motor angles the state is kept as it is (whatever branch it
         is on); elsewhere the loop is closed at ``q`` (the chart) and written to it: a
         five-bar from the closed-form assembly in the robot's assembly mode, a general
-        loop by walking its motors from the state's configuration.
+        loop by walking its motors from the state's configuration (its free joints, if
+        any, held at the state's angles; the backend reads their speeds off the state).
 
         Raises:
             ClosureError: If the loop cannot close at ``q``.
@@ -106,6 +109,8 @@ class Kinematics:
             self._loaded = state.version
         elif self._loaded != state.version or backend.key is None:
             self.load()
+        if self._free:  # the free joints' angles are the state's; so are their speeds
+            backend.set_velocity(state.v_tree)
 
     def load(self) -> None:
         """Hand the backend the state's configuration (its terms are computed there)."""

@@ -178,7 +178,9 @@ def simulate(
             outputs its command at the next tick). Before the first delayed command
             arrives the motors give zero torque; it must arrive before the run ends.
         q0: Initial motor angles [rad]; default: the reference's first point.
-        v0: Initial motor speeds [rad/s]; default: the reference's first speed.
+        v0: Initial motor speeds [rad/s]; default: the reference's first speed. A
+            loop's :attr:`~pinfivebar.Robot.free_joints` start at the angles and speeds
+            of ``robot.state`` (``q_tree``, ``v_tree``): set them there first.
         saturate: Clip torques to the motors' limits: ``torque_limit``, or by default the
             URDF effort limits (a limit of 0 means none).
         torque_limit: Limit of each motor's torque [N m], one number for all or one per
@@ -419,8 +421,11 @@ class _Run:
         reader = (None if self.sensor is None
                   else self.sensor.reader(robot.n_motors, every * self.h))
         measured: list[np.ndarray] = []
+        free = bool(robot.free_joints)  # a model-based law reads the free spin's speed
         for i in range(0, n_steps, every):
             y = self.states[i]
+            if free:
+                robot.state.v_tree = y[nq:]
             if reader is None:
                 q_c, v_c = y[iq], y[iv]
                 if uses_model:
@@ -504,6 +509,7 @@ class _Run:
         y = self.states[valid - 1]
         try:
             robot.state.q_tree = y[:nq]
+            robot.state.v_tree = y[nq:]
             self.controller.torque(float(self.times[valid - 1]), y[iq], y[nq + iq])
         except PinFiveBarError as exc:
             return str(exc)
@@ -621,7 +627,7 @@ def _assemble(run: _Run, status: Status, valid: int, error: str, dt: float,
         controller=controller.name, dt=dt, control_period=every * dt,
         robot_source="" if robot.source is None else str(robot.source),
         robot_record=record_json(robot), q_measured=q_meas[:stop], v_measured=v_meas[:stop],
-        endpoint_force=_held_forces(run, stop))
+        endpoint_force=_held_forces(run, stop), v_full=run.states[:stop, nq:])
     if not reason and tracks:  # ended, stable: "saturated" if its motors were held at their limits
         saturated = saturation_reason(result)  # and it missed its reference (result.py)
         if saturated:

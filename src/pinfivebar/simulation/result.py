@@ -108,6 +108,9 @@ class SimulationResult:
         endpoint_force: The force from outside on the endpoint [N], shape (N, 2), held
             over each step (``simulate(..., endpoint_force=f)``), or the wrench on the
             ``force_frame`` [N, N m], shape (N, 6); shape (0, 2) without one.
+        v_full: Tree speeds [rad/s], shape (N, nv): every joint's, the free joints of a
+            loop with free spins (:attr:`pinfivebar.Robot.free_joints`) included; shape
+            (0, 0) in results saved before it existed.
     """
 
     t: np.ndarray
@@ -133,6 +136,7 @@ class SimulationResult:
     q_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     v_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     endpoint_force: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    v_full: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
 
     @property
     def ok(self) -> bool:
@@ -383,6 +387,14 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
                                          f"with N = {n_samples} (a run with an endpoint force "
                                          f"or a frame wrench) or (0, 2)")
         values["endpoint_force"] = value.astype(float, copy=False)
+    if "v_full" in raw:
+        value = raw["v_full"]
+        nv = q_full.shape[1]  # nq == nv: one-degree-of-freedom joints
+        if (value.ndim != 2 or value.shape not in ((n_samples, nv), (0, 0))
+                or value.dtype.kind not in "iuf"):
+            raise fail("v_full", f"an array of real numbers of shape (N, nv) = ({n_samples}, "
+                                 f"{nv}) (the samples of t, the tree speeds) or (0, 0)")
+        values["v_full"] = value.astype(float, copy=False)
     _check_finite(values, path)
     if values.get("robot_record"):
         _check_robot(values, path)
@@ -393,7 +405,7 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
 #: non-finite state or command (status "diverged", its arrays cut there). ``x`` and
 #: ``x_desired`` are finite too, or NaN throughout (a serial robot has no endpoint).
 _FINITE = ("q", "v", "tau", "tau_commanded", "q_desired", "v_desired", "q_full",
-           "closure_residual", "q_measured", "v_measured")
+           "closure_residual", "q_measured", "v_measured", "v_full")
 
 
 def _check_finite(values: dict, path: Path) -> None:
