@@ -26,7 +26,8 @@ model and checks it:
   that configuration, so that the robot starts where its motors drive the loop;
 - the loop's *free motions* (:func:`free_motions`), when its mobility exceeds its
   motors: the motions left with the motors held. They must be free spins, which move
-  no joint of the loop (every joint origin keeps its place: a body turning on its own
+  no joint of the loop and neither closure frame (every joint origin and both frames
+  keep their places: a body turning on its own
   axis, such as the tip body of Gepetto's ``5bar_linkage`` welded between two revolute
   tip joints), must not move the effector (so the endpoint stays a function of the
   motor angles) and must carry inertia (else their speed is undetermined). The *free
@@ -368,7 +369,7 @@ def analyse_loop(model: pin.Model, motor_joints: tuple[str, ...], frame_ids: tup
     free_idx: tuple[int, ...] = ()
     if mobility > len(motor_joints):
         free_idx = free_motions(model, data, sample.q, sample.jc, rank, motor_idx,
-                                effector_id, settings, scale,
+                                frame_ids, effector_id, settings, scale,
                                 _mobility_message(model, motor_joints, mobility, rank, contact))
     if rank > _rank(jc, settings.rank_tolerance):  # a singular assembly: start generic
         q = sample.q
@@ -394,13 +395,15 @@ def _joint_of(model: pin.Model, idx_v: int) -> int:
 
 
 def free_motions(model: pin.Model, data: pin.Data, q: np.ndarray, jc: np.ndarray, rank: int,
-                 motor_idx: tuple[int, ...], effector_id: int, settings: Settings,
-                 scale: float, count_message: str = "") -> tuple[int, ...]:
+                 motor_idx: tuple[int, ...], frame_ids: tuple[int, int], effector_id: int,
+                 settings: Settings, scale: float, count_message: str = ""
+                 ) -> tuple[int, ...]:
     """The free joints of a loop whose mobility exceeds its motors (module docstring).
 
     At a generic closed configuration q, with N a unit basis of the null space of J_c:
     the motions left with the motors held (the null space of ``[J_c; E_motors]``) must
-    move no joint origin and not the effector, and must carry inertia; the free joints
+    move no joint origin, neither closure frame and not the effector, and must carry
+    inertia; the free joints
     are the passive joints, in tree order, each taken when its row of N raises the rank
     of the motors' rows and those taken before.
 
@@ -411,6 +414,7 @@ def free_motions(model: pin.Model, data: pin.Data, q: np.ndarray, jc: np.ndarray
         jc: The constraint Jacobian there.
         rank: Its (generic) rank.
         motor_idx: Velocity indices of the motors (independent coordinates: checked).
+        frame_ids: The two closure frames.
         effector_id: The effector frame.
         settings: ``rank_tolerance``.
         scale: The loop's length scale [m].
@@ -422,7 +426,7 @@ def free_motions(model: pin.Model, data: pin.Data, q: np.ndarray, jc: np.ndarray
 
     Raises:
         RobotFileError: If the motions left with the motors held move a joint of the
-            loop or the effector, or carry no inertia.
+            loop, a closure frame or the effector, or carry no inertia.
     """
     nv, tol = model.nv, settings.rank_tolerance
     held = np.vstack([jc, np.eye(nv)[list(motor_idx)]])
@@ -431,14 +435,17 @@ def free_motions(model: pin.Model, data: pin.Data, q: np.ndarray, jc: np.ndarray
     spins = vt[kept:].T  # (nv, mobility - motors), orthonormal
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    for j in range(1, model.njoints):
-        speed = pin.getJointJacobian(model, data, j, _LWA)[:3] @ spins
-        if float(np.max(np.abs(speed))) > tol * scale:
+    points = [(f"joint {model.names[j]!r}", pin.getJointJacobian(model, data, j, _LWA))
+              for j in range(1, model.njoints)]
+    points += [(f"closure frame {model.frames[k].name!r}",
+                pin.getFrameJacobian(model, data, k, _LWA)) for k in frame_ids]
+    for what, jacobian in points:
+        if float(np.max(np.abs(jacobian[:3] @ spins))) > tol * scale:
             raise RobotFileError(
                 f"{count_message}; a loop with more free motions than motors loads only if "
-                f"the extra ones are free spins, which move no joint of the loop with the "
-                f"motors held (a tip body turning on its own axis), but with motors held "
-                f"the loop still moves joint {model.names[j]!r}")
+                f"the extra ones are free spins, which move no joint of the loop and not "
+                f"its closure frames with the motors held (a tip body turning on its own "
+                f"axis), but with the motors held the loop still moves {what}")
     moving = [f.name for k, f in enumerate(model.frames)
               if float(np.max(np.abs(pin.getFrameJacobian(model, data, k, _LWA)[:3] @ spins)))
               > tol * scale]
