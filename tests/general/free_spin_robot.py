@@ -8,7 +8,8 @@ closure frames ``closedloop1_A``, ``closedloop1_B`` at the tip point) and the si
 ``robot.yaml`` that welds the two frames (``6d``). Every link frame is parallel to the
 world's and every axis is z, so q = 0 is the assembled pose of
 :func:`cad_robots.planar_pose` in the x-y plane, with both closure frames at the tip in
-the world's orientation (coincident).
+the world's orientation (coincident). A frame ``spin_marker`` sits on tip body A off
+the axis.
 
 The weld makes the two tip bodies one body hung on both tip joints, whose axes
 coincide: it turns freely about the tip axis. Six joints, rank 3 (the planar weld),
@@ -27,6 +28,8 @@ from cad_robots import LINK, TINY, planar_pose
 #: The tip bodies: mass [kg], isotropic inertia about the centre [kg m^2] and the
 #: centre's offset from the tip axis in the link frame [m].
 TIP = {"tip_body_A": (0.06, 1e-4, (0.02, 0.0, 0.0)), "tip_body_B": (0.04, 5e-5, (0.0, -0.015, 0.0))}
+#: A frame on tip body A, 3 cm off the tip axis (the free spin moves it).
+MARKER = "spin_marker"
 #: The sidecar, in the Extended-URDF convention.
 SIDECAR = ("closed_loop: [['closedloop1_A', 'closedloop1_B']]\n"
            "type: ['6d']\n"
@@ -40,8 +43,9 @@ def _inertial(mass: float, inertia: float, com) -> str:
             f'izz="{inertia:.17g}"/></inertial>')
 
 
-def urdf_text(tip: dict | None = None, gravity_free: bool = False) -> str:
-    """The tree's URDF (``tip``: other tip bodies, as in :data:`TIP`)."""
+def urdf_text(tip: dict | None = None, marker: bool = True) -> str:
+    """The tree's URDF (``tip``: other tip bodies, as in :data:`TIP`; ``marker``: the
+    :data:`MARKER` frame, a 1e-9 kg link off the tip axis)."""
     tip = TIP if tip is None else tip
     pose = {k: np.append(v, 0.0) for k, v in planar_pose().items()}
     links = [("base_link", 5.0, 0.1, (0.0, 0.0, 0.0))]
@@ -61,6 +65,10 @@ def urdf_text(tip: dict | None = None, gravity_free: bool = False) -> str:
         joints.append((tip_joint, "revolute", f"distal_{side}", body, pose["tip"]))
         links.append((frame, TINY, 0.0, (0.0, 0.0, 0.0)))
         joints.append((f"{frame}_fixed", "fixed", body, frame, pose["tip"]))
+        if side == "1" and marker:  # a mark on the spinning body, off its axis
+            links.append((MARKER, TINY, 0.0, (0.0, 0.0, 0.0)))
+            joints.append((f"{MARKER}_fixed", "fixed", body, MARKER,
+                           pose["tip"] + np.array([0.03, 0.0, 0.0])))
 
     chain("1", "mot1", "passive1", "tip1", "tip_body_A", "closedloop1_A", "base_left",
           "elbow_left")
@@ -85,11 +93,11 @@ def urdf_text(tip: dict | None = None, gravity_free: bool = False) -> str:
 
 
 def write(directory: Path, tip: dict | None = None, sidecar: str = SIDECAR,
-          gravity: tuple[float, float, float] | None = None) -> Path:
+          gravity: tuple[float, float, float] | None = None, marker: bool = True) -> Path:
     """Write ``<directory>/robot.urdf`` and ``robot.yaml`` beside it; the URDF's path."""
     directory.mkdir(parents=True, exist_ok=True)
     urdf = directory / "robot.urdf"
-    urdf.write_text(urdf_text(tip))
+    urdf.write_text(urdf_text(tip, marker))
     extra = "" if gravity is None else f"gravity: [{', '.join(map(str, gravity))}]\n"
     (directory / "robot.yaml").write_text(sidecar + extra)
     return urdf

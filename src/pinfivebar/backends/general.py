@@ -34,7 +34,8 @@ dependent joints ``d``, the other passive ones, which the closure solves:
   joints, the free joints get none (only their friction); the proximal solver
   (``Settings.prox_*``, ``mu > 0``, at least :data:`WELD_MU` for a weld) handles the
   redundant rows of a 6D weld on a planar loop. The drift projection solves the
-  dependent joints and their speeds, keeping the motors' and the free joints';
+  dependent joints, keeping the motors' and the free joints' angles, the motors' speeds
+  and the free joints' generalized momenta ``S_f^T M v`` (no impulse on a free spin);
 - the endpoint Jacobian and its derivative are those of the effector frame in the
   mechanism's plane (the free spin does not move the effector: checked at load).
 """
@@ -324,8 +325,11 @@ class GeneralBackend(PythonBackend):
     def _project(self, y: np.ndarray) -> bool:
         """Project a drifting state y = (q, v) back onto the loop in place (own branch).
 
-        The dependent joints and their speeds are solved; the motors' and the free
-        joints' (the chart's) are kept.
+        The dependent joints are solved, the motors' and free joints' angles kept. The
+        speeds keep the motors' and the free joints' generalized momenta ``S_f^T M v``
+        (the free speeds the kinetic metric puts nearest, so that the projection gives
+        the free spin no impulse: its momentum, and the energy to first order, are kept);
+        the dependent speeds then close the loop.
         """
         nv, c, d = self._model.nv, self._chart, self._d
         s = self._settings
@@ -333,5 +337,15 @@ class GeneralBackend(PythonBackend):
         if not (math.isfinite(norm) and norm <= s.projection_tolerance):
             return False
         y[:nv] = q
-        y[nv + d] = -self._passive_inverse(jc, q, False) @ (jc[:, c] @ y[nv + c])
+        jd_inv = self._passive_inverse(jc, q, False)
+        if len(self._f):
+            v, n = y[nv:].copy(), self._n
+            sc = motor_speed_map(nv, c, d, jc, jd_inv)
+            mass = pin.crba(self._model, self._data, q)
+            s_m, s_f = sc[:, :n], sc[:, n:]
+            moved = s_m @ v[self._m]
+            free = np.linalg.solve(s_f.T @ mass @ s_f, s_f.T @ mass @ (v - moved))
+            y[nv:] = moved + s_f @ free
+        else:
+            y[nv + d] = -jd_inv @ (jc[:, c] @ y[nv + c])
         return True
