@@ -22,7 +22,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from cad_robots import LINK, TINY, planar_pose
 
 #: The tip bodies: mass [kg], isotropic inertia about the centre [kg m^2] and the
@@ -44,8 +43,12 @@ def _inertial(mass: float, inertia: float, com) -> str:
 
 
 def urdf_text(tip: dict | None = None, marker: bool = True) -> str:
-    """The tree's URDF (``tip``: other tip bodies, as in :data:`TIP`; ``marker``: the
-    :data:`MARKER` frame, a 1e-9 kg link off the tip axis)."""
+    """The tree's URDF.
+
+    Args:
+        tip: Other tip bodies, as in :data:`TIP`.
+        marker: Write the :data:`MARKER` frame, a 1e-9 kg link off the tip axis.
+    """
     tip = TIP if tip is None else tip
     pose = {k: np.append(v, 0.0) for k, v in planar_pose().items()}
     links = [("base_link", 5.0, 0.1, (0.0, 0.0, 0.0))]

@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import re
 
+import free_spin_robot
 import numpy as np
 import pinocchio as pin
 import pytest
-
-import free_spin_robot
-import pinfivebar
 from cad_robots import TINY, load
+
+import pinfivebar
 from pinfivebar import ComputedTorqueController, PDController, minimum_jerk, simulate
 from pinfivebar.exceptions import BackendError, RobotFileError
 
@@ -36,6 +36,7 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @pytest.fixture(scope="module")
 def spin_urdf(tmp_path_factory):
+    """The robot, gravity -z (normal to its plane)."""
     return free_spin_robot.write(tmp_path_factory.mktemp("spin"))
 
 
@@ -129,6 +130,7 @@ def test_it_loads_with_mobility_three_and_the_tip_joint_free(spin_urdf, backend)
 
 
 def test_fewer_free_motions_than_motors_is_refused(tmp_path):
+    """Four motors for three free motions: the count's message, as for any loop."""
     motors = ["mot1", "mot2", "passive1", "passive2"]
     sidecar = free_spin_robot.SIDECAR.replace("['mot1', 'mot2']", str(motors))
     urdf = free_spin_robot.write(tmp_path, sidecar=sidecar)
@@ -155,6 +157,7 @@ def test_extra_motions_that_move_the_loop_are_refused(tmp_path):
 
 
 def test_an_effector_on_the_spinning_body_is_refused(tmp_path):
+    """An effector off the tip axis: the frames the spin does not move are listed."""
     sidecar = free_spin_robot.SIDECAR + f"effector: {free_spin_robot.MARKER}\n"
     urdf = free_spin_robot.write(tmp_path, sidecar=sidecar)
     with pytest.raises(RobotFileError, match=re.escape(
@@ -183,6 +186,7 @@ def test_a_free_spin_without_inertia_is_refused(tmp_path):
 
 
 def test_the_compiled_backend_refuses_it(spin_urdf):
+    """Asked for by name, the compiled backend says it runs no general loop."""
     with pytest.raises(BackendError, match=re.escape("is a general loop: use the Python "
                                                      "backend (backend='python')")):
         pinfivebar.load_robot(spin_urdf, backend="compiled")
@@ -190,7 +194,7 @@ def test_the_compiled_backend_refuses_it(spin_urdf):
 
 # ----------------------------------------------------------------------------- dynamics
 def test_motor_terms_are_the_tree_dynamics_with_the_tip_unactuated(spin_urdf, backend, rng):
-    """a = H^-1 (tau - b) equals the motors' accelerations of the KKT solve, with a spin.
+    """Motor accelerations H^-1 (tau - b) equal those of the KKT solve, the tip spinning.
 
     H is the Schur complement of the chart's mass matrix: it keeps the spin's inertia
     coupling (it differs from the held-spin S^T M S), and the bias its speed's terms.

@@ -240,7 +240,7 @@ class GeneralBackend(PythonBackend):
         return self.chart_map()[:, self._n:]
 
     def _reduced_map(self) -> np.ndarray:
-        """``S_red = S_m - S_f H_ff^-1 H_fm`` (nv, n): the motors with the free joints unactuated."""
+        """``S_red = S_m - S_f H_ff^-1 H_fm`` (nv, n): the motors, the free joints unactuated."""
         if self._s_red is None:
             s = self.null_space()
             if not len(self._f):
