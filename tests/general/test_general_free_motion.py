@@ -220,7 +220,7 @@ def test_motor_terms_are_the_tree_dynamics_with_the_tip_unactuated(spin_urdf, ba
         s = robot.null_space(q)
         held = s.T @ pin.crba(model, model.createData(), q_full) @ s
         assert np.abs(robot.mass_matrix(q) - held).max() > 1e-3 * np.abs(held).max()
-    assert worst < 1e-10
+    assert worst < 1e-12  # measured: 1.1e-15
 
 
 def reference_run(model, y0, motor_torque, dt, steps):
@@ -262,8 +262,9 @@ def test_a_pd_run_equals_the_tree_integrated_here(spin_urdf, backend):
         return kp * (result.q_desired[i] - y[[0, 3]]) + kd * (result.v_desired[i] - y[[6, 9]])
 
     states = reference_run(robot.model, y0, pd, dt, len(result.t) - 1)
-    assert np.abs(result.q_full - states[:, :6]).max() < 1e-9
-    assert np.abs(result.v_full - states[:, 6:]).max() < 1e-8
+    # Measured: 9e-16 rad and 5e-15 rad/s.
+    assert np.abs(result.q_full - states[:, :6]).max() < 1e-12
+    assert np.abs(result.v_full - states[:, 6:]).max() < 1e-11
     np.testing.assert_allclose(result.tau[:-1], [pd(i, y) for i, y in enumerate(states[:-1])],
                                atol=1e-9)
 
@@ -290,7 +291,10 @@ def test_computed_torque_converges_with_the_tip_spinning(spin_urdf, backend):
 
 
 def test_energy_is_conserved_on_a_free_coast(coast_urdf, backend):
-    """Zero torque, no friction, no gravity, the tip spinning: v^T M v / 2 kept to 1e-10."""
+    """Zero torque, no friction, no gravity, the tip spinning: v^T M v / 2 kept to 1e-11.
+
+    Measured: 1.4e-13 relative over 2 s at 1 kHz (RK4).
+    """
     robot = load(coast_urdf, backend)
     spinning(robot)
     ref = minimum_jerk(np.zeros(2), np.zeros(2), 2.0, space="joint")
@@ -301,7 +305,7 @@ def test_energy_is_conserved_on_a_free_coast(coast_urdf, backend):
     energy = np.array([0.5 * v @ pin.crba(model, data, q) @ v
                        for q, v in zip(result.q_full, result.v_full, strict=True)])
     assert np.abs(result.q).max() > 1e-3  # the spin moves the loop (its centre is off axis)
-    assert np.abs(energy - energy[0]).max() / energy[0] < 1e-10
+    assert np.abs(energy - energy[0]).max() / energy[0] < 1e-11
 
 
 def test_the_spin_is_free_and_keeps_its_momentum(centred_urdf, backend):
@@ -335,3 +339,30 @@ def test_motors_held_the_spin_persists(spin_urdf, backend):
     assert np.abs(result.v_full[:, free] - SPIN).max() < 0.02 * SPIN
     travelled = result.q_full[-1, free] - result.q_full[0, free]
     assert abs(travelled - SPIN * 1.0) < 0.01 * SPIN
+
+
+def test_the_projection_gives_the_spin_no_impulse(spin_urdf, backend, rng):
+    """Projecting a drifted state keeps the motors' speeds and the spin's momentum S_f^T M v.
+
+    Reference: the weld's Jacobian and the tree's mass matrix, and the spin's motion with
+    the motors held (both tip joints at one speed), all computed here.
+    """
+    robot = load(spin_urdf, backend)
+    model, data = robot.model, robot.model.createData()
+    spinning(robot)
+    q_full = robot.full_configuration(np.array([0.1, -0.05]))
+    v_full = robot.full_velocity(np.array([0.1, -0.05]), np.array([0.5, -0.3]))
+    y = np.concatenate([q_full, v_full]) + 1e-7 * rng.standard_normal(12)
+    drifted = y.copy()
+    assert robot.implementation._project(y)
+    q, v = y[:6], y[6:]
+    assert robot.closure_residual(q) < 1e-13
+    assert np.abs(closure_jacobian(model, data, q) @ v).max() < 1e-12
+    np.testing.assert_array_equal(v[[0, 3]], drifted[[6, 9]])
+    np.testing.assert_array_equal(q[[0, 2, 3]], drifted[[0, 2, 3]])
+    jc = closure_jacobian(model, data, q)
+    held = np.vstack([jc, np.eye(6)[[0, 3]]])
+    spin = np.linalg.svd(held)[2][-1]  # the spin's tree motion at q
+    mass = pin.crba(model, data, q)
+    momentum = spin @ mass @ v
+    assert abs(momentum - spin @ mass @ drifted[6:]) < 1e-12 * abs(momentum)
