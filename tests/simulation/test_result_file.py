@@ -65,6 +65,14 @@ def test_result_saved_before_robot_records_still_loads(saved, tmp_path):
     old = SimulationResult.load(rewrite(path, tmp_path, drop=("robot_record",)))
     assert old.robot_record == ""
     np.testing.assert_array_equal(old.q_full, result.q_full)
+    np.testing.assert_array_equal(old.v_full, result.v_full)
+
+
+def test_result_saved_before_tree_speeds_loads_without_them(saved, tmp_path):
+    """A result saved before ``v_full`` existed loads with an empty one."""
+    result, path = saved
+    assert result.v_full.shape == (N, 4)
+    assert SimulationResult.load(rewrite(path, tmp_path, drop=("v_full",))).v_full.shape == (0, 0)
 
 
 N = 201  # samples of the saved 0.2 s run at 1 ms
@@ -88,6 +96,9 @@ N = 201  # samples of the saved 0.2 s run at 1 ms
      "= 2 (the motors of q), got a float64 array of shape (201, 1)"),
     ({"x": np.zeros((N, 3))},
      f"x must be an array of real numbers of shape (N, 2) = ({N}, 2)"),
+    ({"v_full": np.zeros((N, 2))},
+     f"v_full must be an array of real numbers of shape (N, nv) = ({N}, 4) (the samples of "
+     "t, the tree speeds) or (0, 0), got a float64 array of shape (201, 2)"),
     ({"v": np.full((N, 2), "a")}, f"v must be an array of real numbers of shape (N, n) = ({N}, 2)"),
     ({"saturated": np.zeros((N, 2))},
      f"saturated must be an array of booleans of shape (N, n) = ({N}, 2)"),
@@ -177,6 +188,7 @@ def test_load_refuses_arrays_for_another_robot_than_the_stored_one(saved, tmp_pa
              for name in ("q", "v", "tau", "tau_commanded", "saturated", "q_desired",
                           "v_desired")}
     wider["q_full"] = np.hstack([result.q_full, result.q_full[:, :2]])
+    wider["v_full"] = np.hstack([result.v_full, result.v_full[:, :2]])
     wider["q_measured"] = wider["v_measured"] = np.empty((0, 3))  # no sensor
     bad = rewrite(path, tmp_path, **wider)
     with pytest.raises(RobotFileError, match="^" + re.escape(

@@ -228,7 +228,8 @@ class SimulationResult:
         if not os.path.isfile(path):
             raise RobotFileError(f"result file not found: {path}")
         raw = _read_npz(path, [f.name for f in fields(cls)])
-        missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING]
+        missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING
+                   and f.name not in _SINCE]
         if missing:
             raise RobotFileError(
                 f"{path} is not a saved pinfivebar SimulationResult: it lacks {missing}")
@@ -307,6 +308,8 @@ _VECTORS = {"t": (), "closure_residual": ()}
 _MATRICES: dict[str, str | int] = {
     "q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n", "q_desired": "n",
     "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
+#: Fields added after results were first saved: a file without one loads with its default.
+_SINCE = ("v_full",)
 _TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
 #: The outcomes a result can have (see :attr:`SimulationResult.status`).
 STATUSES = ("ok", "saturated", "unstable", "diverged")
