@@ -129,6 +129,9 @@ class SimulationResult:
             coordinates do not determine the state at a crossing: the motor-space terms
             (H, the bias) are singular there. Empty for a general loop (no assembly
             modes in closed form) and a serial robot.
+        v_full: Tree speeds [rad/s], shape (N, nv): every joint's, the free joints of a
+            loop with free spins (:attr:`pinfivebar.Robot.free_joints`) included; shape
+            (0, 0) in results saved before it existed.
     """
 
     t: np.ndarray
@@ -154,6 +157,7 @@ class SimulationResult:
     q_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     v_measured: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     endpoint_force: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    v_full: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     crossings: tuple[Crossing, ...] = ()
 
     @property
@@ -250,7 +254,8 @@ class SimulationResult:
         if not os.path.isfile(path):
             raise RobotFileError(f"result file not found: {path}")
         raw = _read_npz(path, [f.name for f in fields(cls)])
-        missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING]
+        missing = [f.name for f in fields(cls) if f.name not in raw and f.default is MISSING
+                   and f.name not in _SINCE]
         if missing:
             raise RobotFileError(
                 f"{path} is not a saved pinfivebar SimulationResult: it lacks {missing}")
@@ -333,6 +338,8 @@ _VECTORS = {"t": (), "closure_residual": ()}
 _MATRICES: dict[str, str | int] = {
     "q": "n", "v": "n", "tau": "n", "tau_commanded": "n", "saturated": "n", "q_desired": "n",
     "v_desired": "n", "x": 2, "x_desired": 2, "q_full": "nq"}
+#: Fields added after results were first saved: a file without one loads with its default.
+_SINCE = ("v_full",)
 _TEXTS = ("status", "reason", "controller", "robot_source", "robot_record")
 #: The outcomes a result can have (see :attr:`SimulationResult.status`).
 STATUSES = ("ok", "saturated", "unstable", "diverged")
@@ -422,6 +429,14 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
         values["crossings"] = tuple(
             Crossing(float(t), "+" if b > 0 else "-", "+" if a > 0 else "-")
             for t, b, a in value.tolist())
+    if "v_full" in raw:
+        value = raw["v_full"]
+        nv = q_full.shape[1]  # nq == nv: one-degree-of-freedom joints
+        if (value.ndim != 2 or value.shape not in ((n_samples, nv), (0, 0))
+                or value.dtype.kind not in "iuf"):
+            raise fail("v_full", f"an array of real numbers of shape (N, nv) = ({n_samples}, "
+                                 f"{nv}) (the samples of t, the tree speeds) or (0, 0)")
+        values["v_full"] = value.astype(float, copy=False)
     _check_finite(values, path)
     if values.get("robot_record"):
         _check_robot(values, path)
@@ -432,7 +447,7 @@ def _checked_fields(raw: dict[str, np.ndarray], path: Path) -> dict:
 #: non-finite state or command (status "diverged", its arrays cut there). ``x`` and
 #: ``x_desired`` are finite too, or NaN throughout (a serial robot has no endpoint).
 _FINITE = ("q", "v", "tau", "tau_commanded", "q_desired", "v_desired", "q_full",
-           "closure_residual", "q_measured", "v_measured")
+           "closure_residual", "q_measured", "v_measured", "v_full")
 
 
 def _check_finite(values: dict, path: Path) -> None:
