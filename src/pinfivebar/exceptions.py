@@ -17,6 +17,7 @@ __all__ = [
     "MemoryLimitError",
     "OutputPathError",
     "PinFiveBarError",
+    "PlanningError",
     "RobotFileError",
     "SingularityError",
     "WorkspaceError",
@@ -138,6 +139,23 @@ class InfeasibleError(PinFiveBarError):
     Raised by the planners of :mod:`pinfivebar.planning`, with where and why in the
     message (e.g. gravity alone needs more torque than a motor gives).
     """
+
+
+class PlanningError(PinFiveBarError):
+    """A planner's optimiser did not find a motion that meets its constraints.
+
+    Raised by :func:`pinfivebar.planning.singularity_crossing`, with the solver's message
+    and the largest constraint violation in the message.
+
+    Attributes:
+        message: The solver's own message.
+        violation: Largest constraint violation at the solver's last iterate [-].
+    """
+
+    def __init__(self, text: str, message: str = "", violation: float | None = None):
+        super().__init__(text)
+        self.message = message
+        self.violation = violation
 
 
 class WorkspaceError(PinFiveBarError):

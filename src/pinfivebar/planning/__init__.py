@@ -5,10 +5,14 @@ joint space (motor angles [rad]), with no time attached. :func:`time_optimal` gi
 the fastest timing within the motors' limits; the result, like a
 :class:`~pinfivebar.MinimumJerkPath`, implements the reference protocol
 (:class:`~pinfivebar.control.Reference`) that controllers follow.
+:func:`singularity_crossing` plans a motion in tree coordinates
+(:class:`TreeTrajectory`) from one assembly mode to the other through a type 2
+singularity, dynamically consistent there.
 Planning may import the layers below it -- model, backends, robot, io, control -- but
 never simulation, viz, tutorial or apps.
 """
 
+from .crossing import CrossingReport, singularity_crossing
 from .cycles import ADEPT_CYCLE, Cycle, pick_and_place
 from .feasibility import Feasibility, check_feasible
 from .files import load_timed_path, save_timed_path
@@ -18,6 +22,7 @@ from .tree_trajectory import TreeTrajectory
 
 __all__ = [
     "ADEPT_CYCLE",
+    "CrossingReport",
     "Cycle",
     "Feasibility",
     "Path",
@@ -29,5 +34,6 @@ __all__ = [
     "load_timed_path",
     "pick_and_place",
     "save_timed_path",
+    "singularity_crossing",
     "time_optimal",
 ]

@@ -21,12 +21,16 @@ between knots), the feed-forward a tree-state controller
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..control.reference import TrajectorySample
 from ..exceptions import InvalidInputError
+
+if TYPE_CHECKING:
+    from .crossing import CrossingReport
 
 __all__ = ["TreeTrajectory"]
 
@@ -44,6 +48,8 @@ class TreeTrajectory:
         v: Tree speeds [rad/s], shape (K, nq).
         a: Tree accelerations [rad/s^2], shape (K, nq).
         torque: Motor torques of the plan at the knots [N m], shape (K, n), or None.
+        report: How a planner found it (a :class:`~pinfivebar.planning.CrossingReport`
+            from :func:`~pinfivebar.planning.singularity_crossing`), or None.
     """
 
     times: np.ndarray
@@ -51,6 +57,7 @@ class TreeTrajectory:
     v: np.ndarray
     a: np.ndarray
     torque: np.ndarray | None = None
+    report: CrossingReport | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         times = np.array(self.times, dtype=float)
