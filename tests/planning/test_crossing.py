@@ -298,7 +298,31 @@ def test_a_serial_robot_is_refused(bordalba, endpoints, tmp_path):
     alone = tmp_path / "alone" / "b.urdf"
     alone.parent.mkdir()
     shutil.copy(bordalba.source, alone)
-    serial = pf.load_robot(alone, backend=bordalba.backend)
+    with pytest.warns(UserWarning, match="has no sidecar"):
+        serial = pf.load_robot(alone, backend=bordalba.backend)
     assert not serial.is_closed
     with pytest.raises(InvalidInputError, match="needs a five-bar .* is a serial tree"):
         singularity_crossing(serial, *endpoints, DURATION)
+
+
+def test_collocation_jacobians_equal_finite_differences(bordalba, endpoints, rng):
+    """The constraints' sparse Jacobian and the cost's gradient and Hessian, at 9 knots."""
+    from pinfivebar.planning.crossing import _initial_guess, _Problem
+
+    problem = _Problem(bordalba, *endpoints, DURATION, 9, np.full(2, LIMIT))
+    z = problem.pack(_initial_guess(problem, *endpoints))
+    z = z + 1e-2 * rng.standard_normal(z.shape)
+    jac = problem.constraints(z)[1].toarray()
+    eps = 1e-6
+    steps = np.eye(len(z)) * eps
+    fd = np.array([(problem.constraints(z + e, False)[0] - problem.constraints(z - e, False)[0])
+                   / (2 * eps) for e in steps]).T
+    np.testing.assert_allclose(jac, fd, atol=1e-7 * np.max(np.abs(jac)))
+    grad = problem.cost(z)[1]
+    fd_grad = np.array([(problem.cost(z + e)[0] - problem.cost(z - e)[0]) / (2 * eps)
+                        for e in steps])
+    np.testing.assert_allclose(grad, fd_grad, atol=1e-6 * np.max(np.abs(grad)))
+    fd_hess = np.array([(problem.cost(z + e)[1] - problem.cost(z - e)[1]) / (2 * eps)
+                        for e in steps])
+    hess = problem.cost_hessian().toarray()
+    np.testing.assert_allclose(hess, fd_hess, atol=1e-6 * np.max(np.abs(hess)))

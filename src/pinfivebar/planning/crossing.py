@@ -39,15 +39,19 @@ the difference: the projection method of Bordalba, Schoels, Ros, Porta and Diehl
 (T-RO 2023). The middle knot lies on the singularity
 (``\sin(\varphi_R - \varphi_L) = 0``, the distal links aligned), so the crossing happens
 at a knot, where the dynamics hold exactly. The motion starts and ends at rest
-(``v = a = 0``), and ``|u_k| <= \tau_{max}``. The cost is the motors' effort
-``\int (u / \tau_{max})^2 dt / T`` (trapezoidal): smooth torques, feed-forward that a
-motor can give.
+(``v = a = 0``), and ``|u_k| <= \tau_{max}``. The cost is the motors' torque rate
+``\int (T \dot u / \tau_{max})^2 dt / T`` (differences between knots): the
+feed-forward starts and ends at the rest torques and changes smoothly, with no jump at
+the ends (an effort cost ``\int u^2`` would start it with a step).
 
-**Solver.** SciPy's SLSQP, with the exact Jacobians of every constraint: Pinocchio's
-RNEA derivatives (``computeRNEADerivatives``) for the dynamics, and for the closure the
+**Solver.** SciPy's ``trust-constr`` (an SQP with trust regions; an interior point for
+the torque bounds) on the sparse Jacobians of every constraint, exact: Pinocchio's RNEA
+derivatives (``computeRNEADerivatives``) for the dynamics, and for the closure the
 positions and joint axes of Pinocchio's forward kinematics with the closed-form second
-and third derivatives of a planar chain of revolute joints. The variables are scaled by
-the motion's duration and the limits.
+and third derivatives of a planar chain of revolute joints. The Lagrangian's Hessian is
+the cost's (constant) one, the constraints' curvature left out (a Gauss-Newton SQP):
+the bordalba out-and-back converges in about 30 iterations. The variables are scaled by
+the motion's duration and the limits, the constraints by the robot's size.
 
 **Initial guess.** A singular configuration near the middle of start and goal (Newton
 steps of least norm on the closure and the alignment), the tree-space quadratic through
@@ -97,7 +101,7 @@ class CrossingReport(NamedTuple):
 
     Attributes:
         solve_time: Wall time of the whole planning [s].
-        iterations: Iterations of the solver (SLSQP).
+        iterations: Iterations of the solver (trust-constr).
         constraint_violation: Largest violation of the collocation's constraints
             (dynamics [N m], closure [m], [m/s], [m/s^2], integration [rad], [rad/s],
             alignment [-]) at the solution.
@@ -106,7 +110,7 @@ class CrossingReport(NamedTuple):
         consistency_scale: ``|M_p a| + |b_p|`` there [N m], to read the residual against.
         crossing_time: Time of the crossing knot [s] (from the start).
         peak_torque: Largest |u| of the plan at the knots [N m].
-        cost: Effort of the plan, ``int (u / limit)^2 dt / T`` [-].
+        cost: Torque rate of the plan, ``int (T du/dt / limit)^2 dt / T`` [-].
         message: The solver's message.
     """
 
