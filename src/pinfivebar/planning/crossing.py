@@ -102,9 +102,10 @@ class CrossingReport(NamedTuple):
     Attributes:
         solve_time: Wall time of the whole planning [s].
         iterations: Iterations of the solver (trust-constr).
-        constraint_violation: Largest violation of the collocation's constraints
-            (dynamics [N m], closure [m], [m/s], [m/s^2], integration [rad], [rad/s],
-            alignment [-]) at the solution.
+        constraint_violation: Largest violation of the collocation's scaled constraints at
+            the solution [-]: dynamics per torque limit, closure per the robot's length
+            scale (times T, T^2 for speed and acceleration), integration [rad] (speeds
+            times T), alignment sine.
         consistency_residual: ``|n^T (M_p a + b_p)|`` at the crossing knot [N m], ``n`` the
             unit vector spanning ker J_p there.
         consistency_scale: ``|M_p a| + |b_p|`` there [N m], to read the residual against.
@@ -259,7 +260,6 @@ class _Problem:
         self.row_vel = duration / length
         self.row_acc = duration**2 / length
         self.row_iv = duration
-        self.interior = range(1, knots - 1)
 
     # ----------------------------------------------------------------- variables
     def unpack(self, z: np.ndarray) -> np.ndarray:
