@@ -38,6 +38,7 @@ nav:
       - Gravity and working modes: how-to/gravity-and-modes.md
       - The fastest cycle: how-to/fastest-cycle.md
       - A haptic device: how-to/haptics.md
+      - Through the singularity: how-to/crossing.md
       - Sweeps on a pool or a cluster: how-to/sweeps.md
       - Reading a result: how-to/results.md
       - Exporting a scene: how-to/scene.md

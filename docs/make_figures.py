@@ -73,7 +73,7 @@ from pinfivebar.tutorial.replay_outputs import (
     replay_gain_sweep,
     tutorial_replays,
 )
-from pinfivebar.planning import ADEPT_CYCLE, pick_and_place
+from pinfivebar.planning import ADEPT_CYCLE, pick_and_place, singularity_crossing
 from pinfivebar.planning.feasibility import check_feasible
 from pinfivebar.viz.plotting import (
     plot_endpoint_path,
@@ -148,6 +148,20 @@ class Data:
             c, start=[0.15, 0.2], duration=0.8, velocity_estimate="measured"),
             endpoint_force=arm) for c in (0.0, 13.0)}
         self.curl_reach = reach
+        # Through the singularity (docs/how-to/crossing.md): Bordalba's five-bar, out to
+        # the other assembly mode and back, under the LQR and under computed torque.
+        self.bordalba = pf.load_robot(pf.FiveBarGeometry.bordalba().write_urdf(
+            Path(self.folder.name) / "bordalba.urdf"))
+        start = self.bordalba.with_modes(assembly_mode="+").full_configuration(CROSSING_MOTORS)
+        goal = self.bordalba.with_modes(assembly_mode="-").full_configuration(CROSSING_MOTORS)
+        out = singularity_crossing(self.bordalba, start, goal, CROSSING_DURATION)
+        back = singularity_crossing(self.bordalba, goal, start, CROSSING_DURATION,
+                                    start_time=CROSSING_DURATION)
+        self.crossing = out.then(back)
+        self.crossing_runs = {
+            "LQR": pf.simulate(self.bordalba, pf.LQRController(self.crossing)),
+            "computed torque": pf.simulate(self.bordalba, pf.ComputedTorqueController(
+                self.crossing, *CROSSING_CT_GAINS))}
 
 
 #: The lab robot of docs/how-to/fastest-cycle.md: motors 0.118 m apart, 0.22 m proximal
@@ -162,6 +176,13 @@ PICK, PLACE = (-ADEPT_CYCLE[1] / 2, 0.325), (ADEPT_CYCLE[1] / 2, 0.325)
 #: friction [N m s/rad]; its wall at (0, 0.1) m facing +y, with 0.5 N s/m of damping.
 DEVICE_MOTOR = pf.MotorModel(viscous_friction=2e-4)
 WALL_POINT, WALL_NORMAL, WALL_DAMPING = np.array([0.0, 0.1]), np.array([0.0, 1.0]), 0.5
+
+
+#: The crossing of docs/how-to/crossing.md: both ends at these motor angles [rad], in
+#: assembly modes "+" and "-", 0.6 s each way; computed torque's kp [1/s^2], kd [1/s].
+CROSSING_MOTORS = np.array([1.9, 1.1])
+CROSSING_DURATION = 0.6
+CROSSING_CT_GAINS = (400.0, 40.0)
 
 
 def lab_geometry() -> pf.FiveBarGeometry:
@@ -314,6 +335,55 @@ def curl_field_reach(data: Data):
     return fig
 
 
+def crossing_workspace(data: Data):
+    """Bordalba's five-bar: its workspace and the endpoint path out and back."""
+    fig = _figure((7.0, 6.0))
+    ax = fig.add_subplot()
+    geometry = pf.FiveBarGeometry.bordalba()
+    plot_workspace(ax, pf.compute_workspace(geometry, resolution=401),
+                   path=data.crossing_runs["LQR"].x,
+                   title="Bordalba's five-bar: out to assembly mode - and back (LQR)")
+    ends = data.crossing.sample(np.array([0.0, CROSSING_DURATION]))
+    x = pf.robot.closure.endpoints(data.bordalba.model, data.bordalba.data,
+                                   data.bordalba.topology, ends.position)
+    legend = ax.get_legend()  # plot_workspace's entries, and the two ends added to them
+    handles, labels = list(legend.legend_handles), [t.get_text() for t in legend.get_texts()]
+    for point, marker, label in ((x[0], "o", "start and end (mode +)"),
+                                 (x[1], "s", "turn (mode -)")):
+        (line,) = ax.plot(*point, marker, color="w", mec="k", ms=7, zorder=5, label=label)
+        handles.append(line)
+        labels.append(label)
+    ax.legend(handles, labels, fontsize="small", loc="lower left")
+    return fig
+
+
+def crossing_torques(data: Data):
+    """Motor torques of the crossing under the LQR and under computed torque."""
+    fig = _figure((8.0, 5.5))
+    axes = fig.subplots(2, 1, sharex=True)
+    limit = float(data.bordalba.effort_limit[0])
+    for ax, (label, run) in zip(axes, data.crossing_runs.items(), strict=True):
+        for k, colour in enumerate(("C0", "C1")):
+            ax.plot(run.t, run.tau[:, k], color=colour, lw=1.0,
+                    label=f"{data.bordalba.motor_joints[k]} (applied)")
+        for sign in (1.0, -1.0):
+            ax.axhline(sign * limit, color="k", ls=":", lw=0.8,
+                       label="torque limit" if sign > 0 else None)
+        for i, crossing in enumerate(run.crossings):
+            ax.axvline(crossing.time, color="C4", ls="--", lw=0.8,
+                       label="type 2 crossing" if i == 0 else None)
+        error = np.abs(run.x - run.x_desired).max()
+        ax.set_title(f"{label}: {run.status}, endpoint error <= {error * 1e3:.3f} mm, "
+                     f"commanded up to {np.abs(run.tau_commanded).max():.3g} N m",
+                     fontsize="medium")
+        ax.set_ylabel("torque [N m]")
+        ax.set_ylim(-1.6 * limit, 1.6 * limit)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="upper right", ncol=2)
+    axes[-1].set_xlabel("t [s]")
+    return fig
+
+
 def scene_page(data: Data, folder: Path) -> Path:
     """The scene of both runs, as ``pinfivebar tutorial`` writes it."""
     return export_scene(data.robot, folder / "scene.html", results=list(data.runs.values()),
@@ -335,6 +405,8 @@ FIGURES: dict[str, Callable] = {
     "haptic_z_width": haptic_z_width,
     "haptic_stiffness_map": haptic_stiffness_map,
     "curl_field_reach": curl_field_reach,
+    "crossing_workspace": crossing_workspace,
+    "crossing_torques": crossing_torques,
     "scene": scene_page,
 }
 

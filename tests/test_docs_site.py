@@ -123,8 +123,9 @@ def test_figures_are_on_the_site(site):
     assert all((site / path).is_file() for path in shown)
 
 
-#: Pages whose code takes seconds (time-optimal planning on both backends): slow half.
-SLOW_PAGES = {"how-to/fastest-cycle.md", "how-to/haptics.md"}
+#: Pages whose code takes seconds (time-optimal planning, collocation, on both backends):
+#: slow half.
+SLOW_PAGES = {"how-to/fastest-cycle.md", "how-to/haptics.md", "how-to/crossing.md"}
 
 
 @pytest.mark.usefixtures("backend")

@@ -25,7 +25,7 @@ from cad_robots import TINY, load
 
 import pinfivebar
 from pinfivebar import ComputedTorqueController, PDController, minimum_jerk, simulate
-from pinfivebar.exceptions import BackendError, RobotFileError
+from pinfivebar.exceptions import BackendError, InvalidInputError, RobotFileError
 
 #: The issue's bound on the closure residual over a run [m].
 CLOSURE_TOLERANCE = 1e-9
@@ -366,3 +366,17 @@ def test_the_projection_gives_the_spin_no_impulse(spin_urdf, backend, rng):
     mass = pin.crba(model, data, q)
     momentum = spin @ mass @ v
     assert abs(momentum - spin @ mass @ drifted[6:]) < 1e-12 * abs(momentum)
+
+
+def test_the_embedded_5bar_linkage_is_this_robot(backend):
+    """The package's ``5bar_linkage`` is the robot written here (without its marker), and
+    loads with its free spin."""
+    from pinfivebar.io import embedded_robot_path
+
+    path = embedded_robot_path("5bar_linkage")
+    assert path.read_text() == free_spin_robot.urdf_text(marker=False)
+    assert path.with_suffix(".yaml").read_text() == free_spin_robot.SIDECAR
+    robot = pinfivebar.load_robot(path, backend="python")
+    assert (robot.mobility, robot.n_motors, robot.free_joints) == (3, 2, ("tip1",))
+    with pytest.raises(InvalidInputError, match=r"unknown embedded robot 'pantograph'; valid"):
+        embedded_robot_path("pantograph")

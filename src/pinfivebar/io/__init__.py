@@ -11,7 +11,8 @@ backends and robot, and nothing above them (layers import downward only: model -
 backends -> robot -> io -> control -> planning -> simulation -> viz -> tutorial -> apps).
 """
 
-from .loading import default_robot_path, load_robot
+from .loading import EMBEDDED_ROBOTS, default_robot_path, embedded_robot_path, load_robot
 from .mjcf import load_mjcf, mjcf_string, write_mjcf
 
-__all__ = ["default_robot_path", "load_mjcf", "load_robot", "mjcf_string", "write_mjcf"]
+__all__ = ["EMBEDDED_ROBOTS", "default_robot_path", "embedded_robot_path", "load_mjcf",
+           "load_robot", "mjcf_string", "write_mjcf"]

@@ -26,13 +26,32 @@ from .validation import (
     special_kind,
 )
 
-__all__ = ["default_robot_path", "load_robot"]
+__all__ = ["EMBEDDED_ROBOTS", "default_robot_path", "embedded_robot_path", "load_robot"]
 
+#: The robots embedded in the package, by name: each URDF (its sidecar beside it) under
+#: the package's ``data`` folder. ``"fivebar"``: the tutorial's parallelogram, the default
+#: robot; ``"5bar_linkage"``: a five-bar in the topology and convention of Gepetto's
+#: example-parallel-robots ``5bar_linkage`` (motors ``mot1``, ``mot2``, a ``6d`` weld of
+#: two tip bodies ``closedloop1_A``/``closedloop1_B``, each on a revolute tip joint), so
+#: its welded tip body spins freely: mobility 3 with 2 motors (its numbers are ours).
+EMBEDDED_ROBOTS = {"fivebar": "fivebar.urdf", "5bar_linkage": "5bar_linkage/robot.urdf"}
+
+
+def embedded_robot_path(name: str = "fivebar") -> Path:
+    """Path of a robot embedded in the package (:data:`EMBEDDED_ROBOTS`).
+
+    Raises:
+        InvalidInputError: If ``name`` is not one of :data:`EMBEDDED_ROBOTS`.
+    """
+    if name not in EMBEDDED_ROBOTS:
+        raise InvalidInputError(
+            f"unknown embedded robot {name!r}; valid: {list(EMBEDDED_ROBOTS)}")
+    return Path(__file__).resolve().parents[1] / "data" / EMBEDDED_ROBOTS[name]
 
 
 def default_robot_path() -> Path:
     """Path of the embedded default robot (the tutorial's parallelogram URDF)."""
-    return Path(__file__).resolve().parents[1] / "data" / "fivebar.urdf"
+    return embedded_robot_path("fivebar")
 
 
 #: The keys a sidecar may hold: the Extended-URDF convention's and pinfivebar's.

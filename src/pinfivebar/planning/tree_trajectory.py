@@ -115,6 +115,42 @@ class TreeTrajectory:
         """Length of the motion [s]."""
         return self.end_time - self.start_time
 
+    def then(self, other: TreeTrajectory, *, tolerance: float = 1e-9) -> TreeTrajectory:
+        """This motion followed by ``other``, which starts where and when this one ends.
+
+        The joined trajectory has both trajectories' knots (the shared one once, with
+        ``other``'s acceleration and torque: a plan at rest there has the same state on
+        both sides) and no report. Both carry torques, or the result carries none.
+
+        Args:
+            other: The next motion: its first knot at this one's last time, in its last
+                configuration and speed (within ``tolerance``).
+            tolerance: Largest difference of the shared knot's time [s], angles [rad] and
+                speeds [rad/s].
+
+        Raises:
+            InvalidInputError: If ``other`` is not a TreeTrajectory of the same tree, or
+                does not start where and when this one ends.
+        """
+        if not isinstance(other, TreeTrajectory) or other.q.shape[1] != self.q.shape[1]:
+            raise InvalidInputError(
+                f"then() joins a TreeTrajectory of the same tree ({self.q.shape[1]} angles), "
+                f"got {type(other).__name__}")
+        gaps = {"time [s]": abs(other.start_time - self.end_time),
+                "angles [rad]": float(np.max(np.abs(other.q[0] - self.q[-1]))),
+                "speeds [rad/s]": float(np.max(np.abs(other.v[0] - self.v[-1])))}
+        bad = {k: v for k, v in gaps.items() if not v <= tolerance}
+        if bad:
+            raise InvalidInputError(
+                f"the next motion must start where and when this one ends (to {tolerance:g}); "
+                f"it is off by " + ", ".join(f"{v:.3g} in {k}" for k, v in bad.items()))
+        torque = (None if self.torque is None or other.torque is None
+                  else np.concatenate([self.torque[:-1], other.torque]))
+        return TreeTrajectory(np.concatenate([self.times[:-1], other.times]),
+                              np.concatenate([self.q[:-1], other.q]),
+                              np.concatenate([self.v[:-1], other.v]),
+                              np.concatenate([self.a[:-1], other.a]), torque)
+
     def _segments(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                  np.ndarray, np.ndarray]:
         """Segment index, normalised time, segment length; and the before/after masks."""
