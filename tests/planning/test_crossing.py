@@ -265,6 +265,44 @@ def test_open_loop_feedforward_crosses_once_and_follows_the_plan_at_first(bordal
     assert abs(crossing.time - t_star) < 2e-3
 
 
+def test_lqr_tracks_the_plan_through_the_crossing_and_computed_torque_cannot(bordalba, plan):
+    """LQR: on the plan (< 1e-4 rad) with its inverse-dynamics torques; CT: H singular.
+
+    The LQR's torques are compared with the least-squares inverse dynamics of the plan at
+    the run's samples (not the plan's own torques); measured 2e-5 rad, torques within
+    0.013 N m of them 20 ms or more from the crossing, peak 0.576 N m. Computed torque
+    inverts H, singular at the crossing: next to it the torque it commands reaches
+    1.5e4 N m, the motors clip it and it leaves the plan 30 times farther (6e-4 rad).
+    """
+    lqr = pf.simulate(bordalba, pf.LQRController(plan), dt=1e-3)
+    assert lqr.status == "ok", lqr.reason
+    t_star = float(crossing_times(bordalba, plan)[0])
+    assert [(c.before, c.after) for c in lqr.crossings] == [("+", "-")]
+    assert abs(lqr.crossings[0].time - t_star) < 2e-3
+    s = plan.sample(lqr.t)
+    error = np.abs(lqr.q_full - s.position).max()
+    tau = id_torques(bordalba, s.position, s.velocity, s.acceleration)
+    # [E, J_c^T] is singular at the crossing: there the least-squares torques of the
+    # interpolated motion are ill-conditioned (0.06 N m off the knots' 2 ms away).
+    away = np.abs(lqr.t - t_star) > 0.02
+    mismatch = np.abs(lqr.tau[away] - tau[away]).max()
+    print(f"\nLQR: tree error {error:.3g} rad, peak {np.abs(lqr.tau).max():.3f} N m, "
+          f"{mismatch:.3g} N m from the inverse dynamics")
+    assert error < 1e-4
+    assert mismatch < 0.03
+    assert np.abs(lqr.tau).max() <= 1.05 * np.abs(tau).max() <= LIMIT
+
+    ct = pf.simulate(bordalba, pf.ComputedTorqueController(plan, 400.0, 40.0), dt=1e-3)
+    assert len(ct.crossings) == 1
+    commanded = np.abs(ct.tau_commanded).max(axis=1)
+    print(f"computed torque: commanded up to {commanded.max():.3g} N m, tree error "
+          f"{np.abs(ct.q_full - s.position).max():.3g} rad")
+    assert commanded.max() > 100.0 * LIMIT
+    assert abs(ct.t[np.argmax(commanded)] - t_star) < 0.02
+    assert np.abs(ct.tau).max() <= LIMIT + 1e-12
+    assert np.abs(ct.q_full - s.position).max() > 10.0 * error
+
+
 def test_a_failed_solve_raises_planning_error(bordalba, endpoints):
     """Too few iterations: PlanningError with the solver's message and the violation."""
     with pytest.raises(PlanningError, match=r"failed after 3 iterations: .*largest "
