@@ -380,3 +380,36 @@ def test_the_embedded_5bar_linkage_is_this_robot(backend):
     assert (robot.mobility, robot.n_motors, robot.free_joints) == (3, 2, ("tip1",))
     with pytest.raises(InvalidInputError, match=r"unknown embedded robot 'pantograph'; valid"):
         embedded_robot_path("pantograph")
+
+
+def test_free_v0_starts_the_spin_explicitly(spin_urdf, backend):
+    """``simulate(..., free_v0=)``: the run starts closed (J_c v = 0) at that spin, equal
+    to the run whose spin was set in ``robot.state``, and leaves the state's spin alone."""
+    robot = load(spin_urdf, backend)
+    (free,) = robot.topology.free_idx
+    ref = minimum_jerk(np.zeros(2), np.array([0.2, -0.1]), 0.3, space="joint")
+    explicit = simulate(robot, PDController(ref, kp=20.0, kd=1.0), free_v0=[SPIN])
+    assert explicit.status == "ok", explicit.reason
+    assert explicit.v_full[0, free] == SPIN
+    assert np.all(robot.state.v_tree[free] == 0.0)  # the state is not the input
+    model = robot.model
+    jc = closure_jacobian(model, model.createData(), explicit.q_full[0])
+    assert np.linalg.norm(jc @ explicit.v_full[0]) < 1e-12
+    spinning(robot)
+    implicit = simulate(robot, PDController(ref, kp=20.0, kd=1.0))
+    np.testing.assert_array_equal(explicit.v_full, implicit.v_full)
+    np.testing.assert_array_equal(explicit.q_full, implicit.q_full)
+
+
+def test_free_v0_bad_inputs_are_refused(spin_urdf, backend, tmp_path):
+    """One finite speed per free joint; a robot without free joints takes none."""
+    robot = load(spin_urdf, backend)
+    ref = minimum_jerk(np.zeros(2), np.zeros(2), 0.1, space="joint")
+    for bad in ([1.0, 2.0], [np.nan], "fast"):
+        with pytest.raises(InvalidInputError, match=r"free_speed \(speeds of \['tip1'\]\)"):
+            simulate(robot, PDController(ref, kp=1.0, kd=0.1), free_v0=bad)
+    fivebar = pinfivebar.load_robot(backend=backend)
+    q = fivebar.inverse_kinematics(np.array([0.0, 0.25]))
+    with pytest.raises(InvalidInputError, match=r"has none \(Robot.free_joints is empty\)"):
+        simulate(fivebar, PDController(minimum_jerk(q, q, 0.1, space="joint"), 1.0, 0.1),
+                 free_v0=[1.0])

@@ -532,20 +532,34 @@ class Robot:
         """Map S from motor to tree velocities, shape (nv, n): ``J_c S = 0``."""
         return self._at(q).impl.null_space().copy()
 
-    def full_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def full_velocity(self, q: np.ndarray, v: np.ndarray,
+                      free_speed: np.ndarray | None = None) -> np.ndarray:
         """Tree velocity S(q) v [rad/s] for motor angles q [rad] and speeds v [rad/s].
 
-        With :attr:`free_joints`, ``S v + S_f v_f``: the free joints keep the speeds of
+        With :attr:`free_joints`, ``S v + S_f v_f``, where ``v_f`` is ``free_speed``
+        [rad/s], one per free joint, or by default the free joints' speeds in
         ``state.v_tree``.
+
+        Raises:
+            InvalidInputError: If ``free_speed`` is not one finite speed per free joint
+                (or is given for a robot without free joints).
         """
         v = self._vector(v, "v")
+        free = list(self._topology.free_idx)
+        if free_speed is not None:
+            if not free:
+                raise InvalidInputError(
+                    f"free_speed = {free_speed!r} is for a loop's free joints; "
+                    f"{self.model.name!r} has none (Robot.free_joints is empty)")
+            free_speed = as_vector(free_speed, len(free),
+                                   f"free_speed (speeds of {list(self.free_joints)}) [rad/s]")
         parts = self._at(q)
         v_tree = parts.impl.null_space() @ v
-        free = list(self._topology.free_idx)
         if free:
             impl = parts.impl
             assert isinstance(impl, GeneralBackend)  # only a general loop has free joints
-            v_tree = v_tree + impl.free_speed_map() @ parts.state.v_tree[free]
+            spin = parts.state.v_tree[free] if free_speed is None else free_speed
+            v_tree = v_tree + impl.free_speed_map() @ spin
         return v_tree
 
     # ----------------------------------------------------------------- dynamics

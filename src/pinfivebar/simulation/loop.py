@@ -160,6 +160,7 @@ def simulate(
     control_delay: int = 0,
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
+    free_v0: np.ndarray | None = None,
     saturate: bool = True,
     torque_limit: float | np.ndarray | None = None,
     max_speed: float | None = None,
@@ -183,9 +184,10 @@ def simulate(
             outputs its command at the next tick). Before the first delayed command
             arrives the motors give zero torque; it must arrive before the run ends.
         q0: Initial motor angles [rad]; default: the reference's first point.
-        v0: Initial motor speeds [rad/s]; default: the reference's first speed. A
-            loop's :attr:`~pinfivebar.Robot.free_joints` start at the angles and speeds
-            of ``robot.state`` (``q_tree``, ``v_tree``): set them there first.
+        v0: Initial motor speeds [rad/s]; default: the reference's first speed.
+        free_v0: Initial speeds [rad/s] of a loop's :attr:`~pinfivebar.Robot.free_joints`,
+            one per free joint; default: their speeds in ``robot.state.v_tree``. The free
+            joints start at their angles in ``robot.state.q_tree``.
         saturate: Clip torques to the motors' limits: ``torque_limit``, or by default the
             URDF effort limits (a limit of 0 means none).
         torque_limit: Limit of each motor's torque [N m], one number for all or one per
@@ -279,7 +281,7 @@ def simulate(
                 f"bind(robot, times); a Controller subclass that overrides bind must call "
                 f"super().bind")
         n = robot.n_motors
-        tree_start = ref.q_tree.size > 0 and q0 is None and v0 is None
+        tree_start = ref.q_tree.size > 0 and q0 is None and v0 is None and free_v0 is None
         q0 = ref.q[0] if q0 is None else as_vector(q0, n, "q0")
         v0 = ref.v[0] if v0 is None else as_vector(v0, n, "v0")
         max_speed = (default_max_speed(robot) if max_speed is None
@@ -293,7 +295,7 @@ def simulate(
             run.states[0, nq:] = ref.v_tree[0]
         else:
             run.states[0, :nq] = robot.full_configuration(q0)
-            run.states[0, nq:] = robot.full_velocity(q0, v0)
+            run.states[0, nq:] = robot.full_velocity(q0, v0, free_v0)
         status, valid, error = run.integrate()
         return _assemble(run, status, valid, error, dt, max_error)
 
