@@ -70,9 +70,9 @@ def test_one_controller_given_several_times(tutorial_robot, velocity_estimate):
 
 
 #: simulate's keyword arguments, as its documentation lists them.
-SIMULATE_KEYWORDS = ("duration, dt, control_period, control_delay, q0, v0, saturate, "
-                     "torque_limit, max_speed, max_error, integrator, sensor, endpoint_force, "
-                     "force_frame")
+SIMULATE_KEYWORDS = ("duration, dt, control_period, control_delay, q0, v0, free_v0, "
+                     "saturate, torque_limit, max_speed, max_error, integrator, sensor, "
+                     "endpoint_force, force_frame")
 
 
 @pytest.mark.parametrize("kwargs, message", [
