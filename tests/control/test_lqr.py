@@ -207,12 +207,12 @@ def pulse(t0: float):
     return force
 
 
-def test_lqr_follows_the_coast_through_the_singularity(robot, reference):
-    """Unperturbed, the tree state stays on the reference (< 1e-6 rad) and crosses."""
+def test_lqr_follows_the_coast_through_the_singularity(robot, reference, coast):
+    """Unperturbed, the tree state stays on the reference (< 1e-6 rad) and crosses with it."""
     result = pinfivebar.simulate(robot, LQRController(reference), dt=1e-3)
     assert result.status == "ok", result.reason
     assert [(c.before, c.after) for c in result.crossings] == [("+", "-")]
-    assert abs(result.crossings[0].time - 0.5274) < 2e-3
+    assert abs(result.crossings[0].time - coast[4]) < 2e-3  # the reference's own crossing
     assert tree_error(result, reference).max() < 1e-6
 
 

@@ -488,15 +488,6 @@ class PDController(Controller):
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # noqa: D102
         return self._evaluate(t, q, v)
 
-    def tree_torque(self, t: float, q_tree: np.ndarray, v_tree: np.ndarray) -> np.ndarray:
-        """Motor torques [N m] at t [s] from the tree state (q_tree [rad], v_tree [rad/s]).
-
-        Called instead of :meth:`torque` when :attr:`reads_tree_state` is True.
-        """
-        raise NotImplementedError(
-            f"controller {self.name!r} does not feed back the tree state "
-            f"(reads_tree_state is False): call torque(t, q, v)")
-
     def affine_law(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The law as ``tau_k = offsets[k] - gain @ (q, v)`` on the bound grid, if it is one.
 

@@ -313,7 +313,6 @@ class LQRController(Controller):
 
     name = "lqr"
     uses_model = False
-    tracks = True
     reads_tree_state = True
 
     def __init__(self, reference: Reference, Q: float | np.ndarray | None = None,

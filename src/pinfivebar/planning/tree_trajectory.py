@@ -6,7 +6,8 @@ assembly mode to the other, is written in *tree* coordinates instead: the angles
 joints, passive ones included. :class:`TreeTrajectory` is such a motion, given at knots
 ``t_k`` by the tree configuration ``q_k`` [rad], speeds ``v_k`` [rad/s] and accelerations
 ``a_k`` [rad/s^2], and between knots by the quintic Hermite polynomial of each joint that
-matches position, speed and acceleration at both ends (so the trajectory is C2). It
+matches position, speed and acceleration at both ends (so the trajectory is C2; SciPy's
+``BPoly.from_derivatives``). It
 implements the reference protocol (:class:`~pinfivebar.control.Reference`) with
 ``space = "tree"``: ``sample(t)`` returns arrays of shape (nq,) (or (N, nq)).
 
@@ -25,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.interpolate import BPoly
 
 from ..control.reference import TrajectorySample
 from ..exceptions import InvalidInputError
@@ -58,6 +60,8 @@ class TreeTrajectory:
     a: np.ndarray
     torque: np.ndarray | None = None
     report: CrossingReport | None = field(default=None, compare=False)
+    # The piecewise quintic and its first two derivatives (made from the knots).
+    _polynomials: tuple[BPoly, BPoly, BPoly] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         times = np.array(self.times, dtype=float)
@@ -94,6 +98,10 @@ class TreeTrajectory:
         for name, value in arrays.items():
             object.__setattr__(self, name, value)
         object.__setattr__(self, "torque", torque)
+        position = BPoly.from_derivatives(times, np.stack([arrays["q"], arrays["v"],
+                                                           arrays["a"]], axis=1))
+        object.__setattr__(self, "_polynomials", (position, position.derivative(),
+                                                  position.derivative(2)))
 
     @property
     def space(self) -> str:
@@ -151,38 +159,14 @@ class TreeTrajectory:
                               np.concatenate([self.v[:-1], other.v]),
                               np.concatenate([self.a[:-1], other.a]), torque)
 
-    def _segments(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                 np.ndarray, np.ndarray]:
-        """Segment index, normalised time, segment length; and the before/after masks."""
-        times = self.times
-        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
-        h = times[k + 1] - times[k]
-        s = np.clip((t - times[k]) / h, 0.0, 1.0)
-        return k, s, h, t < times[0], t > times[-1]
-
     def sample(self, t: float | np.ndarray) -> TrajectorySample:
         """Tree positions [rad], speeds [rad/s] and accelerations [rad/s^2] at time(s) t [s]."""
         scalar = np.ndim(t) == 0
         tt = np.atleast_1d(np.asarray(t, dtype=float))
-        k, s, h, before, after = self._segments(tt)
-        hh = h[:, None]
-        q0, q1 = self.q[k], self.q[k + 1]
-        v0, v1 = self.v[k] * hh, self.v[k + 1] * hh
-        a0, a1 = self.a[k] * hh * hh, self.a[k + 1] * hh * hh
-        # Quintic Hermite on [0, 1]: p(s) = sum c_j s^j with the end values and derivatives.
-        c0, c1, c2 = q0, v0, 0.5 * a0
-        d = q1 - q0
-        c3 = 10.0 * d - 6.0 * v0 - 4.0 * v1 - 1.5 * a0 + 0.5 * a1
-        c4 = -15.0 * d + 8.0 * v0 + 7.0 * v1 + 1.5 * a0 - a1
-        c5 = 6.0 * d - 3.0 * v0 - 3.0 * v1 - 0.5 * a0 + 0.5 * a1
-        x = s[:, None]
-        position = c0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5))))
-        velocity = (c1 + x * (2.0 * c2 + x * (3.0 * c3 + x * (4.0 * c4 + x * 5.0 * c5)))) / hh
-        acceleration = (2.0 * c2 + x * (6.0 * c3 + x * (12.0 * c4 + x * 20.0 * c5))) / (hh * hh)
-        outside = before | after
+        inside = np.clip(tt, self.times[0], self.times[-1])
+        position, velocity, acceleration = (p(inside) for p in self._polynomials)
+        outside = inside != tt
         if outside.any():  # held at rest at the first or last configuration
-            position[before] = self.q[0]
-            position[after] = self.q[-1]
             velocity[outside] = 0.0
             acceleration[outside] = 0.0
         if scalar:
@@ -197,10 +181,6 @@ class TreeTrajectory:
         """
         if self.torque is None:
             raise InvalidInputError("this TreeTrajectory carries no torques (torque=None)")
-        scalar = np.ndim(t) == 0
-        tt = np.atleast_1d(np.asarray(t, dtype=float))
-        k, s, _, before, after = self._segments(tt)
-        out = self.torque[k] + s[:, None] * (self.torque[k + 1] - self.torque[k])
-        out[before] = self.torque[0]
-        out[after] = self.torque[-1]
-        return out[0] if scalar else out
+        tt = np.asarray(t, dtype=float)  # linear between knots, held outside
+        return np.stack([np.interp(tt, self.times, column) for column in self.torque.T],
+                        axis=-1)
